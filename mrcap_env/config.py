@@ -265,6 +265,13 @@ class Scenario:
         return self.team_radius + 0.1
 
     @property
+    def twist_limits(self) -> np.ndarray:
+        """Payload twist that a normalised twist action of 1 means: vx, vy [m/s], yaw [rad/s]."""
+        speed = self.robot.max_speed
+        arm = float(np.linalg.norm(self.formation_offsets, axis=1).max())
+        return np.array([speed, speed, speed / max(arm, self.robot.track / 2.0)])
+
+    @property
     def substeps(self) -> int:
         """Physics steps per env step."""
         return round(self.control_period / self.dt)

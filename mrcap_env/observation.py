@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -70,35 +71,46 @@ class ObservationLayout:
         self, state: WorldState, start: np.ndarray, goal: np.ndarray, obstacles: np.ndarray,
         max_wheel_speed: float, time_limit: float,
     ) -> np.ndarray:
-        """Assemble the observation from a world state and the episode's layout."""
+        """Assemble the observation from a world state and the episode's layout.
+
+        Called at every env step, so it writes into one buffer through views (few NumPy calls).
+        """
         s = self.slices
-        obs = np.zeros(self.size, dtype=np.float64)
+        n, k = self.n_robots, self.n_obstacles
+        obs = np.empty(self.size, dtype=np.float64)
         pose = state.payload_pose
-        obs[s["payload_to_goal"]] = goal[:2] - pose[:2]
-        obs[s["payload_heading"]] = np.cos(pose[2]), np.sin(pose[2])
+        x, y, heading = float(pose[0]), float(pose[1]), float(pose[2])
+        c, si = math.cos(heading), math.sin(heading)
+        obs[s["payload_to_goal"]] = goal[0] - x, goal[1] - y
+        obs[s["payload_heading"]] = c, si
         obs[s["payload_twist"]] = state.payload_twist
-        obs[s["start_to_goal"]] = goal[:2] - start[:2]
-        obs[s["start_heading"]] = np.cos(start[2]), np.sin(start[2])
+        obs[s["start_to_goal"]] = goal[0] - start[0], goal[1] - start[1]
+        obs[s["start_heading"]] = math.cos(start[2]), math.sin(start[2])
+        robots = state.robot_poses
+        dx, dy = robots[:, 0] - x, robots[:, 1] - y
+        local = obs[s["robot_offset"]].reshape(n, 2)
+        local[:, 0] = c * dx + si * dy
+        local[:, 1] = -si * dx + c * dy
+        headings = obs[s["robot_heading"]].reshape(n, 2)
+        headings[:, 0] = np.cos(robots[:, 2])
+        headings[:, 1] = np.sin(robots[:, 2])
         alive = state.robot_alive
-        c, si = np.cos(pose[2]), np.sin(pose[2])
-        delta = np.nan_to_num(state.robot_poses[:, :2] - pose[:2])
-        local = np.stack([c * delta[:, 0] + si * delta[:, 1], -si * delta[:, 0] + c * delta[:, 1]],
-                         axis=1)
-        headings = np.nan_to_num(state.robot_poses[:, 2])
-        obs[s["robot_offset"]] = np.where(alive[:, None], local, 0.0).ravel()
-        obs[s["robot_heading"]] = np.where(
-            alive[:, None], np.stack([np.cos(headings), np.sin(headings)], axis=1), 0.0).ravel()
-        obs[s["robot_wheels"]] = (state.robot_wheels / max_wheel_speed).ravel()
+        if not alive.all():
+            dead = ~alive
+            local[dead] = 0.0
+            headings[dead] = 0.0
+        np.divide(state.robot_wheels.reshape(-1), max_wheel_speed, out=obs[s["robot_wheels"]])
         obs[s["robot_alive"]] = alive
-        if self.n_obstacles and len(obstacles):
+        block = obs[s["obstacles"]].reshape(k, 4)
+        block[:] = 0.0
+        if k and len(obstacles):
             rel = obstacles[:, :2] - pose[:2]
             gap = np.hypot(rel[:, 0], rel[:, 1]) - obstacles[:, 2]
-            nearest = np.argsort(gap, kind="stable")[: self.n_obstacles]
-            block = np.zeros((self.n_obstacles, 4))
-            block[: len(nearest), :2] = rel[nearest]
-            block[: len(nearest), 2] = obstacles[nearest, 2]
-            block[: len(nearest), 3] = 1.0
-            obs[s["obstacles"]] = block.ravel()
+            nearest = np.argsort(gap, kind="stable")[:k]
+            m = len(nearest)
+            block[:m, :2] = rel[nearest]
+            block[:m, 2] = obstacles[nearest, 2]
+            block[:m, 3] = 1.0
         obs[s["time_left"]] = max(0.0, 1.0 - state.time / time_limit)
         return obs.astype(np.float32)
 

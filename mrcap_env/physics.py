@@ -7,9 +7,16 @@ moves with the velocity its wheels command, tied to the robot by a `PivotJoint` 
 force) and a `GearJoint` (traction torque), both with `max_bias = 0` so they act as friction,
 not springs. The force limit is mu * (robot mass + payload share) * g, so a robot does not slide
 sideways unless something pushes it harder than its tyres can hold.
+
+Speed: the control bodies are set at every physics step from the robots' current headings, in
+one `pymunk.batch` read and one write; the body rows of robots and control bodies are slices of
+those buffers while no robot has been removed. Wheel speeds are converted to (v, omega) only
+while the acceleration ramp is still moving them.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pymunk
@@ -21,14 +28,45 @@ from mrcap_env.state import WorldState
 GRAVITY = 9.81
 """Only used for the tyres' normal load [m/s^2]."""
 
+COLLISION_SLOP = 1e-3
+"""Overlap Pymunk tolerates between touching shapes [m] (its default, 0.1, is in pixels)."""
+
+CONTACT_DISTANCE = 1e-3
+"""Clearance at or below which a body counts as touching an obstacle [m]."""
+
 _TEAM_GROUP = 1
-_FIELDS = (pymunk.batch.BodyFields.POSITION | pymunk.batch.BodyFields.ANGLE
-           | pymunk.batch.BodyFields.VELOCITY | pymunk.batch.BodyFields.ANGULAR_VELOCITY)
-_DRIVE = pymunk.batch.BodyFields.VELOCITY | pymunk.batch.BodyFields.ANGULAR_VELOCITY
+_Fields = pymunk.batch.BodyFields
+_POSE_TWIST = _Fields.POSITION | _Fields.ANGLE | _Fields.VELOCITY | _Fields.ANGULAR_VELOCITY
+"""Rows of x, y, angle, vx, vy, omega."""
+_HEADING_TWIST = _Fields.ANGLE | _Fields.VELOCITY | _Fields.ANGULAR_VELOCITY
+"""Rows of angle, vx, vy, omega."""
+_TWIST = _Fields.VELOCITY | _Fields.ANGULAR_VELOCITY
+"""Rows of vx, vy, omega."""
+
+Index = slice | np.ndarray
+
+
+def _as_index(rows: list[int] | np.ndarray) -> Index:
+    """`rows` as a slice when they are evenly spaced (basic indexing is cheaper), else an array."""
+    rows = np.asarray(rows, dtype=int)
+    if len(rows) == 0:
+        return rows
+    if len(rows) == 1:
+        return slice(int(rows[0]), int(rows[0]) + 1)
+    step = int(rows[1] - rows[0])
+    if step > 0 and np.array_equal(rows, rows[0] + step * np.arange(len(rows))):
+        return slice(int(rows[0]), int(rows[-1]) + 1, step)
+    return rows
 
 
 class World:
-    """One episode's physics: built fresh from a scenario and a start pose at every reset."""
+    """One episode's physics: built fresh from a scenario and a start pose at every reset.
+
+    Args:
+        scenario: Team, payload, traction and time step.
+        start: (3,) payload start pose x [m], y [m], heading [rad]; robots face the same way.
+        obstacles: (M, 3) static circles x [m], y [m], radius [m].
+    """
 
     def __init__(self, scenario: Scenario, start: np.ndarray, obstacles: np.ndarray) -> None:
         self.scenario = scenario
@@ -46,6 +84,7 @@ class World:
         space = pymunk.Space()
         space.gravity = (0.0, 0.0)
         space.iterations = 20
+        space.collision_slop = COLLISION_SLOP
         self.space = space
         team = pymunk.ShapeFilter(group=_TEAM_GROUP)
 
@@ -95,6 +134,13 @@ class World:
             space.add(circle)
             self._obstacle_shapes.append(circle)
         payload_shape.friction = 0.5
+
+        # Constants of the drive and the measurements.
+        self._max_change = robot.max_wheel_accel * scenario.dt
+        self._half_track = robot.track / 2
+        half_robot = np.array([robot.length, robot.width]) / 2.0
+        half_payload = np.asarray(scenario.payload_extent) / 2.0
+        self._box_halves = np.vstack([half_payload, np.tile(half_robot, (n, 1))])[:, None, :]
         self._index_bodies()
 
     # Batched access to body data --------------------------------------------------------------
@@ -108,41 +154,57 @@ class World:
         self._n_bodies = len(ids)
         self._payload_row = ids[self.payload.id]
         live = np.flatnonzero(self.attached)
-        self._robot_rows = np.array([ids[self.robots[i].id] for i in live], dtype=int)
-        self._control_rows = np.array([ids[self.controls[i].id] for i in live], dtype=int)
-        self._live = live
+        self._live = _as_index(live)
+        self._n_live = len(live)
+        self._all_attached = bool(self.attached.all())
+        self._robot_rows = _as_index([ids[self.robots[i].id] for i in live])
+        self._control_rows = _as_index([ids[self.controls[i].id] for i in live])
+        self._live_pins = [self.pins[i] for i in live]
+        self._box_index = _as_index(np.concatenate([[0], live + 1]))
         self._buffer = pymunk.batch.Buffer()
         self._drive_values = np.zeros((self._n_bodies, 3))
         self._drive_buffer = pymunk.batch.Buffer()
         self._drive_buffer.set_float_buf(self._drive_values.reshape(-1))
+        self._update_drive_status()
 
-    def _read(self) -> np.ndarray:
-        """(bodies, 6) rows of x, y, angle, vx, vy, omega."""
+    def _update_drive_status(self) -> None:
+        """Refresh what the drive needs to know about dead robots and the commands."""
+        self._unpowered = ~self.alive[self._live]
+        self._any_unpowered = bool(self._unpowered.any())
+        self._all_alive = bool(self.alive.all())
+        self._set_speeds()
+
+    def _set_speeds(self) -> None:
+        """Forward speed v [m/s] and yaw rate omega [rad/s] of every attached robot's wheels."""
+        wheels = self.commands[self._live]
+        r, track = self.scenario.robot.wheel_radius, self.scenario.robot.track
+        self._v = r * (wheels[:, 0] + wheels[:, 1]) / 2.0
+        self._omega = r * (wheels[:, 1] - wheels[:, 0]) / track
+
+    def _read(self, fields: pymunk.batch.BodyFields = _POSE_TWIST, width: int = 6) -> np.ndarray:
+        """(bodies, width) rows of the given body fields (default x, y, angle, vx, vy, omega)."""
         self._buffer.clear()
-        pymunk.batch.get_space_bodies(self.space, _FIELDS, self._buffer)
-        return np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, 6)
+        pymunk.batch.get_space_bodies(self.space, fields, self._buffer)
+        return np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, width)
 
     def _drive(self) -> None:
         """Set every control body's velocity from its robot's heading and wheel commands."""
-        rows = self._read()
-        robot = rows[self._robot_rows]
+        rows = self._read(_HEADING_TWIST, 4)
         values = self._drive_values
-        values[:] = rows[:, 3:6]
-        wheels = self.commands[self._live]
-        r, track = self.scenario.robot.wheel_radius, self.scenario.robot.track
-        v = r * (wheels[:, 0] + wheels[:, 1]) / 2.0
-        omega = r * (wheels[:, 1] - wheels[:, 0]) / track
-        heading = robot[:, 2]
+        values[:] = rows[:, 1:]
+        heading = rows[self._robot_rows, 0]
         cos, sin = np.cos(heading), np.sin(heading)
-        unpowered = ~self.alive[self._live]
-        if unpowered.any():
+        v, omega = self._v, self._omega
+        if self._any_unpowered:
             # Free-rolling wheels: no longitudinal or yaw force, lateral grip only.
-            v = np.where(unpowered, robot[:, 3] * cos + robot[:, 4] * sin, v)
-            omega = np.where(unpowered, robot[:, 5], omega)
-        values[self._control_rows, 0] = v * cos
-        values[self._control_rows, 1] = v * sin
-        values[self._control_rows, 2] = omega
-        pymunk.batch.set_space_bodies(self.space, _DRIVE, self._drive_buffer)
+            robot = rows[self._robot_rows]
+            v = np.where(self._unpowered, robot[:, 1] * cos + robot[:, 2] * sin, v)
+            omega = np.where(self._unpowered, robot[:, 3], omega)
+        controls = self._control_rows
+        values[controls, 0] = v * cos
+        values[controls, 1] = v * sin
+        values[controls, 2] = omega
+        pymunk.batch.set_space_bodies(self.space, _TWIST, self._drive_buffer)
 
     # Stepping ---------------------------------------------------------------------------------
 
@@ -150,22 +212,44 @@ class World:
         """Hold wheel commands (I, 2) [rad/s] for one control period.
 
         Commands are clipped to the wheel speed limit and rate-limited by the wheel
-        acceleration limit at every physics step.
+        acceleration limit at every physics step; a failed robot's commands are zero. The
+        joint forces of the state that follows are the peaks over the period's physics steps.
         """
-        robot = self.scenario.robot
-        dt = self.scenario.dt
-        target = np.clip(wheel_commands, -robot.max_wheel_speed, robot.max_wheel_speed)
-        max_change = robot.max_wheel_accel * dt
+        commands = self.commands
+        if np.shape(wheel_commands) != commands.shape:
+            raise ValueError(f"wheel_commands must have shape {commands.shape}, "
+                             f"got {np.shape(wheel_commands)}")
+        limit = self.scenario.robot.max_wheel_speed
+        target = np.minimum(np.maximum(wheel_commands, -limit), limit)
+        if not self._all_alive:
+            target[~self.alive] = 0.0
+        dt, max_change = self.scenario.dt, self._max_change
+        ramping = not (commands == target).all()
         self._peak_force[:] = 0.0
+        impulses: list[list[float]] = []
         for _ in range(self.scenario.substeps):
-            self._apply_events()
-            self.commands += np.clip(target - self.commands, -max_change, max_change)
-            self.commands[~self.alive] = 0.0
-            self._drive()
+            if self._pending and self._pending[0].time <= self.time + 1e-9:
+                self._fold_impulses(impulses)
+                self._apply_events()
+                target[~self.alive] = 0.0
+                ramping = True
+            if ramping:
+                commands += np.minimum(np.maximum(target - commands, -max_change), max_change)
+                self._set_speeds()
+                ramping = not (commands == target).all()
+            if self._n_live:
+                self._drive()
             self.space.step(dt)
             self.time += dt
-            for i in self._live:
-                self._peak_force[i] = max(self._peak_force[i], self.pins[i].impulse / dt)
+            impulses.append([pin.impulse for pin in self._live_pins])
+        self._fold_impulses(impulses)
+
+    def _fold_impulses(self, impulses: list[list[float]]) -> None:
+        """Fold the joint impulses of some physics steps into the period's peak forces."""
+        if impulses and self._n_live:
+            peak = np.max(impulses, axis=0) / self.scenario.dt
+            self._peak_force[self._live] = np.maximum(self._peak_force[self._live], peak)
+        impulses.clear()
 
     def _apply_events(self) -> None:
         while self._pending and self._pending[0].time <= self.time + 1e-9:
@@ -173,7 +257,8 @@ class World:
             if isinstance(event, Disturbance):
                 self._shift_team(event.dx, event.dy)
                 if any(event.impulse):
-                    self.payload.apply_impulse_at_local_point(event.impulse, (0.0, 0.0))
+                    self.payload.apply_impulse_at_world_point(event.impulse,
+                                                              self.payload.position)
             elif isinstance(event, RobotFailure):
                 self.fail_robot(event.robot, event.mode)
 
@@ -186,6 +271,8 @@ class World:
 
     def fail_robot(self, index: int, mode: str) -> None:
         """Detach and remove robot `index`, or leave it attached with unpowered wheels."""
+        if mode not in ("detach", "unpowered"):
+            raise ValueError(f"fail_robot mode={mode!r}: must be 'detach' or 'unpowered'")
         if not self.alive[index]:
             return
         self.alive[index] = False
@@ -194,36 +281,46 @@ class World:
             self.attached[index] = False
             self.space.remove(*self._robot_parts[index])
             self._index_bodies()
+        else:
+            self._update_drive_status()
 
     # Measurements -----------------------------------------------------------------------------
 
     def state(self) -> WorldState:
         """Measure everything the envs, metrics and renderer need."""
         rows = self._read()
-        robot_spec = self.scenario.robot
+        spec = self.scenario.robot
         n = self.scenario.n_robots
         p = rows[self._payload_row]
         payload_pose = p[:3].copy()
         payload_twist = p[3:6].copy()
-        poses = np.zeros((n, 3))
-        wheels = np.zeros((n, 2))
-        lateral = np.zeros(n)
-        joint_error = np.zeros(n)
         r = rows[self._robot_rows]
-        live = self._live
-        poses[live] = r[:, :3]
         cos, sin = np.cos(r[:, 2]), np.sin(r[:, 2])
-        forward = r[:, 3] * cos + r[:, 4] * sin
-        lateral[live] = -r[:, 3] * sin + r[:, 4] * cos
-        omega = r[:, 5]
-        wheels[live, 0] = (forward - omega * robot_spec.track / 2) / robot_spec.wheel_radius
-        wheels[live, 1] = (forward + omega * robot_spec.track / 2) / robot_spec.wheel_radius
-        c, s = np.cos(payload_pose[2]), np.sin(payload_pose[2])
+        vx, vy, omega = r[:, 3], r[:, 4], r[:, 5]
+        forward = vx * cos + vy * sin
+        turn = omega * self._half_track
+        heading = payload_pose[2]
+        c, s = math.cos(heading), math.sin(heading)
         anchors = payload_pose[:2] + self.offsets @ np.array([[c, -s], [s, c]]).T
-        joint_error[live] = np.linalg.norm(anchors[live] - r[:, :2], axis=1)
-        detached = ~self.attached
-        poses[detached] = np.nan
-        clearance = self._clearance(payload_pose, poses[live])
+        if self._all_attached:
+            poses = r[:, :3].copy()
+            lateral = -vx * sin + vy * cos
+            wheels = np.empty((n, 2))
+            wheels[:, 0] = (forward - turn) / spec.wheel_radius
+            wheels[:, 1] = (forward + turn) / spec.wheel_radius
+            joint_error = np.linalg.norm(anchors - r[:, :2], axis=1)
+        else:
+            live = self._live
+            poses = np.full((n, 3), np.nan)
+            poses[live] = r[:, :3]
+            lateral = np.zeros(n)
+            lateral[live] = -vx * sin + vy * cos
+            wheels = np.zeros((n, 2))
+            wheels[live, 0] = (forward - turn) / spec.wheel_radius
+            wheels[live, 1] = (forward + turn) / spec.wheel_radius
+            joint_error = np.zeros(n)
+            joint_error[live] = np.linalg.norm(anchors[live] - r[:, :2], axis=1)
+        clearance = self._clearance(payload_pose, r)
         return WorldState(
             time=self.time,
             payload_pose=payload_pose,
@@ -236,24 +333,20 @@ class World:
             joint_force=self._peak_force.copy(),
             joint_error=joint_error,
             clearance=clearance,
-            contact=bool(clearance <= 1e-3),
+            contact=clearance <= CONTACT_DISTANCE,
         )
 
-    def _clearance(self, payload_pose: np.ndarray, robot_poses: np.ndarray) -> float:
+    def _clearance(self, payload_pose: np.ndarray, robot_rows: np.ndarray) -> float:
         """Smallest distance from the payload or any robot rectangle to any obstacle [m]."""
         if len(self.obstacles) == 0:
             return float("inf")
-        robot = self.scenario.robot
-        boxes = [(payload_pose, np.asarray(self.scenario.payload_extent) / 2.0)]
-        half = np.array([robot.length, robot.width]) / 2.0
-        boxes += [(pose, half) for pose in robot_poses]
-        poses = np.array([b[0] for b in boxes])
-        halves = np.array([b[1] for b in boxes])
+        poses = np.vstack([payload_pose, robot_rows[:, :3]])
+        halves = self._box_halves[self._box_index]
         delta = self.obstacles[None, :, :2] - poses[:, None, :2]
         c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
         local = np.stack([c * delta[..., 0] + s * delta[..., 1],
                           -s * delta[..., 0] + c * delta[..., 1]], axis=-1)
-        outside = np.maximum(np.abs(local) - halves[:, None, :], 0.0)
+        outside = np.maximum(np.abs(local) - halves, 0.0)
         return float((np.linalg.norm(outside, axis=-1) - self.obstacles[None, :, 2]).min())
 
     # Pickling: the batch buffers are C memory; rebuild them after loading.

@@ -14,6 +14,7 @@ from mrcap_env.config import (
     Scenario,
     with_overrides,
 )
+from mrcap_env.corridor import corridor_exists
 
 EXP1_PAPER_START = (-2.0, 0.0, 0.0)
 EXP1_PAPER_GOAL = (7.0, 0.0, 0.0)
@@ -23,7 +24,7 @@ EXP1_PAPER_OBSTACLES = ((1.0, 0.4), (2.0, -0.4), (3.0, -0.6), (4.0, 0.7), (5.0, 
 EXP1_SCALE = 2.0
 """Exp 1 on the physics world is the paper's layout scaled by this factor (see `exp1`)."""
 
-_HW_OBSTACLES = ((1.2, 0.6, 0.05), (2.2, -0.6, 0.05))
+_HW_OBSTACLES = ((1.5, 0.6, 0.05), (2.5, -0.95, 0.05))
 
 
 def _exp1() -> Scenario:
@@ -48,24 +49,25 @@ def _exp1() -> Scenario:
     )
 
 
+_HW = {"goal": (3.0, 0.0, 0.0), "formation": "hardware", "start_jitter": 0.05,
+       "time_limit": 400.0, "planner": {"N": 10}}
+
 PRESETS: dict[str, Scenario] = {
     "exp1": _exp1(),
     "exp2": Scenario(name="exp2", start=(0.0, 0.0, 0.0), goal=(5.0, 3.0, 0.0),
                      formation="gazebo", time_limit=600.0),
-    "hw-disturbance": Scenario(name="hw-disturbance", goal=(3.0, 0.0, 0.0),
-                               formation="hardware", start_jitter=0.05, time_limit=400.0,
+    "hw-disturbance": Scenario(name="hw-disturbance", **_HW,
                                events=(Disturbance(time=30.0, dy=0.40),)),
-    "hw-obstacles": Scenario(name="hw-obstacles", goal=(3.0, 0.0, 0.0), formation="hardware",
-                             start_jitter=0.05, obstacles=_HW_OBSTACLES, time_limit=400.0),
-    "hw-failure": Scenario(name="hw-failure", goal=(3.0, 0.0, 0.0), formation="hardware",
-                           start_jitter=0.05, obstacles=_HW_OBSTACLES, time_limit=400.0,
+    "hw-obstacles": Scenario(name="hw-obstacles", **_HW, obstacles=_HW_OBSTACLES),
+    "hw-failure": Scenario(name="hw-failure", **_HW, obstacles=_HW_OBSTACLES,
                            events=(RobotFailure(time=40.0, robot=3, mode="detach"),)),
     "open": Scenario(name="open", goal=(5.0, 0.0, 0.0), time_limit=300.0),
     "random": Scenario(name="random", layout=RandomLayout(), time_limit=900.0),
 }
 """Every named scenario. `exp2` is the paper's Gazebo trial, `hw-*` its hardware trials
-(start near (0, 0), goal (3, 0); a 0.40 m disturbance at t = 30 s; two poles on the way; robot 3
-detached at t = 40 s during avoidance), `open` has no obstacles, `random` draws a layout per reset.
+(start near (0, 0), goal (3, 0), planner N = 10; a 0.40 m disturbance at t = 30 s; two poles on
+the way; robot 3 detached at t = 40 s during avoidance), `open` has no obstacles, `random`
+draws a layout per reset.
 """
 
 
@@ -115,34 +117,3 @@ def sample_layout(
         if corridor_exists(start[:2], goal[:2], obstacles, margin, layout.area):
             return start, goal, obstacles
     raise RuntimeError(f"no feasible random layout found in {max_tries} draws; widen the area")
-
-
-def corridor_exists(
-    start_xy: np.ndarray, goal_xy: np.ndarray, obstacles: np.ndarray, radius: float,
-    area: tuple[float, float, float, float], cell: float = 0.1,
-) -> bool:
-    """Breadth-first search on a grid: can a disc of `radius` [m] go from start to goal?"""
-    x0, y0, x1, y1 = area
-    xs = np.arange(x0, x1 + cell, cell)
-    ys = np.arange(y0, y1 + cell, cell)
-    gx, gy = np.meshgrid(xs, ys, indexing="ij")
-    free = np.ones(gx.shape, dtype=bool)
-    for ox, oy, r in obstacles:
-        free &= np.hypot(gx - ox, gy - oy) > r + radius
-    src = (int(round((start_xy[0] - x0) / cell)), int(round((start_xy[1] - y0) / cell)))
-    dst = (int(round((goal_xy[0] - x0) / cell)), int(round((goal_xy[1] - y0) / cell)))
-    seen = np.zeros_like(free)
-    frontier = [src]
-    seen[src] = True
-    while frontier:
-        nxt = []
-        for i, j in frontier:
-            if (i, j) == dst:
-                return True
-            for a, b in ((i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1)):
-                if 0 <= a < free.shape[0] and 0 <= b < free.shape[1] and free[a, b] \
-                        and not seen[a, b]:
-                    seen[a, b] = True
-                    nxt.append((a, b))
-        frontier = nxt
-    return False

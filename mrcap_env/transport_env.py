@@ -23,12 +23,13 @@ def check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
     """Return `action` as float64 of `shape`, or raise ValueError saying what is wrong."""
     array = np.asarray(action)
     if array.dtype.kind not in "biuf":
-        raise ValueError(f"action must be numeric, got dtype {array.dtype}")
+        raise ValueError(f"action must be a real numeric array, got dtype {array.dtype}")
     if array.shape != shape:
         raise ValueError(f"action must have shape {shape}, got {array.shape}")
     array = array.astype(np.float64)
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"action contains NaN or inf at indices {np.argwhere(~np.isfinite(array)).ravel().tolist()}")
+    if not np.isfinite(array).all():
+        bad = np.flatnonzero(~np.isfinite(array)).tolist()
+        raise ValueError(f"action contains NaN or inf at indices {bad}")
     return array
 
 
@@ -105,10 +106,9 @@ class TransportEnv(gym.Env):
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         size = 2 * n if action_mode == "wheels" else 3
         self.action_space = spaces.Box(-1.0, 1.0, (size,), np.float32)
-        robot = self.scenario.robot
-        arm = float(np.linalg.norm(self.scenario.formation_offsets, axis=1).max())
-        self.twist_scale = np.array([robot.max_speed, robot.max_speed,
-                                     robot.max_speed / max(arm, robot.track / 2)])
+        self.twist_scale = self.scenario.twist_limits
+        self._weights = tuple(getattr(self.scenario.reward, k) for k in REWARD_TERMS)
+        self._offsets = self.scenario.formation_offsets
         self.world: World | None = None
         self.planned_path: np.ndarray | None = None
         self._renderer = None
@@ -135,7 +135,8 @@ class TransportEnv(gym.Env):
         self._distance = self._distance_to_goal(self._state)
         self._steps = 0
         obs = self._observe()
-        info = self._info(self._state, dict.fromkeys(REWARD_TERMS, 0.0), 0, False)
+        info = self._info(self._state, dict.fromkeys(REWARD_TERMS, 0.0), 0, False,
+                          self._distance)
         if self.render_mode == "human":
             self.render()
         return obs, info
@@ -145,32 +146,35 @@ class TransportEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         action = check_action(action, self.action_space.shape)
         clipped = int(np.count_nonzero(np.abs(action) > 1.0))
-        action = np.clip(action, -1.0, 1.0)
+        if clipped:
+            action = np.clip(action, -1.0, 1.0)
         wheels = self.wheel_commands(action)
         self.world.step(wheels)
         self._steps += 1
         state = self.world.state()
         self._state = state
+        sc = self.scenario
         distance = self._distance_to_goal(state)
-        speed = float(np.hypot(*state.payload_twist[:2]))
-        success = distance <= self.scenario.goal_tolerance and speed <= self.scenario.settle_speed
+        speed = float(np.hypot(state.payload_twist[0], state.payload_twist[1]))
+        success = distance <= sc.goal_tolerance and speed <= sc.settle_speed
         live = state.robot_alive
+        all_alive = live.all()
+        driven = wheels if all_alive else wheels[live]
         terms = {
             "progress": self._distance - distance,
             "collision": float(state.contact),
             "joint_stress": float(state.joint_force.max(initial=0.0)),
-            "effort": float(np.sum((wheels[live] / self.scenario.robot.max_wheel_speed) ** 2)),
+            "effort": float(np.sum((driven / sc.robot.max_wheel_speed) ** 2)),
             "success": float(success),
         }
         self._distance = distance
-        weights = self.scenario.reward
-        reward = float(sum(getattr(weights, k) * v for k, v in terms.items()))
-        terminated = bool(success or not live.any())
-        truncated = bool(not terminated and state.time >= self.scenario.time_limit - 1e-9)
+        reward = float(sum(w * v for w, v in zip(self._weights, terms.values(), strict=True)))
+        terminated = bool(success or not (all_alive or live.any()))
+        truncated = bool(not terminated and state.time >= sc.time_limit - 1e-9)
         if self.render_mode == "human":
             self.render()
-        return self._observe(), reward, terminated, truncated, self._info(
-            state, terms, clipped, success)
+        info = self._info(state, terms, clipped, success, distance)
+        return self._observe(), reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -204,30 +208,30 @@ class TransportEnv(gym.Env):
             return action.reshape(-1, 2) * robot.max_wheel_speed
         twist = action * self.twist_scale
         pose = self._state.payload_pose
-        velocities = kinematics.attachment_velocities(pose[2], twist,
-                                                      self.scenario.formation_offsets)
+        velocities = kinematics.attachment_velocities(pose[2], twist, self._offsets)
         headings = np.nan_to_num(self._state.robot_poses[:, 2])
         return kinematics.track_point_velocity(headings, velocities, twist[2],
                                                robot.wheel_radius, robot.track,
                                                robot.max_wheel_speed)
 
     def _distance_to_goal(self, state: WorldState) -> float:
-        return float(np.hypot(*(self.goal[:2] - state.payload_pose[:2])))
+        pose = state.payload_pose
+        return float(np.hypot(self.goal[0] - pose[0], self.goal[1] - pose[1]))
 
     def _observe(self) -> np.ndarray:
         return self.layout.build(self._state, self.start, self.goal, self.obstacles,
                                  self.scenario.robot.max_wheel_speed, self.scenario.time_limit)
 
     def _info(self, state: WorldState, terms: dict[str, float], clipped: int,
-              success: bool) -> dict[str, Any]:
+              success: bool, distance: float) -> dict[str, Any]:
         return {
             "reward_terms": terms,
             "is_success": bool(success),
             "time": state.time,
-            "distance_to_goal": self._distance_to_goal(state),
+            "distance_to_goal": distance,
             "clearance": state.clearance,
             "contact": state.contact,
-            "max_joint_force": float(state.joint_force.max(initial=0.0)),
+            "max_joint_force": terms["joint_stress"],
             "max_lateral_slip": float(np.abs(state.lateral_speed).max(initial=0.0)),
             "alive": state.robot_alive.copy(),
             "clipped": clipped,

@@ -5,7 +5,7 @@ U_{k..N-1} (2-vectors, m and m/s); the current position C_k is a constant. Facto
 
 | factor | on | residual | σ |
 |---|---|---|---|
-| state prior | C_j, j = k+1..N-1 | C_j - m_j, m_j = previous plan (avoidance on) or reference | sigma_state |
+| state prior | C_j, j = k+1..N-1 | C_j - m_j (m_j: previous plan or r_j) | sigma_state |
 | control prior | U_j, j = k..N-1 | U_j - u_ref,j | sigma_control |
 | motion | (C_j, U_j, C_{j+1}) | C_j + T U_j - C_{j+1} (Eq. 3) | sigma_motion |
 | terminal anchor | C_N | C_N - r_N | sigma_anchor |
@@ -207,7 +207,7 @@ class PlanResult:
 
     Attributes:
         poses_xy: Plan (N+1, 2), m: reference below k, the current position at k, optimised after.
-        controls_xy: Velocities (N, 2), m/s: u_ref below k, optimised from k on; ``[k]`` is executed.
+        controls_xy: Velocities (N, 2), m/s: u_ref below k, optimised from k on; ``[k]`` is run.
         status: ``"ok"``, ``"early_exit"`` (E(x0) <= error_tol: initial values returned),
             ``"not_converged"`` (iteration cap or λ bound reached) or ``"failed"`` (GTSAM raised or
             returned non-finite values; the previous plan and u_ref are returned).
@@ -233,6 +233,23 @@ class CentroidPlanner:
         self.params = params or FactorGraphParams()
         self.noise = NoiseModels.from_params(self.params)
         self.lm_params = lm_params(self.params)
+        N, T, eye = self.params.N, self.params.Ts, np.eye(2)
+        # Linearisation point of the linear factors: local coordinates are then plain values.
+        self._zeros = gtsam.Values()
+        for j in range(N + 1):
+            self._zeros.insert(key("c", j), np.zeros(2))
+            self._zeros.insert(key("u", j), np.zeros(2))
+        # Motion factors between two free states never change: build them once (index j).
+        self._motion = [
+            gtsam.LinearContainerFactor(
+                gtsam.JacobianFactor(
+                    key("c", j), eye, key("u", j), T * eye, key("c", j + 1), -eye, np.zeros(2),
+                    self.noise.motion,
+                ),
+                self._zeros,
+            )
+            for j in range(N)
+        ]  # fmt: skip
 
     def build_graph(
         self,
@@ -249,10 +266,6 @@ class CentroidPlanner:
         p, noise, N, T = self.params, self.noise, self.params.N, self.params.Ts
         current = np.asarray(current_xy, dtype=float)[:2]
         graph = gtsam.NonlinearFactorGraph()
-        zeros = gtsam.Values()
-        for j in range(k, N + 1):
-            zeros.insert(key("c", j), np.zeros(2))
-            zeros.insert(key("u", j), np.zeros(2))
 
         # 1a. State priors on C_{k+1..N-1}: the previous plan gives the path a memory (spec §7.1).
         means = previous_plan_xy if p.obstacle_avoidance else reference_xy
@@ -263,14 +276,12 @@ class CentroidPlanner:
             graph.add(gtsam.PriorFactorVector(key("u", j), u_ref_xy[j], noise.control))
         # 1c. Motion model C_j + T U_j - C_{j+1} = 0 (Eq. 3); C_k is a constant, moved into b.
         eye = np.eye(2)
-        jf = gtsam.JacobianFactor(key("u", k), T * eye, key("c", k + 1), -eye, -current, noise.motion)
-        graph.add(gtsam.LinearContainerFactor(jf, zeros))
+        jf = gtsam.JacobianFactor(
+            key("u", k), T * eye, key("c", k + 1), -eye, -current, noise.motion
+        )
+        graph.add(gtsam.LinearContainerFactor(jf, self._zeros))
         for j in range(k + 1, N):
-            jf = gtsam.JacobianFactor(
-                key("c", j), eye, key("u", j), T * eye, key("c", j + 1), -eye, np.zeros(2),
-                noise.motion,
-            )  # fmt: skip
-            graph.add(gtsam.LinearContainerFactor(jf, zeros))
+            graph.add(self._motion[j])
         # 1d. Terminal anchor of C_N at the goal r_N.
         graph.add(gtsam.PriorFactorVector(key("c", N), reference_xy[N], noise.anchor))
         # 1e. One vectorised hinge factor per obstacle over the states it is gated on.
@@ -342,8 +353,8 @@ class CentroidPlanner:
             )
             # 3. Optimise.
             optimizer = gtsam.LevenbergMarquardtOptimizer(graph, initial, self.lm_params)
+            initial_error = optimizer.error()
             result = optimizer.optimize()
-            initial_error = graph.error(initial)
             final_error = optimizer.error()
             # 4. Read out.
             poses = reference.copy()

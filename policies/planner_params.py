@@ -16,7 +16,7 @@ ObstacleGating = Literal["reference", "symmetric"]
 LinearSolver = Literal[
     "MULTIFRONTAL_CHOLESKY", "MULTIFRONTAL_QR", "SEQUENTIAL_CHOLESKY", "SEQUENTIAL_QR"
 ]
-Ordering = Literal["COLAMD", "METIS", "NATURAL"]
+Ordering = Literal["COLAMD", "METIS"]
 
 _SIGMA_FIELDS = {
     "sigma_state": 3,
@@ -96,9 +96,7 @@ class FactorGraphParams:
         if not isinstance(self.N, int) or isinstance(self.N, bool) or self.N < 1:
             raise ValueError(f"N must be a positive int, got {self.N!r}")
         if not isinstance(self.max_iterations, int) or self.max_iterations < 1:
-            raise ValueError(
-                f"max_iterations must be a positive int, got {self.max_iterations!r}"
-            )
+            raise ValueError(f"max_iterations must be a positive int, got {self.max_iterations!r}")
         for name, size in _SIGMA_FIELDS.items():
             value = getattr(self, name)
             if len(value) != size or not all(_is_positive(v) for v in value):

@@ -22,9 +22,29 @@ from policies.staged_motion import (
     formation_offsets,
     place_robots,
     staged_step,
+    wrap_2pi,
 )
 
 FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class KinematicScenario:
+    """Start pose (x, y in m, θ in rad), goal position (m) and point obstacles (M, 2) (m)."""
+
+    start: tuple[float, float, float]
+    goal: tuple[float, float]
+    obstacles: tuple[tuple[float, float], ...] = ()
+
+
+EXP1 = KinematicScenario(
+    start=(-2.0, 0.0, 0.0),
+    goal=(7.0, 0.0),
+    obstacles=((1.0, 0.4), (2.0, -0.4), (3.0, -0.6), (4.0, 0.7), (5.0, 0.4)),
+)
+"""The paper's Exp 1 (Table I, Fig. 4)."""
+EXP2 = KinematicScenario(start=(0.0, 0.0, 0.0), goal=(5.0, 3.0))
+"""The paper's Exp 2 (Table III), without obstacles."""
 
 
 @dataclass(frozen=True)
@@ -50,7 +70,7 @@ class KinematicResult:
         lm_iterations: Successful LM iterations per step (N,).
         statuses: Planner status per step.
         solve_times_s: Planner wall time per step (N,), s.
-        formation_rotations: Steps at which the payload turned (\\|Δ_c\\| > threshold).
+        formation_rotations: Steps at which the payload turned (|Δ_c| > threshold).
         loop_time_s: Wall time of the whole k-loop (graph build, LM, commands, motion), s.
     """
 
@@ -80,7 +100,7 @@ def simulate(
     """Run the MR.CAP loop in pure kinematic simulation.
 
     Args:
-        start: Start pose (3,) (x, y in m, θ in rad); every reference heading is θ_start.
+        start: Start pose (3,) (x, y in m, θ in rad; 0 if omitted); every reference heading is θ.
         goal: Goal pose (2,) or (3,); its heading is ignored, as in the code.
         obstacles: (M, 2) points or (M, 3) discs (x, y, ρ), m; None for none.
         formation: Rows (R_i (m), ψ_i (rad)) of robot i about the centroid, (I, 2).
@@ -93,7 +113,9 @@ def simulate(
     if disturbance is not None and not isinstance(disturbance, Disturbance):
         disturbance = Disturbance(*disturbance)
     N, T = params.N, params.Ts
-    start_pose = np.asarray(start, dtype=float)
+    start_pose = np.zeros(3)
+    start_pose[: len(start)] = np.asarray(start, dtype=float)
+    start_pose[2] = wrap_2pi(start_pose[2])
     obstacle_array = as_obstacles(obstacles)
     offsets = formation_offsets(formation)
     planner = CentroidPlanner(params)
@@ -113,9 +135,7 @@ def simulate(
 
     loop_start = time.perf_counter()
     for k in range(N):
-        result = planner.plan(
-            k, centroids[k, :2], previous_plan, reference, u_ref, obstacle_array
-        )
+        result = planner.plan(k, centroids[k, :2], previous_plan, reference, u_ref, obstacle_array)
         step = staged_step(robots[k], centroids[k], result.controls_xy[k], T, drive)
         poses = step.poses
         if disturbance is not None and disturbance.step == k:

@@ -4,7 +4,7 @@ Each step has two phases, each a pivot and a move, every part lasting T seconds:
 
 | part | who | motion |
 |---|---|---|
-| A: pivot | every robot, only if the payload turn \\|Δ_c\\| > threshold | in place, to the tangent α_i ± π/2 |
+| A: pivot | all robots, if the payload turn Δ_c exceeds the threshold | in place, to α_i ± π/2 |
 | A: arc | every robot, same condition | circle of radius R_i about the centroid, angle Δ_c |
 | B: pivot | every robot | in place, to the travel direction φ = atan2(u_y, u_x) |
 | B: drive | every robot | straight, v = ‖u‖, so the centroid moves by exactly T·u |
@@ -41,7 +41,7 @@ class DriveParams:
     track: float = 0.287
     """Distance L between the wheels (m)."""
     rotation_threshold: float = 0.17453
-    """Payload turns only when \\|Δ_c\\| exceeds this (rad; 10°)."""
+    """Payload turns only when |Δ_c| exceeds this (rad; 10°)."""
 
     def __post_init__(self) -> None:
         for name in ("wheel_radius", "track"):
@@ -58,7 +58,7 @@ class StagedStep(NamedTuple):
     Attributes:
         poses: Robot poses (I, 3) after the step: x, y (m), heading in [0, 2π) (rad).
         wheel_speeds: Per part of :data:`PHASES`, (I, 2) wheel speeds (u_L, u_R), rad/s.
-        rotated: Whether the formation turned (phase A ran), i.e. \\|Δ_c\\| > threshold.
+        rotated: Whether the formation turned (phase A ran), i.e. |Δ_c| > threshold.
     """
 
     poses: FloatArray
@@ -91,7 +91,7 @@ def advance(
 
     Returns:
         New poses (I, 3), headings in [0, 2π). Per robot: a straight line if
-        \\|u_L - u_R\\| < 1e-5, an in-place pivot if \\|u_L + u_R\\| < 1e-5, else a circular arc.
+        |u_L - u_R| < 1e-5, an in-place pivot if |u_L + u_R| < 1e-5, else a circular arc.
     """
     r, L = drive.wheel_radius, drive.track
     u_left, u_right = wheel_speeds[:, 0], wheel_speeds[:, 1]
@@ -160,7 +160,7 @@ def staged_step(
     Returns:
         The robot poses after the step, the wheel speeds of each part and whether the formation
         turned. The formation stays rigid; the centroid moves by T·u and turns by Δ_c only when
-        \\|Δ_c\\| > threshold, where Δ_c is the shortest turn from θ_c to φ.
+        |Δ_c| > threshold, where Δ_c is the shortest turn from θ_c to φ.
     """
     drive = drive or DriveParams()
     poses = np.array(robot_poses, dtype=float).reshape(-1, 3)

@@ -1,0 +1,145 @@
+"""Time the MR.CAP centroid planner per replanning step and per pure-simulation episode.
+
+For N = 20, 50, 100, 200 steps (Ts = 160 s / N, so the run always lasts 160 s) three cases:
+
+* ``exp1``: the paper's Exp 1 obstacles; the episode is the whole N-step loop (spec §5.4:
+  graph build, LM, command computation, motion).
+* ``no obstacles``: the same start and goal without obstacles (every step exits early, E = 0).
+* ``no obstacle factors``: the exp1 sub-problems (same k, current position, previous plan) replayed
+  on the same graph without its obstacle factors: the C++-only floor (priors and motion model).
+  Its "episode" is the sum of its step times (planner only).
+
+Usage: ``python benchmarks/bench_planner.py [--repeats 5] [--robots 4]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+
+import numpy as np
+from tqdm import tqdm
+
+from policies.factor_graph import CentroidPlanner
+from policies.planner_params import FactorGraphParams
+from policies.pure_simulation import EXP1, KinematicResult, simulate, square_formation
+
+HORIZONS = (20, 50, 100, 200)
+TOTAL_TIME = 160.0  # s; N = 20 with the code's Ts = 8 s
+
+
+@dataclass(frozen=True)
+class Row:
+    """One line of the table: times in ms."""
+
+    N: int
+    case: str
+    step_median: float
+    step_p95: float
+    lm_iterations: float
+    episode_median: float
+    clearance: float
+
+
+def replay_without_obstacle_factors(
+    result: KinematicResult, params: FactorGraphParams
+) -> tuple[list[float], int]:
+    """Re-solve every sub-problem of an obstacle run on the graph without obstacle factors."""
+    planner = CentroidPlanner(params)
+    times, iterations = [], 0
+    previous_plan = result.reference_xy
+    for k in range(params.N):
+        step = planner.plan(
+            k,
+            result.centroid_poses[k, :2],
+            previous_plan,
+            result.reference_xy,
+            result.u_ref_xy,
+            no_obstacle=True,
+        )
+        times.append(step.solve_time_s)
+        iterations += step.iterations
+        previous_plan = result.plans_xy[k]
+    return times, iterations
+
+
+def min_clearance(result: KinematicResult, obstacles: np.ndarray) -> float:
+    if len(obstacles) == 0:
+        return float("nan")
+    gaps = result.centroid_poses[:, None, :2] - obstacles[None]
+    return float(np.linalg.norm(gaps, axis=-1).min())
+
+
+def bench_horizon(N: int, repeats: int, robots: int, progress: tqdm) -> list[Row]:
+    params = FactorGraphParams(N=N, Ts=TOTAL_TIME / N)
+    formation = square_formation(robots)
+    obstacles = np.asarray(EXP1.obstacles)
+    samples: dict[str, dict[str, list[float]]] = {
+        case: {"steps": [], "episodes": [], "iterations": [], "clearance": []}
+        for case in ("exp1", "no obstacles", "no obstacle factors")
+    }
+    for _ in range(repeats):
+        for case, obs in (("exp1", obstacles), ("no obstacles", np.zeros((0, 2)))):
+            result = simulate(EXP1.start, EXP1.goal, obs, formation, params)
+            record = samples[case]
+            record["steps"] += list(result.solve_times_s)
+            record["episodes"].append(result.loop_time_s)
+            record["iterations"].append(float(result.lm_iterations.sum()))
+            record["clearance"].append(min_clearance(result, obs))
+            if case == "exp1":
+                times, iterations = replay_without_obstacle_factors(result, params)
+                floor = samples["no obstacle factors"]
+                floor["steps"] += times
+                floor["episodes"].append(sum(times))
+                floor["iterations"].append(float(iterations))
+                floor["clearance"].append(float("nan"))
+        progress.update(1)
+    return [
+        Row(
+            N=N,
+            case=case,
+            step_median=1e3 * float(np.median(record["steps"])),
+            step_p95=1e3 * float(np.percentile(record["steps"], 95)),
+            lm_iterations=float(np.median(record["iterations"])),
+            episode_median=1e3 * float(np.median(record["episodes"])),
+            clearance=float(np.median(record["clearance"])),
+        )
+        for case, record in samples.items()
+    ]
+
+
+def print_table(rows: list[Row], robots: int) -> None:
+    header = (
+        f"{'N':>4}  {'Ts (s)':>6}  {'case':<20} {'step median':>11} {'step p95':>9} "
+        f"{'LM iters':>8} {'episode':>9} {'clearance':>9}"
+    )
+    print(f"\nMR.CAP planner, pure kinematic simulation, {robots} robots (times in ms)")
+    print(header)
+    print("-" * len(header))
+    for row in rows:
+        clearance = "-" if np.isnan(row.clearance) else f"{row.clearance:.3f} m"
+        print(
+            f"{row.N:>4}  {TOTAL_TIME / row.N:>6.2f}  {row.case:<20} {row.step_median:>11.3f} "
+            f"{row.step_p95:>9.3f} {row.lm_iterations:>8.0f} {row.episode_median:>9.2f} "
+            f"{clearance:>9}"
+        )
+    print("LM iters: total per episode. 'no obstacle factors' episode = sum of its step times.")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5, help="episodes per case and N")
+    parser.add_argument("--robots", type=int, default=4, help="robots in the formation")
+    parser.add_argument("--horizons", type=int, nargs="+", default=list(HORIZONS))
+    args = parser.parse_args()
+    # One untimed warm-up episode, so imports and first-call costs stay out of the numbers.
+    simulate(EXP1.start, EXP1.goal, EXP1.obstacles, square_formation(args.robots))
+    rows: list[Row] = []
+    with tqdm(total=args.repeats * len(args.horizons), desc="repeats x N") as progress:
+        for N in args.horizons:
+            rows += bench_horizon(N, args.repeats, args.robots, progress)
+    print_table(rows, args.robots)
+
+
+if __name__ == "__main__":
+    main()

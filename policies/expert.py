@@ -1,0 +1,382 @@
+"""The MR.CAP factor-graph expert as a closed-loop policy on `mrcap/Transport-v0`.
+
+It sees what a learner sees: the observation (decoded by the env's `ObservationLayout`) and the
+scenario config (formation, robot model, planner overrides). Positions are taken in a frame
+centred on the goal with the world's axes, so nothing absolute is needed.
+
+Two modes share one planner (`CentroidPlanner`, re-solved from the measured centroid at every
+plan step of duration Ts, shrinking horizon to the terminal step N):
+
+* ``"paper"``: the paper's staged motion with feedback, as the authors' ROS mode runs it:
+  pivot to the tangent and arc about the centroid when the heading error exceeds 10 deg,
+  pivot to the travel direction (until aligned within 0.03 rad), then drive straight until the
+  centroid reaches the next planned pose.
+* ``"continuous"``: every robot tracks its attachment point's velocity under the planned payload
+  twist at once (feedforward plus position feedback toward the plan), with no stop-and-pivot;
+  the payload keeps its start heading.
+
+After step N both modes correct toward the goal until the env reports success.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from mrcap_env import kinematics
+from mrcap_env.config import Scenario
+from mrcap_env.corridor import grid_path, resample
+from mrcap_env.observation import ObservationLayout
+from mrcap_env.presets import make_scenario
+from policies.factor_graph import CentroidPlanner, PlanResult, straight_reference
+from policies.planner_params import FactorGraphParams
+
+Mode = Literal["paper", "continuous"]
+Reference = Literal["straight", "corridor"]
+ROTATION_THRESHOLD = np.deg2rad(10.0)
+"""Payload heading error above which the formation is rotated first [rad] (spec §1.5)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class ControllerGains:
+    """Feedback of the closed-loop expert."""
+
+    pivot_tolerance: float = 0.03
+    """Robots count as aligned within this heading error [rad] (the authors' ROS value)."""
+    arc_tolerance: float = 0.02
+    """The payload rotation phase ends within this heading error [rad]."""
+    position_tolerance: float = 0.005
+    """A translation ends within this distance of its target [m]."""
+    position_gain: float = 0.5
+    """Payload position feedback [1/s]."""
+    heading_gain: float = 2.0
+    """Payload heading feedback [1/s]."""
+    phase_timeout: float = 30.0
+    """A pivot or arc that takes longer is abandoned (and counted) [s]."""
+    min_speed: float = 0.02
+    """Slowest translation speed, so a tiny planned step still finishes [m/s]."""
+    min_rotation_step: float = 0.05
+    """Shorter moves never rotate the formation (their direction is mostly noise) [m]."""
+
+
+def planner_params(scenario: Scenario, **overrides: Any) -> FactorGraphParams:
+    """Planner parameters for a scenario.
+
+    The code's defaults, except: the team's system radius (safety radius half of it, the
+    paper's 0.25 / 0.5 ratio) and obstacle gating that does not depend on the direction of
+    travel (spec §7.2); then the scenario's own overrides.
+    """
+    system = scenario.planner_system_radius
+    values: dict[str, Any] = {
+        "system_radius": system,
+        "safety_radius": 0.5 * system,
+        "obstacle_gating": "symmetric",
+    }
+    values.update(scenario.planner)
+    values.update(overrides)
+    return FactorGraphParams(**values)
+
+
+@dataclass
+class _Episode:
+    """What the expert remembers within an episode."""
+
+    reference: np.ndarray
+    u_ref: np.ndarray
+    plan: np.ndarray
+    k: int = 0
+    phase: str = "plan"
+    phase_time: float = 0.0
+    target: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    heading_target: float = 0.0
+    robot_targets: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    step_start_time: float = 0.0
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    direction: float = 0.0
+    start_heading: float = 0.0
+
+
+class FactorGraphExpert:
+    """MR.CAP planner + robot controller: `expert(obs) -> action` for `mrcap/Transport-v0`.
+
+    Args:
+        scenario: Preset name or `Scenario` the env runs (its geometry and planner overrides).
+        mode: ``"paper"`` (staged pivot / arc / translate) or ``"continuous"``.
+        reference: ``"straight"`` (the paper's initial path, start to goal) or ``"corridor"``
+            (beyond the paper: a grid search for a corridor that fits the team's system radius
+            seeds the reference, so the local optimiser does not get caught between
+            obstacles; falls back to the straight line if there is none).
+        action_mode: The env's action mode, ``"wheels"`` or ``"twist"`` (continuous only).
+        params: Planner parameters; default `planner_params(scenario)`.
+        gains: Feedback gains.
+
+    After each call `last_info` holds the latest solver status, iterations, cost and solve
+    time; `stats` counts solver statuses and abandoned phases over the episode.
+    """
+
+    def __init__(
+        self,
+        scenario: str | Scenario = "exp1",
+        *,
+        mode: Mode = "paper",
+        reference: Reference = "straight",
+        action_mode: str = "wheels",
+        params: FactorGraphParams | None = None,
+        gains: ControllerGains | None = None,
+    ) -> None:
+        self.scenario = make_scenario(scenario) if isinstance(scenario, str) else scenario
+        if mode not in ("paper", "continuous"):
+            raise ValueError(f"mode={mode!r}: must be 'paper' or 'continuous'")
+        if action_mode not in ("wheels", "twist"):
+            raise ValueError(f"action_mode={action_mode!r}: must be 'wheels' or 'twist'")
+        if mode == "paper" and action_mode == "twist":
+            raise ValueError(
+                "mode='paper' pivots robots in place, which needs action_mode='wheels'"
+            )
+        if reference not in ("straight", "corridor"):
+            raise ValueError(f"reference={reference!r}: must be 'straight' or 'corridor'")
+        self.mode = mode
+        self.reference = reference
+        self.action_mode = action_mode
+        self.params = params or planner_params(self.scenario)
+        self.gains = gains or ControllerGains()
+        self.planner = CentroidPlanner(self.params)
+        self.layout = ObservationLayout(self.scenario.n_robots, self.scenario.n_obstacle_obs)
+        self.dt = self.scenario.control_period
+        self.last_info: dict[str, Any] = {}
+        self.reset()
+
+    def reset(self, seed: int | None = None) -> None:
+        """Forget the episode (the expert itself is deterministic; `seed` is accepted for API
+        symmetry)."""
+        self._episode: _Episode | None = None
+        self.last_plan: np.ndarray | None = None
+        self.stats = {
+            "plans": 0,
+            "failed": 0,
+            "not_converged": 0,
+            "timeouts": 0,
+            "solve_time_s": 0.0,
+        }
+        self.last_info = {}
+
+    # Policy -------------------------------------------------------------------------------------
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """Normalised action for the env's action mode."""
+        view = self._view(obs)
+        if self._episode is None:
+            self._start_episode(view)
+        wheels, twist = self._control(view)
+        if self.action_mode == "twist":
+            limits = self.scenario.twist_limits
+            return np.clip(twist / limits, -1.0, 1.0).astype(np.float32)
+        limit = self.scenario.robot.max_wheel_speed
+        return np.clip(wheels / limit, -1.0, 1.0).reshape(-1).astype(np.float32)
+
+    def _view(self, obs: np.ndarray) -> dict[str, np.ndarray]:
+        d = self.layout.decode(np.asarray(obs, dtype=np.float64))
+        heading = float(np.arctan2(d["payload_heading"][1], d["payload_heading"][0]))
+        position = -d["payload_to_goal"]
+        obstacles = d["obstacles"]
+        present = obstacles[:, 3] > 0.5
+        return {
+            "position": position,
+            "heading": heading,
+            "twist": d["payload_twist"],
+            "start": -d["start_to_goal"],
+            "robot_offset": d["robot_offset"],
+            "robot_heading": np.arctan2(d["robot_heading"][:, 1], d["robot_heading"][:, 0]),
+            "alive": d["robot_alive"] > 0.5,
+            "obstacles": np.column_stack(
+                [position + obstacles[present, :2], obstacles[present, 2]]
+            ),
+        }
+
+    def _start_episode(self, view: dict[str, np.ndarray]) -> None:
+        reference, u_ref = straight_reference(
+            view["start"], np.zeros(2), self.params.N, self.params.Ts
+        )
+        self._episode = _Episode(
+            reference=reference, u_ref=u_ref, plan=reference.copy(), start_heading=view["heading"]
+        )
+
+    def _corridor(self, view: dict[str, np.ndarray]) -> np.ndarray | None:
+        points = np.vstack([view["start"], np.zeros(2), view["obstacles"][:, :2]])
+        margin = self.params.system_radius + 2.0
+        area = (*(points.min(axis=0) - margin), *(points.max(axis=0) + margin))
+        return grid_path(view["start"], np.zeros(2), view["obstacles"],
+                         self.params.system_radius, area)
+
+    # Planning -----------------------------------------------------------------------------------
+
+    def _replan(self, view: dict[str, np.ndarray]) -> PlanResult:
+        ep = self._episode
+        result = self.planner.plan(
+            ep.k, view["position"], ep.plan, ep.reference, ep.u_ref, view["obstacles"]
+        )
+        self.stats["plans"] += 1
+        self.stats["solve_time_s"] += result.solve_time_s
+        if result.status in ("failed", "not_converged"):
+            self.stats[result.status] += 1
+        if result.status != "failed":
+            ep.plan = result.poses_xy
+        self.last_plan = ep.plan[ep.k :]
+        self.last_info = {
+            "status": result.status,
+            "iterations": result.iterations,
+            "cost": result.final_error,
+            "solve_time_s": result.solve_time_s,
+            "k": ep.k,
+        }
+        return result
+
+    # Control ------------------------------------------------------------------------------------
+
+    def _control(self, view: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        ep = self._episode
+        if self.mode == "continuous":
+            twist = self._continuous_twist(view)
+            return self._twist_to_wheels(view, twist), twist
+        for _ in range(6):  # phases that finish at once fall through to the next
+            wheels = self._paper_phase(view)
+            if wheels is not None:
+                ep.phase_time += self.dt
+                return wheels, np.zeros(3)
+        return np.zeros((self.scenario.n_robots, 2)), np.zeros(3)
+
+    def _continuous_twist(self, view: dict[str, np.ndarray]) -> np.ndarray:
+        ep = self._episode
+        g = self.gains
+        N, T = self.params.N, self.params.Ts
+        if ep.k < N and ep.phase == "plan":
+            result = self._replan(view)
+            ep.velocity = result.controls_xy[ep.k]
+            ep.step_start_time = 0.0
+            ep.phase = "track"
+        if ep.k < N:
+            alpha = min(ep.step_start_time / T, 1.0)
+            target = ep.plan[ep.k] + alpha * (ep.plan[ep.k + 1] - ep.plan[ep.k])
+            velocity = ep.velocity + g.position_gain * (target - view["position"])
+            ep.step_start_time += self.dt
+            if ep.step_start_time >= T - 1e-9:
+                ep.k += 1
+                ep.phase = "plan"
+        else:
+            velocity = self._approach_velocity(view, np.zeros(2))
+        yaw = g.heading_gain * kinematics.wrap_angle(ep.start_heading - view["heading"])
+        return np.array([velocity[0], velocity[1], float(yaw)])
+
+    def _approach_velocity(self, view: dict[str, np.ndarray], target: np.ndarray) -> np.ndarray:
+        """Proportional velocity toward a target, capped at the wheel speed limit [m/s]."""
+        error = target - view["position"]
+        velocity = self.gains.position_gain * 2.0 * error
+        speed = np.hypot(*velocity)
+        cap = 0.5 * self.scenario.robot.max_speed
+        return velocity * min(1.0, cap / max(speed, 1e-12))
+
+    def _twist_to_wheels(self, view: dict[str, np.ndarray], twist: np.ndarray) -> np.ndarray:
+        robot = self.scenario.robot
+        velocities = kinematics.attachment_velocities(
+            view["heading"], twist, self.scenario.formation_offsets
+        )
+        wheels = kinematics.track_point_velocity(
+            view["robot_heading"],
+            velocities,
+            twist[2],
+            robot.wheel_radius,
+            robot.track,
+            robot.max_wheel_speed,
+        )
+        wheels[~view["alive"]] = 0.0
+        return wheels
+
+    def _pivot(self, view: dict[str, np.ndarray], targets: np.ndarray) -> np.ndarray | None:
+        """Wheel speeds that turn robots to `targets`, or None once all alive robots are there."""
+        robot = self.scenario.robot
+        error = kinematics.wrap_angle(targets - view["robot_heading"])
+        aligned = np.abs(error[view["alive"]]).max(initial=0.0) < self.gains.pivot_tolerance
+        if aligned or self._timed_out():
+            return None
+        wheels = kinematics.pivot_wheels(
+            view["robot_heading"], targets, robot.wheel_radius, robot.track, robot.max_wheel_speed
+        )
+        wheels[~view["alive"]] = 0.0
+        return wheels
+
+    def _timed_out(self) -> bool:
+        if self._episode.phase_time > self.gains.phase_timeout:
+            self.stats["timeouts"] += 1
+            return True
+        return False
+
+    def _next(self, phase: str) -> None:
+        self._episode.phase = phase
+        self._episode.phase_time = 0.0
+
+    def _paper_phase(self, view: dict[str, np.ndarray]) -> np.ndarray | None:
+        """One control period of the staged motion; None when the phase just ended."""
+        ep = self._episode
+        g = self.gains
+        if ep.phase == "plan":
+            if ep.k < self.params.N:
+                result = self._replan(view)
+                ep.target = result.poses_xy[ep.k + 1].copy()
+            else:
+                ep.target = np.zeros(2)
+                if np.hypot(*view["position"]) <= 0.5 * self.scenario.goal_tolerance:
+                    self._next("hold")
+                    return None
+            travel = ep.target - view["position"]
+            direction = float(np.arctan2(travel[1], travel[0]))
+            turn = float(kinematics.wrap_angle(direction - view["heading"]))
+            ep.heading_target = view["heading"] + turn
+            bearings = np.arctan2(view["robot_offset"][:, 1], view["robot_offset"][:, 0])
+            ep.robot_targets = view["heading"] + bearings + np.sign(turn) * np.pi / 2
+            ep.direction = direction
+            rotate = abs(turn) > ROTATION_THRESHOLD and np.hypot(*travel) > g.min_rotation_step
+            self._next("pivot_tangent" if rotate else "pivot_travel")
+            return None
+        if ep.phase == "pivot_tangent":
+            wheels = self._pivot(view, ep.robot_targets)
+            if wheels is None:
+                self._next("arc")
+            return wheels
+        if ep.phase == "arc":
+            error = float(kinematics.wrap_angle(ep.heading_target - view["heading"]))
+            if abs(error) < g.arc_tolerance or self._timed_out():
+                self._next("pivot_travel")
+                return None
+            cap = max(abs(error), ROTATION_THRESHOLD) / self.params.Ts
+            yaw = float(np.clip(g.heading_gain * error, -cap, cap))
+            return self._twist_to_wheels(view, np.array([0.0, 0.0, yaw]))
+        if ep.phase == "pivot_travel":
+            wheels = self._pivot(view, np.full(self.scenario.n_robots, ep.direction))
+            if wheels is None:
+                self._next("translate")
+            return wheels
+        if ep.phase == "translate":
+            travel = ep.target - view["position"]
+            ahead = float(travel @ np.array([np.cos(ep.direction), np.sin(ep.direction)]))
+            if ahead < g.position_tolerance:
+                if ep.k < self.params.N:
+                    ep.k += 1
+                self._next("plan")
+                return None
+            nominal = (
+                np.hypot(*ep.u_ref[min(ep.k, self.params.N - 1)])
+                if ep.k < self.params.N
+                else g.min_speed
+            )
+            speed = float(
+                np.clip(g.position_gain * 2.0 * ahead, g.min_speed / 4, max(nominal, g.min_speed))
+            )
+            velocity = speed * travel / max(np.hypot(*travel), 1e-12)
+            return self._twist_to_wheels(view, np.array([velocity[0], velocity[1], 0.0]))
+        # hold: at the goal; replan if pushed away.
+        if np.hypot(*view["position"]) > self.scenario.goal_tolerance:
+            self._next("plan")
+            return None
+        return np.zeros((self.scenario.n_robots, 2))

@@ -1,0 +1,59 @@
+"""`--policy` names: a small registry from a spec string to a policy object.
+
+A policy has `reset(seed=None)`, `__call__(obs) -> action` and a `last_info` dict.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, Protocol
+
+import numpy as np
+
+from mrcap_env.config import Scenario
+
+
+class Policy(Protocol):
+    """What `mrcap evaluate` drives."""
+
+    last_info: dict[str, Any]
+
+    def reset(self, seed: int | None = None) -> None: ...
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray: ...
+
+
+Factory = Callable[[Scenario, str, str, str | None], Policy]
+_REGISTRY: dict[str, Factory] = {}
+
+
+def register(name: str) -> Callable[[Factory], Factory]:
+    """Decorator: make a factory available as `--policy NAME[:ARG]`."""
+
+    def add(factory: Factory) -> Factory:
+        _REGISTRY[name] = factory
+        return factory
+
+    return add
+
+
+def names() -> list[str]:
+    """Registered policy names."""
+    return sorted(_REGISTRY)
+
+
+def make_policy(
+    spec: str, scenario: Scenario, *, action_mode: str = "wheels", mode: str = "paper"
+) -> Policy:
+    """Build the policy `spec` ("fg", or "name:ARG" such as a checkpoint path)."""
+    name, _, arg = spec.partition(":")
+    if name not in _REGISTRY:
+        raise ValueError(f"unknown policy {name!r}; known: {names()}")
+    return _REGISTRY[name](scenario, action_mode, mode, arg or None)
+
+
+@register("fg")
+def _factor_graph(scenario: Scenario, action_mode: str, mode: str, arg: str | None) -> Policy:
+    from policies.expert import FactorGraphExpert
+
+    return FactorGraphExpert(scenario, mode=mode, action_mode=action_mode)

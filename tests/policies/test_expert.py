@@ -1,0 +1,107 @@
+"""The factor-graph expert in closed loop on the physics world."""
+
+import numpy as np
+import pytest
+
+from mrcap_env import PRESETS, make_scenario
+from mrcap_env.transport_env import TransportEnv
+from policies.expert import FactorGraphExpert, planner_params
+from training.rollout import run_episode
+
+CLOSED_LOOP = [name for name in PRESETS if name != "random"]
+
+
+@pytest.mark.parametrize("mode", ["paper", "continuous"])
+@pytest.mark.parametrize("name", CLOSED_LOOP)
+def test_expert_reaches_goal_without_contact(name: str, mode: str) -> None:
+    scenario = make_scenario(name)
+    env = TransportEnv(scenario)
+    episode = run_episode(env, FactorGraphExpert(scenario, mode=mode), seed=0)
+    m = episode.metrics
+    assert m["success"], m
+    assert m["distance_to_goal_m"] <= scenario.goal_tolerance
+    assert m["collisions"] == 0
+    assert m["solver_failures"] == 0
+
+
+def test_expert_recovers_from_disturbance() -> None:
+    scenario = make_scenario("hw-disturbance")
+    env = TransportEnv(scenario)
+    episode = run_episode(env, FactorGraphExpert(scenario, mode="paper"), seed=1)
+    trace = episode.trace
+    before = trace.centroid_xy[np.searchsorted(trace.times, 29.9)]
+    after = trace.centroid_xy[np.searchsorted(trace.times, 30.1)]
+    assert after[1] - before[1] == pytest.approx(0.40, abs=0.01)
+    assert episode.metrics["success"]
+
+
+def test_expert_finishes_after_robot_failure() -> None:
+    scenario = make_scenario("hw-failure")
+    env = TransportEnv(scenario)
+    episode = run_episode(env, FactorGraphExpert(scenario, mode="paper"), seed=0)
+    assert not episode.trace.alive[-1, 3] and episode.trace.alive[0, 3]
+    assert episode.metrics["success"]
+
+
+@pytest.mark.parametrize("heading", [0.7, np.pi, -2.0])
+def test_expert_works_for_any_start_heading_and_team_size(heading: float) -> None:
+    scenario = make_scenario("open", start=(0.0, 0.0, heading), goal=(-3.0, 2.0, 0.0),
+                             n_robots=6)
+    env = TransportEnv(scenario)
+    for mode in ("paper", "continuous"):
+        episode = run_episode(env, FactorGraphExpert(scenario, mode=mode), seed=0)
+        assert episode.metrics["success"], (mode, episode.metrics)
+
+
+@pytest.mark.parametrize("seed", [0, 2, 5])
+def test_expert_reaches_goal_on_random_layouts(seed: int) -> None:
+    # Cluttered random layouts can make the team graze a pole (see README, known limits):
+    # here only reaching the goal is asserted.
+    scenario = make_scenario("random")
+    env = TransportEnv(scenario)
+    expert = FactorGraphExpert(scenario, mode="continuous", reference="corridor")
+    episode = run_episode(env, expert, seed=seed)
+    assert episode.metrics["success"], episode.metrics
+
+
+def test_twist_action_mode_matches_env() -> None:
+    scenario = make_scenario("exp2")
+    env = TransportEnv(scenario, action_mode="twist")
+    expert = FactorGraphExpert(scenario, mode="continuous", action_mode="twist")
+    obs, _ = env.reset(seed=0)
+    action = expert(obs)
+    assert action.shape == env.action_space.shape and env.action_space.contains(action)
+    episode = run_episode(env, expert, seed=0)
+    assert episode.metrics["success"]
+
+
+def test_expert_is_deterministic() -> None:
+    scenario = make_scenario("hw-obstacles")
+    runs = [run_episode(TransportEnv(scenario), FactorGraphExpert(scenario), seed=3)
+            for _ in range(2)]
+    np.testing.assert_array_equal(runs[0].trace.centroid_xy, runs[1].trace.centroid_xy)
+
+
+def test_bad_arguments_raise() -> None:
+    with pytest.raises(ValueError, match="mode"):
+        FactorGraphExpert("open", mode="fast")
+    with pytest.raises(ValueError, match="wheels"):
+        FactorGraphExpert("open", mode="paper", action_mode="twist")
+    with pytest.raises(TypeError):
+        planner_params(make_scenario("open", planner={"not_a_field": 1}))
+
+
+def test_solver_failure_gives_safe_action_and_is_recorded(monkeypatch) -> None:
+    scenario = make_scenario("open")
+    env = TransportEnv(scenario)
+    expert = FactorGraphExpert(scenario, mode="continuous")
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("Indeterminant linear system")
+
+    monkeypatch.setattr("gtsam.LevenbergMarquardtOptimizer.optimize", broken)
+    obs, _ = env.reset(seed=0)
+    action = expert(obs)
+    assert np.all(np.isfinite(action)) and env.action_space.contains(action)
+    assert expert.last_info["status"] == "failed"
+    assert expert.stats["failed"] == 1
