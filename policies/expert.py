@@ -104,10 +104,10 @@ class FactorGraphExpert:
     Args:
         scenario: Preset name or `Scenario` the env runs (its geometry and planner overrides).
         mode: ``"paper"`` (staged pivot / arc / translate) or ``"continuous"``.
-        reference: ``"straight"`` (the paper's initial path, start to goal) or ``"corridor"``
-            (beyond the paper: a grid search for a corridor that fits the team's system radius
-            seeds the reference, so the local optimiser does not get caught between
-            obstacles; falls back to the straight line if there is none).
+        reference: ``"corridor"`` (default, beyond the paper: a grid search for a corridor
+            that fits the team's system radius seeds the reference, so the local optimiser is
+            not caught between obstacles; it is the straight line when that is free, and the
+            fallback when there is no corridor) or ``"straight"`` (the paper's initial path).
         action_mode: The env's action mode, ``"wheels"`` or ``"twist"`` (continuous only).
         params: Planner parameters; default `planner_params(scenario)`.
         gains: Feedback gains.
@@ -121,7 +121,7 @@ class FactorGraphExpert:
         scenario: str | Scenario = "exp1",
         *,
         mode: Mode = "paper",
-        reference: Reference = "straight",
+        reference: Reference = "corridor",
         action_mode: str = "wheels",
         params: FactorGraphParams | None = None,
         gains: ControllerGains | None = None,
@@ -196,9 +196,13 @@ class FactorGraphExpert:
         }
 
     def _start_episode(self, view: dict[str, np.ndarray]) -> None:
-        reference, u_ref = straight_reference(
-            view["start"], np.zeros(2), self.params.N, self.params.Ts
-        )
+        N, T = self.params.N, self.params.Ts
+        reference, u_ref = straight_reference(view["start"], np.zeros(2), N, T)
+        if self.reference == "corridor":
+            path = self._corridor(view)
+            if path is not None:
+                reference = resample(path, N + 1)
+                u_ref = np.diff(reference, axis=0) / T
         self._episode = _Episode(
             reference=reference, u_ref=u_ref, plan=reference.copy(), start_heading=view["heading"]
         )

@@ -23,7 +23,7 @@ class Policy(Protocol):
     def __call__(self, obs: np.ndarray) -> np.ndarray: ...
 
 
-Factory = Callable[[Scenario, str, str, str | None], Policy]
+Factory = Callable[..., Policy]
 _REGISTRY: dict[str, Factory] = {}
 
 
@@ -43,17 +43,23 @@ def names() -> list[str]:
 
 
 def make_policy(
-    spec: str, scenario: Scenario, *, action_mode: str = "wheels", mode: str = "paper"
+    spec: str, scenario: Scenario, *, action_mode: str = "wheels", mode: str = "paper",
+    **options: Any,
 ) -> Policy:
-    """Build the policy `spec` ("fg", or "name:ARG" such as a checkpoint path)."""
+    """Build the policy `spec` ("fg", or "name:ARG" such as a checkpoint path).
+
+    A factory takes (scenario, action_mode, mode, arg) and the keyword `options` it knows
+    (for example the expert's `reference`); it ignores the others.
+    """
     name, _, arg = spec.partition(":")
     if name not in _REGISTRY:
         raise ValueError(f"unknown policy {name!r}; known: {names()}")
-    return _REGISTRY[name](scenario, action_mode, mode, arg or None)
+    return _REGISTRY[name](scenario, action_mode, mode, arg or None, **options)
 
 
 @register("fg")
-def _factor_graph(scenario: Scenario, action_mode: str, mode: str, arg: str | None) -> Policy:
+def _factor_graph(scenario: Scenario, action_mode: str, mode: str, arg: str | None,
+                  reference: str = "corridor", **_: Any) -> Policy:
     from policies.expert import FactorGraphExpert
 
-    return FactorGraphExpert(scenario, mode=mode, action_mode=action_mode)
+    return FactorGraphExpert(scenario, mode=mode, action_mode=action_mode, reference=reference)

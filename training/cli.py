@@ -73,7 +73,8 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     scenario = make_scenario(args.scenario)
     render = "rgb_array" if (args.gif or args.png) else None
     env = TransportEnv(scenario, render_mode=render, action_mode=args.action_mode)
-    policy = make_policy(args.policy, scenario, action_mode=args.action_mode, mode=args.mode)
+    policy = make_policy(args.policy, scenario, action_mode=args.action_mode, mode=args.mode,
+                         reference=args.reference)
     episodes: list[Episode] = []
     for i in tqdm(range(args.episodes), desc=f"{args.policy} on {args.scenario}", unit="ep",
                   disable=args.quiet):
@@ -111,6 +112,7 @@ def demo(args: argparse.Namespace) -> None:
     out = Path(args.out)
     ns = argparse.Namespace(policy="fg", scenario=args.scenario, episodes=1, seed=args.seed,
                             mode=args.mode, action_mode="wheels", quiet=False,
+                            reference="corridor",
                             json=str(out / "demo.json"), png=str(out / "demo.png"),
                             gif=str(out / "demo.gif"))
     evaluate(ns)
@@ -128,6 +130,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--seed", type=int, default=0, help="seed of the first episode [0]")
     ev.add_argument("--mode", choices=("paper", "continuous"), default="paper",
                     help="expert robot controller [paper]")
+    ev.add_argument("--reference", choices=("corridor", "straight"), default="corridor",
+                    help="expert reference path: grid corridor or the paper's straight line")
     ev.add_argument("--action-mode", choices=("wheels", "twist"), default="wheels",
                     help="env action mode [wheels]")
     ev.add_argument("--json", help="write per-episode records and a summary here")

@@ -53,15 +53,21 @@ def test_expert_works_for_any_start_heading_and_team_size(heading: float) -> Non
         assert episode.metrics["success"], (mode, episode.metrics)
 
 
-@pytest.mark.parametrize("seed", [0, 2, 5])
-def test_expert_reaches_goal_on_random_layouts(seed: int) -> None:
-    # Cluttered random layouts can make the team graze a pole (see README, known limits):
-    # here only reaching the goal is asserted.
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_expert_on_random_layouts(seed: int) -> None:
     scenario = make_scenario("random")
     env = TransportEnv(scenario)
-    expert = FactorGraphExpert(scenario, mode="continuous", reference="corridor")
-    episode = run_episode(env, expert, seed=seed)
+    episode = run_episode(env, FactorGraphExpert(scenario, mode="continuous"), seed=seed)
     assert episode.metrics["success"], episode.metrics
+    assert episode.metrics["collisions"] == 0
+
+
+@pytest.mark.parametrize("mode", ["paper", "continuous"])
+def test_paper_reference_also_reaches_goal(mode: str) -> None:
+    scenario = make_scenario("exp1")
+    expert = FactorGraphExpert(scenario, mode=mode, reference="straight")
+    episode = run_episode(TransportEnv(scenario), expert, seed=0)
+    assert episode.metrics["success"] and episode.metrics["collisions"] == 0
 
 
 def test_twist_action_mode_matches_env() -> None:
