@@ -14,6 +14,8 @@ ENV_ID = "mrcap/Transport-v0"
 if ENV_ID not in registry:
     register(id=ENV_ID, entry_point="mrcap_env.transport_env:TransportEnv")
 
+from mrcap_env.parallel_env import parallel_env  # noqa: E402  (after registration)
+
 __all__ = [
     "ENV_ID",
     "PRESETS",
@@ -24,4 +26,5 @@ __all__ = [
     "RobotSpec",
     "Scenario",
     "make_scenario",
+    "parallel_env",
 ]

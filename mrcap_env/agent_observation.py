@@ -32,14 +32,6 @@ def agent_index(agent: str, n_robots: int) -> int:
     return int(suffix)
 
 
-def _rotate(vectors: np.ndarray, cos: np.ndarray, sin: np.ndarray) -> np.ndarray:
-    """World-axes vectors (I, ..., 2) into each robot's frame, given its heading's cos, sin (I,)."""
-    c = cos.reshape(-1, *([1] * (vectors.ndim - 2)))
-    s = sin.reshape(c.shape)
-    x, y = vectors[..., 0], vectors[..., 1]
-    return np.stack([c * x + s * y, -s * x + c * y], axis=-1)
-
-
 @dataclass(frozen=True)
 class AgentObservationLayout:
     """Fixed-shape float32 local observation of each of I robots, with K obstacle slots.
@@ -49,17 +41,17 @@ class AgentObservationLayout:
     own wheels, its teammates and the obstacles nearest to itself, but not the start or the
     absolute heading.
 
-    | slice            | size     | meaning                                                       |
-    |------------------|----------|---------------------------------------------------------------|
-    | `payload_offset` | 2        | payload centroid minus the robot's centre [m]                 |
-    | `payload_heading`| 2        | cos, sin of the payload heading minus the robot's heading     |
-    | `payload_to_goal`| 2        | goal minus payload centroid [m]                               |
-    | `payload_twist`  | 3        | payload vx, vy [m/s], yaw rate [rad/s]                        |
-    | `wheels`         | 2        | own measured left/right wheel speeds / speed limit (about -1..1) |
-    | `alive`          | 1        | 1 while the robot is attached and powered, else 0             |
-    | `neighbours`     | 3 (I-1)  | robots i+1, i+2, ... (mod I): dx, dy [m], 1 if that robot is alive |
-    | `obstacles`      | 4 K      | obstacles nearest to the robot (edge distance): dx, dy [m], radius [m], 1 if present |
-    | `time_left`      | 1        | fraction of the time limit still left                         |
+    | slice            | size    | meaning                                                   |
+    |------------------|---------|-----------------------------------------------------------|
+    | `payload_offset` | 2       | payload centroid minus the robot's centre [m]             |
+    | `payload_heading`| 2       | cos, sin of the payload heading minus the robot's heading |
+    | `payload_to_goal`| 2       | goal minus payload centroid [m]                           |
+    | `payload_twist`  | 3       | payload vx, vy [m/s], yaw rate [rad/s]                    |
+    | `wheels`         | 2       | own measured left/right wheel speeds / limit (about +-1)  |
+    | `alive`          | 1       | 1 while the robot is attached and powered, else 0         |
+    | `neighbours`     | 3 (I-1) | robots i+1, i+2, ... (mod I): dx, dy [m], 1 if alive      |
+    | `obstacles`      | 4 K     | nearest ones (by edge distance): dx, dy, radius [m], 1 if there |
+    | `time_left`      | 1       | fraction of the time limit still left                     |
 
     The pose of the robot relative to the payload is `payload_offset` and `payload_heading`
     (its offset in the payload frame is minus `payload_offset` rotated by that angle). A
@@ -104,45 +96,58 @@ class AgentObservationLayout:
         return low, high
 
     def build(
-        self, state: WorldState, goal: np.ndarray, obstacles: np.ndarray,
-        max_wheel_speed: float, time_limit: float,
+        self,
+        state: WorldState,
+        goal: np.ndarray,
+        obstacles: np.ndarray,
+        max_wheel_speed: float,
+        time_limit: float,
     ) -> np.ndarray:
-        """Every robot's observation, (I, D) float32, from a world state and the episode."""
-        n, s = self.n_robots, self.slices
-        obs = np.zeros((n, self.size))
+        """Every robot's observation, (I, D) float32, from a world state and the episode.
+
+        All world-axes vectors are gathered in one (I, V, 2) array and rotated at once.
+        """
+        n, k, s = self.n_robots, self.n_obstacles, self.slices
         attached = np.isfinite(state.robot_poses).all(axis=1)
         poses = np.where(attached[:, None], state.robot_poses, 0.0)
         xy, heading = poses[:, :2], poses[:, 2]
-        cos, sin = np.cos(heading), np.sin(heading)
         payload = state.payload_pose
-        obs[:, s["payload_offset"]] = _rotate(payload[:2] - xy, cos, sin)
-        relative = payload[2] - heading
-        obs[:, s["payload_heading"]] = np.stack([np.cos(relative), np.sin(relative)], axis=1)
-        to_goal = np.broadcast_to(goal[:2] - payload[:2], (n, 2))
-        obs[:, s["payload_to_goal"]] = _rotate(to_goal, cos, sin)
-        velocity = np.broadcast_to(state.payload_twist[:2], (n, 2))
-        obs[:, s["payload_twist"]] = np.column_stack(
-            [_rotate(velocity, cos, sin), np.full(n, state.payload_twist[2])]
-        )
-        obs[:, s["wheels"]] = state.robot_wheels / max_wheel_speed
-        obs[:, s["alive"]] = state.robot_alive[:, None]
-        if n > 1:
-            # Row i lists robots i+1, i+2, ... (mod I).
-            others = (np.arange(n)[:, None] + np.arange(1, n)[None, :]) % n
-            delta = _rotate(xy[others] - xy[:, None, :], cos, sin)
-            delta *= attached[others][..., None]
-            flags = state.robot_alive[others].astype(float)[..., None]
-            obs[:, s["neighbours"]] = np.concatenate([delta, flags], axis=-1).reshape(n, -1)
-        if self.n_obstacles and len(obstacles):
+        # Row i lists robots i+1, i+2, ... (mod I).
+        others = (np.arange(n)[:, None] + np.arange(1, n)[None, :]) % n
+        nearest = np.zeros((n, 0), dtype=int)
+        if k and len(obstacles):
             rel = obstacles[None, :, :2] - xy[:, None, :]
             gap = np.hypot(rel[..., 0], rel[..., 1]) - obstacles[None, :, 2]
-            nearest = np.argsort(gap, axis=1, kind="stable")[:, : self.n_obstacles]
-            count = nearest.shape[1]
-            block = np.zeros((n, self.n_obstacles, 4))
-            block[:, :count, :2] = _rotate(np.take_along_axis(rel, nearest[..., None], 1), cos, sin)
-            block[:, :count, 2] = obstacles[nearest, 2]
-            block[:, :count, 3] = 1.0
-            obs[:, s["obstacles"]] = block.reshape(n, -1)
+            nearest = np.argsort(gap, axis=1, kind="stable")[:, :k]
+        m = nearest.shape[1]
+        vectors = np.empty((n, 3 + (n - 1) + m, 2))
+        vectors[:, 0] = payload[:2] - xy
+        vectors[:, 1] = goal[:2] - payload[:2]
+        vectors[:, 2] = state.payload_twist[:2]
+        vectors[:, 3 : n + 2] = (xy[others] - xy[:, None, :]) * attached[others][..., None]
+        if m:
+            vectors[:, n + 2 :] = obstacles[nearest, :2] - xy[:, None, :]
+        cos, sin = np.cos(heading)[:, None], np.sin(heading)[:, None]
+        x, y = vectors[..., 0], vectors[..., 1]
+        local = np.stack([cos * x + sin * y, -sin * x + cos * y], axis=-1)
+
+        obs = np.zeros((n, self.size))
+        obs[:, s["payload_offset"]] = local[:, 0]
+        relative = payload[2] - heading
+        obs[:, s["payload_heading"]] = np.column_stack([np.cos(relative), np.sin(relative)])
+        obs[:, s["payload_to_goal"]] = local[:, 1]
+        twist = obs[:, s["payload_twist"]]
+        twist[:, :2], twist[:, 2] = local[:, 2], state.payload_twist[2]
+        obs[:, s["wheels"]] = state.robot_wheels / max_wheel_speed
+        obs[:, s["alive"]] = state.robot_alive[:, None]
+        neighbours = obs[:, s["neighbours"]].reshape(n, n - 1, 3)
+        neighbours[..., :2] = local[:, 3 : n + 2]
+        neighbours[..., 2] = state.robot_alive[others]
+        block = obs[:, s["obstacles"]].reshape(n, k, 4)
+        if m:
+            block[:, :m, :2] = local[:, n + 2 :]
+            block[:, :m, 2] = obstacles[nearest, 2]
+            block[:, :m, 3] = 1.0
         obs[~attached, : s["time_left"].start] = 0.0
         obs[:, s["time_left"]] = max(0.0, 1.0 - state.time / time_limit)
         return obs.astype(np.float32)

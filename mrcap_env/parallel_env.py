@@ -6,7 +6,6 @@ registries (`pettingzoo.make("parallel", "mrcap/Transport-v0", scenario="open")`
 
 from __future__ import annotations
 
-import copy
 from collections.abc import Mapping
 from typing import Any
 
@@ -63,9 +62,8 @@ class TransportParallelEnv(ParallelEnv):
     ## Rewards
     Shared: every agent that acted gets the same team reward, the Gymnasium env's weighted
     sum of `progress`, `collision`, `joint_stress`, `effort` and `success`. Each agent's
-    `info` is a copy of the Gymnasium env's info (same keys: `reward_terms`, `is_success`,
-    `time`, `distance_to_goal`, `clearance`, `contact`, `max_joint_force`, `max_lateral_slip`,
-    `alive`, `clipped`).
+    `info` is its own copy of the Gymnasium env's info: the same keys and values
+    (`reward_terms`, `is_success`, ...).
 
     ## Episode End
     A robot that fails (a `RobotFailure` event, `detach` or `unpowered`) gets
@@ -92,8 +90,9 @@ class TransportParallelEnv(ParallelEnv):
     def __init__(
         self, scenario: str | Scenario = "exp1", render_mode: str | None = None, **overrides: Any
     ) -> None:
-        self.core = TransportEnv(scenario, render_mode=render_mode, action_mode="wheels",
-                                 **overrides)
+        self.core = TransportEnv(
+            scenario, render_mode=render_mode, action_mode="wheels", **overrides
+        )
         """The centralised env whose world this one steps; read it, never step it."""
         self.scenario = self.core.scenario
         self.render_mode = render_mode
@@ -128,11 +127,18 @@ class TransportParallelEnv(ParallelEnv):
         self._global, info = self.core.reset(seed=seed, options=options)
         self.agents = self.possible_agents[:]
         local = self._observe()
-        return ({a: local[i] for a, i in self._index.items()},
-                {a: copy.deepcopy(info) for a in self.agents})
+        return (
+            {a: local[i] for a, i in self._index.items()},
+            {a: _copy_info(info) for a in self.agents},
+        )
 
-    def step(self, actions: Mapping[str, Any]) -> tuple[
-        dict[str, np.ndarray], dict[str, float], dict[str, bool], dict[str, bool],
+    def step(
+        self, actions: Mapping[str, Any]
+    ) -> tuple[
+        dict[str, np.ndarray],
+        dict[str, float],
+        dict[str, bool],
+        dict[str, bool],
         dict[str, dict[str, Any]],
     ]:
         acting = self.agents
@@ -147,7 +153,7 @@ class TransportParallelEnv(ParallelEnv):
             dict.fromkeys(acting, reward),
             {a: bool(terminated or not alive[index[a]]) for a in acting},
             dict.fromkeys(acting, truncated),
-            {a: copy.deepcopy(info) for a in acting},
+            {a: _copy_info(info) for a in acting},
         )
 
     def state(self) -> np.ndarray:
@@ -179,17 +185,22 @@ class TransportParallelEnv(ParallelEnv):
             raise RuntimeError("the episode is over (no agents left); call reset()")
         unknown = sorted(str(a) for a in actions if a not in self._index)
         if unknown:
-            raise ValueError(f"actions for unknown agent(s) {unknown}; agents are "
-                             f"{self.possible_agents[0]} ... {self.possible_agents[-1]}")
+            raise ValueError(
+                f"actions for unknown agent(s) {unknown}; agents are "
+                f"{self.possible_agents[0]} ... {self.possible_agents[-1]}"
+            )
         live = set(self.agents)
         gone = sorted(a for a in actions if a not in live)
         if gone:
-            raise ValueError(f"actions for agent(s) {gone} that left the episode (failed "
-                             f"robots take no actions); live agents: {self.agents}")
+            raise ValueError(
+                f"actions for agent(s) {gone} that left the episode (failed "
+                f"robots take no actions); live agents: {self.agents}"
+            )
         missing = [a for a in self.agents if a not in actions]
         if missing:
-            raise ValueError(f"no action for live agent(s) {missing}; every agent in "
-                             "env.agents must act")
+            raise ValueError(
+                f"no action for live agent(s) {missing}; every agent in env.agents must act"
+            )
         joint = np.zeros((self.scenario.n_robots, 2))
         for agent, action in actions.items():
             try:
@@ -200,9 +211,18 @@ class TransportParallelEnv(ParallelEnv):
 
     def _observe(self) -> np.ndarray:
         core = self.core
-        return self.local_layout.build(core.state, core.goal, core.obstacles,
-                                       self.scenario.robot.max_wheel_speed,
-                                       self.scenario.time_limit)
+        return self.local_layout.build(
+            core.state,
+            core.goal,
+            core.obstacles,
+            self.scenario.robot.max_wheel_speed,
+            self.scenario.time_limit,
+        )
+
+
+def _copy_info(info: dict[str, Any]) -> dict[str, Any]:
+    """Each agent's own copy of the team info (its dicts and arrays too, one level deep)."""
+    return {k: v.copy() if isinstance(v, dict | np.ndarray) else v for k, v in info.items()}
 
 
 def parallel_env(
