@@ -111,6 +111,9 @@ class FactorGraphExpert:
         action_mode: The env's action mode, ``"wheels"`` or ``"twist"`` (continuous only).
         params: Planner parameters; default `planner_params(scenario)`.
         gains: Feedback gains.
+        planner: Another centroid planner with `CentroidPlanner`'s `plan(...)` interface (e.g.
+            `policies.mpc.MPCPlanner`), whose `params.N` and `params.Ts` equal `params`'.
+            Default: `CentroidPlanner(params)`.
 
     After each call `last_info` holds the latest solver status, iterations, cost and solve
     time; `stats` counts solver statuses and abandoned phases over the episode.
@@ -125,6 +128,7 @@ class FactorGraphExpert:
         action_mode: str = "wheels",
         params: FactorGraphParams | None = None,
         gains: ControllerGains | None = None,
+        planner: Any = None,
     ) -> None:
         self.scenario = make_scenario(scenario) if isinstance(scenario, str) else scenario
         if mode not in ("paper", "continuous"):
@@ -142,7 +146,11 @@ class FactorGraphExpert:
         self.action_mode = action_mode
         self.params = params or planner_params(self.scenario)
         self.gains = gains or ControllerGains()
-        self.planner = CentroidPlanner(self.params)
+        self.planner = CentroidPlanner(self.params) if planner is None else planner
+        horizon = (self.planner.params.N, self.planner.params.Ts)
+        if horizon != (self.params.N, self.params.Ts):
+            raise ValueError(f"planner (N, Ts) = {horizon} differs from params' "
+                             f"{(self.params.N, self.params.Ts)}")
         self.layout = ObservationLayout(self.scenario.n_robots, self.scenario.n_obstacle_obs)
         self.dt = self.scenario.control_period
         self.last_info: dict[str, Any] = {}
@@ -170,6 +178,31 @@ class FactorGraphExpert:
         if self._episode is None:
             self._start_episode(view)
         wheels, twist = self._control(view)
+        return self._normalise(wheels, twist)
+
+    def label(self, obs: np.ndarray) -> np.ndarray:
+        """The expert's action for any observation, from the observation alone (for DAgger).
+
+        Stateless: it plans once as the continuous mode would at this time (plan step
+        k = t // Ts, the reference as the previous plan) and leaves the episode state intact.
+        """
+        view = self._view(obs)
+        saved = (self._episode, self.last_plan, dict(self.stats), self.last_info)
+        try:
+            self._start_episode(view)
+            ep = self._episode
+            t = view["time"]
+            ep.k = min(int(t // self.params.Ts), self.params.N)
+            if ep.k < self.params.N:
+                ep.velocity = self._replan(view).controls_xy[ep.k]
+                ep.step_start_time = t - ep.k * self.params.Ts
+                ep.phase = "track"
+            twist = self._continuous_twist(view)
+            return self._normalise(self._twist_to_wheels(view, twist), twist)
+        finally:
+            self._episode, self.last_plan, self.stats, self.last_info = saved
+
+    def _normalise(self, wheels: np.ndarray, twist: np.ndarray) -> np.ndarray:
         if self.action_mode == "twist":
             limits = self.scenario.twist_limits
             return np.clip(twist / limits, -1.0, 1.0).astype(np.float32)
@@ -193,6 +226,7 @@ class FactorGraphExpert:
             "obstacles": np.column_stack(
                 [position + obstacles[present, :2], obstacles[present, 2]]
             ),
+            "time": float((1.0 - d["time_left"][0]) * self.scenario.time_limit),
         }
 
     def _start_episode(self, view: dict[str, np.ndarray]) -> None:
@@ -234,6 +268,7 @@ class FactorGraphExpert:
             "cost": result.final_error,
             "solve_time_s": result.solve_time_s,
             "k": ep.k,
+            **getattr(result, "solver_info", {}),
         }
         return result
 

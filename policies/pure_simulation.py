@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -96,6 +97,7 @@ def simulate(
     disturbance: Disturbance | tuple[int, float, float] | None = None,
     *,
     drive: DriveParams | None = None,
+    planner: Any = None,
 ) -> KinematicResult:
     """Run the MR.CAP loop in pure kinematic simulation.
 
@@ -107,8 +109,13 @@ def simulate(
         params: Planner parameters (defaults: the authors' code).
         disturbance: (step, dx, dy) applied to all robots after the translation of that step.
         drive: Wheel radius, track and rotation threshold.
+        planner: Another centroid planner with the same ``plan(...)`` interface and a
+            ``params`` with ``N`` and ``Ts`` (e.g. ``policies.mpc.MPCPlanner``); then
+            ``params`` is not used. Default: ``CentroidPlanner(params)``.
     """
     params = params or FactorGraphParams()
+    planner = CentroidPlanner(params) if planner is None else planner
+    params = planner.params
     drive = drive or DriveParams()
     if disturbance is not None and not isinstance(disturbance, Disturbance):
         disturbance = Disturbance(*disturbance)
@@ -118,7 +125,6 @@ def simulate(
     start_pose[2] = wrap_2pi(start_pose[2])
     obstacle_array = as_obstacles(obstacles)
     offsets = formation_offsets(formation)
-    planner = CentroidPlanner(params)
     reference, u_ref = straight_reference(start_pose[:2], np.asarray(goal)[:2], N, T)
 
     centroids = np.zeros((N + 1, 3))

@@ -111,3 +111,20 @@ def test_solver_failure_gives_safe_action_and_is_recorded(monkeypatch) -> None:
     assert np.all(np.isfinite(action)) and env.action_space.contains(action)
     assert expert.last_info["status"] == "failed"
     assert expert.stats["failed"] == 1
+
+
+def test_stateless_label_drives_to_goal_and_keeps_episode_state() -> None:
+    scenario = make_scenario("open", goal=(1.0, 0.5, 0.0), planner={"N": 5})
+    env = TransportEnv(scenario)
+    expert = FactorGraphExpert(scenario, mode="continuous")
+    obs, _ = env.reset(seed=0)
+    first = expert(obs)
+    state = expert._episode
+    np.testing.assert_array_equal(expert.label(obs), expert.label(obs))
+    assert expert._episode is state
+    assert np.all(np.isfinite(first))
+    for _ in range(600):
+        obs, _, terminated, truncated, info = env.step(expert.label(obs))
+        if terminated or truncated:
+            break
+    assert info["distance_to_goal"] < 0.05
