@@ -63,3 +63,31 @@ def _factor_graph(scenario: Scenario, action_mode: str, mode: str, arg: str | No
     from policies.expert import FactorGraphExpert
 
     return FactorGraphExpert(scenario, mode=mode, action_mode=action_mode, reference=reference)
+
+
+def _mpc(form: str, scenario: Scenario, action_mode: str, mode: str, arg: str | None,
+         reference: str) -> Policy:
+    """The closed-loop expert driven by an MPC baseline; `arg` is ``g`` (default) or ``gf``."""
+    from policies.expert import FactorGraphExpert, planner_params
+    from policies.mpc import MPCPlanner
+    from policies.mpc_params import MPCParams
+
+    params = planner_params(scenario)
+    mpc = MPCParams.from_spec(f"{form}:{arg or 'g'}").matching(params)
+    return FactorGraphExpert(scenario, mode=mode, action_mode=action_mode, reference=reference,
+                             params=params, planner=MPCPlanner(mpc))
+
+
+@register("mpc-c")
+def _mpc_c(scenario: Scenario, action_mode: str, mode: str, arg: str | None,
+           reference: str = "corridor", **_: Any) -> Policy:
+    """MPC-C (motion model and obstacles as constraints): `mpc-c` or `mpc-c:g` (AUGLAG),
+    `mpc-c:gf` (COBYLA)."""
+    return _mpc("C", scenario, action_mode, mode, arg, reference)
+
+
+@register("mpc-p")
+def _mpc_p(scenario: Scenario, action_mode: str, mode: str, arg: str | None,
+           reference: str = "corridor", **_: Any) -> Policy:
+    """MPC-P (both as penalties): `mpc-p`, `mpc-p:g` (AUGLAG) or `mpc-p:gf` (COBYLA)."""
+    return _mpc("P", scenario, action_mode, mode, arg, reference)

@@ -146,6 +146,10 @@ def build_parser() -> argparse.ArgumentParser:
     de.add_argument("--seed", type=int, default=0)
     de.add_argument("--out", default="results", help="output folder [results]")
     de.set_defaults(func=demo)
+
+    from training import bench  # bench imports write_json from here
+
+    bench.add_parser(sub)
     return parser
 
 
