@@ -75,7 +75,7 @@ class Disturbance:
     dy: float = 0.0
     """World-frame shift along y [m]."""
     impulse: tuple[float, float] = (0.0, 0.0)
-    """Impulse applied at the payload centroid [N s]."""
+    """World-frame impulse on the payload centroid [N s], spread over one physics step."""
 
     def __post_init__(self) -> None:
         _check(self.time >= 0 and math.isfinite(self.time), "disturbance", "time", self.time, ">= 0")
@@ -176,8 +176,8 @@ class Scenario:
     """Physics step [s]."""
     control_period: float = 0.1
     """Env step: the time one action is held [s]; a whole multiple of `dt`."""
-    time_limit: float = 300.0
-    """Episode truncation time [s]."""
+    time_limit: float = 900.0
+    """Episode truncation time [s] (the paper's staged motion takes up to 4 Ts per plan step)."""
     goal_tolerance: float = 0.02
     """Success radius around the goal position [m]."""
     settle_speed: float = 0.02
@@ -281,9 +281,9 @@ class Scenario:
         for name, pose in (("start", start), ("goal", goal)):
             for obstacle in obstacles:
                 gap = np.hypot(*(pose[:2] - obstacle[:2])) - obstacle[2] - self.team_radius
-                _check(gap > 0, "scenario", name, tuple(np.round(pose, 3)),
+                _check(gap > 0, "scenario", name, tuple(np.round(pose, 3).tolist()),
                        f"team (radius {self.team_radius:.2f} m) overlaps obstacle "
-                       f"{tuple(np.round(obstacle, 3))}")
+                       f"{tuple(np.round(obstacle, 3).tolist())}")
 
 
 def with_overrides(base: Scenario, **overrides: Any) -> Scenario:

@@ -50,18 +50,18 @@ def _exp1() -> Scenario:
 
 
 _HW = {"goal": (3.0, 0.0, 0.0), "formation": "hardware", "start_jitter": 0.05,
-       "time_limit": 400.0, "planner": {"N": 10}}
+       "time_limit": 600.0, "planner": {"N": 10}}
 
 PRESETS: dict[str, Scenario] = {
     "exp1": _exp1(),
     "exp2": Scenario(name="exp2", start=(0.0, 0.0, 0.0), goal=(5.0, 3.0, 0.0),
-                     formation="gazebo", time_limit=600.0),
+                     formation="gazebo", time_limit=900.0),
     "hw-disturbance": Scenario(name="hw-disturbance", **_HW,
                                events=(Disturbance(time=30.0, dy=0.40),)),
     "hw-obstacles": Scenario(name="hw-obstacles", **_HW, obstacles=_HW_OBSTACLES),
     "hw-failure": Scenario(name="hw-failure", **_HW, obstacles=_HW_OBSTACLES,
                            events=(RobotFailure(time=40.0, robot=3, mode="detach"),)),
-    "open": Scenario(name="open", goal=(5.0, 0.0, 0.0), time_limit=300.0),
+    "open": Scenario(name="open", goal=(5.0, 0.0, 0.0), time_limit=900.0),
     "random": Scenario(name="random", layout=RandomLayout(), time_limit=900.0),
 }
 """Every named scenario. `exp2` is the paper's Gazebo trial, `hw-*` its hardware trials

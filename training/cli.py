@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import math
 import sys
@@ -19,6 +20,9 @@ from policies.registry import make_policy, names
 from training.atomic import atomic_write
 from training.plotting import plot_trajectory, write_animation
 from training.rollout import Episode, run_episode
+
+SUBCOMMAND_MODULES = ("bench", "simulate", "scenario_cli")
+"""Modules under `training` that define `add_parser(subparsers)`."""
 
 TABLE_KEYS = (
     ("success", "success", "{:.0%}"),
@@ -147,9 +151,9 @@ def build_parser() -> argparse.ArgumentParser:
     de.add_argument("--out", default="results", help="output folder [results]")
     de.set_defaults(func=demo)
 
-    from training import bench  # bench imports write_json from here
-
-    bench.add_parser(sub)
+    # Each of these modules adds its own subcommands (imported here: they use this module).
+    for name in SUBCOMMAND_MODULES:
+        importlib.import_module(f"training.{name}").add_parser(sub)
     return parser
 
 

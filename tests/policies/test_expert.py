@@ -128,3 +128,10 @@ def test_stateless_label_drives_to_goal_and_keeps_episode_state() -> None:
         if terminated or truncated:
             break
     assert info["distance_to_goal"] < 0.05
+
+
+@pytest.mark.parametrize("mode", ["paper", "continuous"])
+def test_expert_goes_around_an_obstacle_on_the_straight_line(mode: str) -> None:
+    scenario = make_scenario("open", obstacles=((2.5, 0.0, 0.2),))
+    episode = run_episode(TransportEnv(scenario), FactorGraphExpert(scenario, mode=mode), seed=0)
+    assert episode.metrics["success"] and episode.metrics["collisions"] == 0
