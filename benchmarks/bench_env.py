@@ -6,13 +6,12 @@ alone is timed for the same number of physics steps per env step (the control bo
 velocities they last had, so the team keeps driving). The ratio env-step cost / physics cost is
 the overhead of the drive and the measurements; the target is at most 2.
 
-Usage: `python benchmarks/bench_env.py [--steps 2000] [--robots 4 16 64 128] [--repeats 3]`.
+Usage: `python benchmarks/bench_env.py [--steps 2000] [--robots 4 16 64 128] [--repeats 5]`.
 """
 
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 
 import gymnasium as gym
@@ -25,8 +24,9 @@ import mrcap_env
 def make_env(n_robots: int) -> gym.Env:
     """The benchmark env: `open`, n robots, grid formation above 8, no time limit in reach."""
     formation = "grid" if n_robots > 8 else "square"
-    return gym.make(mrcap_env.ENV_ID, scenario="open", n_robots=n_robots, formation=formation,
-                    time_limit=1e6)
+    return gym.make(
+        mrcap_env.ENV_ID, scenario="open", n_robots=n_robots, formation=formation, time_limit=1e6
+    )
 
 
 def time_env(env: gym.Env, steps: int) -> float:
@@ -52,7 +52,11 @@ def time_physics(env: gym.Env, steps: int) -> float:
 
 
 def bench(n_robots: int, steps: int, repeats: int) -> dict[str, float]:
-    """Median over `repeats` of the env and physics costs per env step [s]."""
+    """Best of `repeats` timed blocks of the env and the physics costs per env step [s].
+
+    The best block is the least disturbed by other processes on a shared machine; env and
+    physics blocks alternate, so both see the same conditions.
+    """
     env = make_env(n_robots)
     env.reset(seed=0)
     time_env(env, max(10, steps // 10))  # warm-up: the drives reach their commanded speed
@@ -61,33 +65,62 @@ def bench(n_robots: int, steps: int, repeats: int) -> dict[str, float]:
         env_cost.append(time_env(env, steps))
         physics_cost.append(time_physics(env, steps))
     world = env.unwrapped.world
-    env.close()
-    return {
+    row = {
         "robots": n_robots,
         "bodies": len(world.space.bodies),
         "substeps": env.unwrapped.scenario.substeps,
-        "env": statistics.median(env_cost),
-        "physics": statistics.median(physics_cost),
+        "env": min(env_cost),
+        "physics": min(physics_cost),
     }
+    env.close()
+    return row
+
+
+COLUMNS = (
+    "robots",
+    "bodies",
+    "env steps/s",
+    "env µs/step",
+    "physics µs/step",
+    "physics steps/s",
+    "overhead µs/step",
+    "ratio",
+)
+
+
+def table(rows: list[dict[str, float]]) -> str:
+    """The results as a Markdown table."""
+    lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---:|" * len(COLUMNS)]
+    for r in rows:
+        cells = (
+            f"{r['robots']}",
+            f"{r['bodies']}",
+            f"{1 / r['env']:,.0f}",
+            f"{r['env'] * 1e6:.1f}",
+            f"{r['physics'] * 1e6:.1f}",
+            f"{r['substeps'] / r['physics']:,.0f}",
+            f"{(r['env'] - r['physics']) * 1e6:.1f}",
+            f"{r['env'] / r['physics']:.2f}",
+        )
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2000, help="env steps per timed block")
     parser.add_argument("--robots", type=int, nargs="+", default=[4, 16, 64, 128])
-    parser.add_argument("--repeats", type=int, default=3, help="timed blocks (median)")
+    parser.add_argument("--repeats", type=int, default=5, help="timed blocks (best is kept)")
     args = parser.parse_args()
     rows = [bench(n, args.steps, args.repeats) for n in tqdm(args.robots, desc="team sizes")]
-    header = (f"{'robots':>6} {'bodies':>6} {'substeps':>8} {'env steps/s':>12} "
-              f"{'env µs/step':>12} {'physics µs/step':>16} {'physics steps/s':>16} {'ratio':>6}")
-    print(header)
-    print("-" * len(header))
-    for r in rows:
-        print(f"{r['robots']:>6} {r['bodies']:>6} {r['substeps']:>8} {1 / r['env']:>12,.0f} "
-              f"{r['env'] * 1e6:>12.1f} {r['physics'] * 1e6:>16.1f} "
-              f"{r['substeps'] / r['physics']:>16,.0f} {r['env'] / r['physics']:>6.2f}")
-    print("physics µs/step: `space.step` alone for one env step's substeps; "
-          "physics steps/s: single `space.step` calls per second; ratio: env / physics cost.")
+    print(table(rows))
+    substeps = rows[0]["substeps"]
+    print(
+        f"\nBest of {args.repeats} blocks of {args.steps} env steps ({substeps} physics steps "
+        "each). physics: `space.step` alone for the same number of physics steps; physics "
+        "steps/s: single `space.step` calls; overhead: drive + measurement + env bookkeeping; "
+        "ratio: env step cost / physics cost (target <= 2)."
+    )
 
 
 if __name__ == "__main__":

@@ -29,7 +29,7 @@ class ObservationLayout:
     | `robot_heading`  | 2 I   | cos, sin of each robot's heading                            |
     | `robot_wheels`   | 2 I   | measured left/right wheel speeds / speed limit (about -1..1) |
     | `robot_alive`    | I     | 1 while attached and powered, else 0                        |
-    | `obstacles`      | 4 K   | nearest obstacles: dx, dy from the payload [m], radius [m], 1 if present |
+    | `obstacles`      | 4 K   | nearest obstacles: dx, dy from payload, radius [m]; 1 if present |
     | `time_left`      | 1     | fraction of the time limit still left                       |
     """
 

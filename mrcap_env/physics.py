@@ -45,6 +45,9 @@ _TWIST = _Fields.VELOCITY | _Fields.ANGULAR_VELOCITY
 
 Index = slice | np.ndarray
 
+_LEFT_RIGHT = np.array([-1.0, 1.0])
+"""Signs of the yaw term in the left and right wheel speeds."""
+
 
 def _as_index(rows: list[int] | np.ndarray) -> Index:
     """`rows` as a slice when they are evenly spaced (basic indexing is cheaper), else an array."""
@@ -57,6 +60,11 @@ def _as_index(rows: list[int] | np.ndarray) -> Index:
     if step > 0 and np.array_equal(rows, rows[0] + step * np.arange(len(rows))):
         return slice(int(rows[0]), int(rows[-1]) + 1, step)
     return rows
+
+
+def _norm(xy: np.ndarray) -> np.ndarray:
+    """Row lengths of (N, 2) vectors: `np.linalg.norm(xy, axis=1)` without its overhead."""
+    return np.sqrt(np.add.reduce(xy * xy, axis=1))
 
 
 class World:
@@ -89,8 +97,9 @@ class World:
         team = pymunk.ShapeFilter(group=_TEAM_GROUP)
 
         length, width = scenario.payload_extent
-        payload = pymunk.Body(scenario.payload_mass,
-                              pymunk.moment_for_box(scenario.payload_mass, (length, width)))
+        payload = pymunk.Body(
+            scenario.payload_mass, pymunk.moment_for_box(scenario.payload_mass, (length, width))
+        )
         payload.angle = float(start[2])
         payload.position = (float(start[0]), float(start[1]))
         payload_shape = pymunk.Poly.create_box(payload, (length, width))
@@ -104,8 +113,9 @@ class World:
         self.pins: list[pymunk.PivotJoint] = []
         self._robot_parts: list[tuple] = []
         for offset in self.offsets:
-            body = pymunk.Body(robot.mass,
-                               pymunk.moment_for_box(robot.mass, (robot.length, robot.width)))
+            body = pymunk.Body(
+                robot.mass, pymunk.moment_for_box(robot.mass, (robot.length, robot.width))
+            )
             body.angle = float(start[2])
             body.position = payload.local_to_world(tuple(offset))
             shape = pymunk.Poly.create_box(body, (robot.length, robot.width))
@@ -136,6 +146,7 @@ class World:
         payload_shape.friction = 0.5
 
         # Constants of the drive and the measurements.
+        self._max_wheel_speed = robot.max_wheel_speed
         self._max_change = robot.max_wheel_accel * scenario.dt
         self._half_track = robot.track / 2
         half_robot = np.array([robot.length, robot.width]) / 2.0
@@ -165,6 +176,8 @@ class World:
         self._drive_values = np.zeros((self._n_bodies, 3))
         self._drive_buffer = pymunk.batch.Buffer()
         self._drive_buffer.set_float_buf(self._drive_values.reshape(-1))
+        self._impulses = np.zeros((self.scenario.substeps, len(live)))
+        """Joint impulses of the current control period's physics steps [N s]."""
         self._update_drive_status()
 
     def _update_drive_status(self) -> None:
@@ -214,23 +227,26 @@ class World:
         Commands are clipped to the wheel speed limit and rate-limited by the wheel
         acceleration limit at every physics step; a failed robot's commands are zero. The
         joint forces of the state that follows are the peaks over the period's physics steps.
+        The commands must be finite (the env validates its actions; this loop does not).
         """
         commands = self.commands
         if np.shape(wheel_commands) != commands.shape:
-            raise ValueError(f"wheel_commands must have shape {commands.shape}, "
-                             f"got {np.shape(wheel_commands)}")
-        limit = self.scenario.robot.max_wheel_speed
+            raise ValueError(
+                f"wheel_commands must have shape {commands.shape}, got {np.shape(wheel_commands)}"
+            )
+        limit = self._max_wheel_speed
         target = np.minimum(np.maximum(wheel_commands, -limit), limit)
         if not self._all_alive:
             target[~self.alive] = 0.0
-        dt, max_change = self.scenario.dt, self._max_change
+        space, dt, max_change = self.space, self.scenario.dt, self._max_change
         ramping = not (commands == target).all()
         self._peak_force[:] = 0.0
-        impulses: list[list[float]] = []
-        for _ in range(self.scenario.substeps):
+        impulses, first = self._impulses, 0
+        for k in range(len(impulses)):
             if self._pending and self._pending[0].time <= self.time + 1e-9:
-                self._fold_impulses(impulses)
+                self._fold_impulses(impulses[first:k])
                 self._apply_events()
+                impulses, first = self._impulses, k
                 target[~self.alive] = 0.0
                 ramping = True
             if ramping:
@@ -239,17 +255,16 @@ class World:
                 ramping = not (commands == target).all()
             if self._n_live:
                 self._drive()
-            self.space.step(dt)
+            space.step(dt)
             self.time += dt
-            impulses.append([pin.impulse for pin in self._live_pins])
-        self._fold_impulses(impulses)
+            impulses[k] = [pin.impulse for pin in self._live_pins]
+        self._fold_impulses(impulses[first:])
 
-    def _fold_impulses(self, impulses: list[list[float]]) -> None:
-        """Fold the joint impulses of some physics steps into the period's peak forces."""
-        if impulses and self._n_live:
-            peak = np.max(impulses, axis=0) / self.scenario.dt
+    def _fold_impulses(self, impulses: np.ndarray) -> None:
+        """Fold joint impulses (physics steps, attached robots) into the peak forces [N]."""
+        if len(impulses) and self._n_live:
+            peak = impulses.max(axis=0) / self.scenario.dt
             self._peak_force[self._live] = np.maximum(self._peak_force[self._live], peak)
-        impulses.clear()
 
     def _apply_events(self) -> None:
         while self._pending and self._pending[0].time <= self.time + 1e-9:
@@ -257,8 +272,13 @@ class World:
             if isinstance(event, Disturbance):
                 self._shift_team(event.dx, event.dy)
                 if any(event.impulse):
-                    self.payload.apply_impulse_at_world_point(event.impulse,
-                                                              self.payload.position)
+                    # As a force over the next physics step: a velocity set between steps
+                    # would move the payload away from its pins before they can react.
+                    force = (
+                        event.impulse[0] / self.scenario.dt,
+                        event.impulse[1] / self.scenario.dt,
+                    )
+                    self.payload.apply_force_at_world_point(force, self.payload.position)
             elif isinstance(event, RobotFailure):
                 self.fail_robot(event.robot, event.mode)
 
@@ -290,7 +310,6 @@ class World:
         """Measure everything the envs, metrics and renderer need."""
         rows = self._read()
         spec = self.scenario.robot
-        n = self.scenario.n_robots
         p = rows[self._payload_row]
         payload_pose = p[:3].copy()
         payload_twist = p[3:6].copy()
@@ -301,25 +320,11 @@ class World:
         turn = omega * self._half_track
         heading = payload_pose[2]
         c, s = math.cos(heading), math.sin(heading)
-        anchors = payload_pose[:2] + self.offsets @ np.array([[c, -s], [s, c]]).T
-        if self._all_attached:
-            poses = r[:, :3].copy()
-            lateral = -vx * sin + vy * cos
-            wheels = np.empty((n, 2))
-            wheels[:, 0] = (forward - turn) / spec.wheel_radius
-            wheels[:, 1] = (forward + turn) / spec.wheel_radius
-            joint_error = np.linalg.norm(anchors - r[:, :2], axis=1)
-        else:
-            live = self._live
-            poses = np.full((n, 3), np.nan)
-            poses[live] = r[:, :3]
-            lateral = np.zeros(n)
-            lateral[live] = -vx * sin + vy * cos
-            wheels = np.zeros((n, 2))
-            wheels[live, 0] = (forward - turn) / spec.wheel_radius
-            wheels[live, 1] = (forward + turn) / spec.wheel_radius
-            joint_error = np.zeros(n)
-            joint_error[live] = np.linalg.norm(anchors[live] - r[:, :2], axis=1)
+        anchors = payload_pose[:2] + self.offsets[self._live] @ np.array([[c, -s], [s, c]]).T
+        poses = self._scatter(r[:, :3], np.nan)
+        lateral = self._scatter(-vx * sin + vy * cos)
+        wheels = self._scatter((forward[:, None] + turn[:, None] * _LEFT_RIGHT) / spec.wheel_radius)
+        joint_error = self._scatter(_norm(anchors - r[:, :2]))
         clearance = self._clearance(payload_pose, r)
         return WorldState(
             time=self.time,
@@ -336,6 +341,14 @@ class World:
             contact=clearance <= CONTACT_DISTANCE,
         )
 
+    def _scatter(self, values: np.ndarray, fill: float = 0.0) -> np.ndarray:
+        """Per-robot rows from the attached robots' rows; `fill` for detached robots."""
+        if self._all_attached:
+            return values.copy() if values.base is not None else values
+        out = np.full((self.scenario.n_robots, *values.shape[1:]), fill)
+        out[self._live] = values
+        return out
+
     def _clearance(self, payload_pose: np.ndarray, robot_rows: np.ndarray) -> float:
         """Smallest distance from the payload or any robot rectangle to any obstacle [m]."""
         if len(self.obstacles) == 0:
@@ -344,8 +357,9 @@ class World:
         halves = self._box_halves[self._box_index]
         delta = self.obstacles[None, :, :2] - poses[:, None, :2]
         c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
-        local = np.stack([c * delta[..., 0] + s * delta[..., 1],
-                          -s * delta[..., 0] + c * delta[..., 1]], axis=-1)
+        local = np.stack(
+            [c * delta[..., 0] + s * delta[..., 1], -s * delta[..., 0] + c * delta[..., 1]], axis=-1
+        )
         outside = np.maximum(np.abs(local) - halves, 0.0)
         return float((np.linalg.norm(outside, axis=-1) - self.obstacles[None, :, 2]).min())
 
@@ -353,7 +367,7 @@ class World:
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        for key in ("_buffer", "_drive_buffer", "_drive_values"):
+        for key in ("_buffer", "_drive_buffer", "_drive_values", "_impulses"):
             state.pop(key, None)
         return state
 

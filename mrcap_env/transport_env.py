@@ -43,25 +43,37 @@ class TransportEnv(gym.Env):
     Physics: Pymunk, top view, no gravity; traction through Pymunk's tank pattern.
 
     ## Action Space
-    | `action_mode` | space | meaning |
+    | `action_mode` | space (float32) | meaning |
     |---|---|---|
-    | `"wheels"` (default) | `Box(-1, 1, (2I,), float32)` | each robot's left, right wheel speed / `max_wheel_speed` |
-    | `"twist"` | `Box(-1, 1, (3,), float32)` | payload vx, vy (world axes) / wheel rim speed limit, yaw rate / its limit; a built-in per-robot controller turns it into wheel speeds |
+    | `"wheels"` (default) | `Box(-1, 1, (2I,))` | left, right wheel speed of each robot / limit |
+    | `"twist"` | `Box(-1, 1, (3,))` | payload vx, vy (world axes), yaw rate / `twist_limits` |
 
-    Finite values outside [-1, 1] are clipped (counted in `info["clipped"]`); NaN, inf, a wrong
-    shape or a non-numeric dtype raise `ValueError`. Wheel speeds are also rate-limited.
+    The wheel speed limit is `RobotSpec.max_wheel_speed`; `Scenario.twist_limits` is the rim
+    speed limit for vx and vy and the yaw rate that moves the outermost robot at it. In twist
+    mode a built-in per-robot controller (`kinematics.track_point_velocity`, the Eq. 4-5
+    reduction) turns the twist into wheel speeds. Finite values outside [-1, 1] are clipped
+    (counted in `info["clipped"]`); NaN, inf, a wrong shape or a non-numeric dtype raise
+    `ValueError`. Wheel speeds are then clipped to the limit and rate-limited by
+    `max_wheel_accel` at every physics step.
 
     ## Observation Space
-    `Box(low, high, (D,), float32)` (lengths within +-1e4 m) built by `ObservationLayout` (see its table): payload pose
-    relative to the goal, payload twist, the initial straight path, every robot's offset,
-    heading, wheel speeds and status, the K nearest obstacles, the time left.
-    `env.unwrapped.layout.decode(obs)` names every slice.
+    `Box(low, high, (D,), float32)` (lengths within +-1e4 m) built by `ObservationLayout` (see
+    its table): payload pose relative to the goal, payload twist, the initial straight path,
+    every robot's offset, heading, wheel speeds and status, the K nearest obstacles, the time
+    left. `env.unwrapped.layout.decode(obs)` names every slice.
 
     ## Rewards
     Sum of weighted terms (`Scenario.reward`); `info["reward_terms"]` has them unweighted:
     `progress` (decrease of the distance to goal [m]), `collision` (1 while touching an
-    obstacle), `joint_stress` (largest payload-joint force [N]), `effort` (sum of squared
-    normalised wheel commands), `success` (1 on the step the goal is reached).
+    obstacle), `joint_stress` (largest payload-joint force [N], the peak over the control
+    period's physics steps), `effort` (sum of squared normalised wheel commands of the powered
+    robots), `success` (1 on the step the goal is reached).
+
+    ## Info
+    `reward_terms`, `is_success`, `time` [s], `distance_to_goal` [m], `clearance` (smallest
+    body-obstacle distance [m], inf without obstacles), `contact` (clearance <= 1 mm),
+    `max_joint_force` [N], `max_lateral_slip` [m/s], `alive` ((I,) bool), `clipped` (number
+    of action entries clipped to [-1, 1]). `env.unwrapped.state` is the full `WorldState`.
 
     ## Starting State
     The payload at the scenario's start pose (plus `start_jitter`), robots at their formation
@@ -95,8 +107,10 @@ class TransportEnv(gym.Env):
         if action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode={action_mode!r}: must be one of {ACTION_MODES}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode={render_mode!r}: must be one of "
-                             f"{self.metadata['render_modes']} or None")
+            raise ValueError(
+                f"render_mode={render_mode!r}: must be one of "
+                f"{self.metadata['render_modes']} or None"
+            )
         self.render_mode = render_mode
         self.action_mode = action_mode
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.scenario.control_period)}
@@ -135,8 +149,7 @@ class TransportEnv(gym.Env):
         self._distance = self._distance_to_goal(self._state)
         self._steps = 0
         obs = self._observe()
-        info = self._info(self._state, dict.fromkeys(REWARD_TERMS, 0.0), 0, False,
-                          self._distance)
+        info = self._info(self._state, dict.fromkeys(REWARD_TERMS, 0.0), 0, False, self._distance)
         if self.render_mode == "human":
             self.render()
         return obs, info
@@ -164,7 +177,7 @@ class TransportEnv(gym.Env):
             "progress": self._distance - distance,
             "collision": float(state.contact),
             "joint_stress": float(state.joint_force.max(initial=0.0)),
-            "effort": float(np.sum((driven / sc.robot.max_wheel_speed) ** 2)),
+            "effort": float(((driven / sc.robot.max_wheel_speed) ** 2).sum()),
             "success": float(success),
         }
         self._distance = distance
@@ -183,10 +196,12 @@ class TransportEnv(gym.Env):
         if self._renderer is None:
             from mrcap_env.render import Renderer
 
-            self._renderer = Renderer(self.scenario, mode=self.render_mode,
-                                      fps=self.metadata["render_fps"])
-        frame = self._renderer.draw(self._state, self.obstacles, self.start, self.goal,
-                                    planned_path=self.planned_path)
+            self._renderer = Renderer(
+                self.scenario, mode=self.render_mode, fps=self.metadata["render_fps"]
+            )
+        frame = self._renderer.draw(
+            self._state, self.obstacles, self.start, self.goal, planned_path=self.planned_path
+        )
         return frame if self.render_mode == "rgb_array" else None
 
     def close(self) -> None:
@@ -210,20 +225,32 @@ class TransportEnv(gym.Env):
         pose = self._state.payload_pose
         velocities = kinematics.attachment_velocities(pose[2], twist, self._offsets)
         headings = np.nan_to_num(self._state.robot_poses[:, 2])
-        return kinematics.track_point_velocity(headings, velocities, twist[2],
-                                               robot.wheel_radius, robot.track,
-                                               robot.max_wheel_speed)
+        return kinematics.track_point_velocity(
+            headings, velocities, twist[2], robot.wheel_radius, robot.track, robot.max_wheel_speed
+        )
 
     def _distance_to_goal(self, state: WorldState) -> float:
         pose = state.payload_pose
         return float(np.hypot(self.goal[0] - pose[0], self.goal[1] - pose[1]))
 
     def _observe(self) -> np.ndarray:
-        return self.layout.build(self._state, self.start, self.goal, self.obstacles,
-                                 self.scenario.robot.max_wheel_speed, self.scenario.time_limit)
+        return self.layout.build(
+            self._state,
+            self.start,
+            self.goal,
+            self.obstacles,
+            self.scenario.robot.max_wheel_speed,
+            self.scenario.time_limit,
+        )
 
-    def _info(self, state: WorldState, terms: dict[str, float], clipped: int,
-              success: bool, distance: float) -> dict[str, Any]:
+    def _info(
+        self,
+        state: WorldState,
+        terms: dict[str, float],
+        clipped: int,
+        success: bool,
+        distance: float,
+    ) -> dict[str, Any]:
         return {
             "reward_terms": terms,
             "is_success": bool(success),
