@@ -21,7 +21,7 @@ from training.atomic import atomic_write
 from training.plotting import plot_trajectory, write_animation
 from training.rollout import Episode, run_episode
 
-SUBCOMMAND_MODULES = ("bench", "simulate", "scenario_cli")
+SUBCOMMAND_MODULES = ("bench", "simulate", "scenario_cli", "sweep_cli")
 """Modules under `training` that define `add_parser(subparsers)`."""
 
 TABLE_KEYS = (
