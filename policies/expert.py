@@ -31,7 +31,7 @@ from mrcap_env.corridor import grid_path, resample
 from mrcap_env.observation import ObservationLayout
 from mrcap_env.presets import make_scenario
 from policies.factor_graph import CentroidPlanner, PlanResult, straight_reference
-from policies.planner_params import FactorGraphParams
+from policies.planner_params import FactorGraphParams, factor_graph_overrides
 
 Mode = Literal["paper", "continuous"]
 Reference = Literal["straight", "corridor"]
@@ -74,7 +74,7 @@ def planner_params(scenario: Scenario, **overrides: Any) -> FactorGraphParams:
         "safety_radius": 0.5 * system,
         "obstacle_gating": "symmetric",
     }
-    values.update(scenario.planner)
+    values.update(factor_graph_overrides(scenario.planner))
     values.update(overrides)
     return FactorGraphParams(**values)
 

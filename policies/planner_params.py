@@ -146,8 +146,24 @@ class FactorGraphParams:
         return cls(**values)  # type: ignore[arg-type]
 
 
+MPC_SECTION = "mpc"
+"""Key of a scenario's `planner` section that holds `MPCParams` overrides, not FG ones."""
+
+
+def factor_graph_overrides(planner: dict) -> dict:
+    """A scenario's `planner` section without its MPC sub-section."""
+    return {key: value for key, value in planner.items() if key != MPC_SECTION}
+
+
 def _is_positive(value: float) -> bool:
     return math.isfinite(value) and value > 0.0
 
 
-__all__ = ["FactorGraphParams", "LinearSolver", "ObstacleGating", "Ordering"]
+__all__ = [
+    "MPC_SECTION",
+    "FactorGraphParams",
+    "LinearSolver",
+    "ObstacleGating",
+    "Ordering",
+    "factor_graph_overrides",
+]

@@ -71,9 +71,11 @@ def _mpc(form: str, scenario: Scenario, action_mode: str, mode: str, arg: str | 
     from policies.expert import FactorGraphExpert, planner_params
     from policies.mpc import MPCPlanner
     from policies.mpc_params import MPCParams
+    from policies.planner_params import MPC_SECTION
 
     params = planner_params(scenario)
-    mpc = MPCParams.from_spec(f"{form}:{arg or 'g'}").matching(params)
+    overrides = scenario.planner.get(MPC_SECTION, {})
+    mpc = MPCParams.from_spec(f"{form}:{arg or 'g'}", **overrides).matching(params)
     return FactorGraphExpert(scenario, mode=mode, action_mode=action_mode, reference=reference,
                              params=params, planner=MPCPlanner(mpc))
 

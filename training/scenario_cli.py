@@ -25,7 +25,21 @@ from mrcap_env.scenario_file import (
     scenario_to_dict,
 )
 from policies.expert import planner_params
-from policies.planner_params import FactorGraphParams
+from policies.planner_params import MPC_SECTION, FactorGraphParams
+
+
+def _check_mpc(section: object) -> None:
+    """`planner.mpc` must be a mapping of `MPCParams` fields."""
+    from policies.mpc_params import MPCParams
+
+    if not isinstance(section, dict):
+        raise ValueError(f"planner.mpc: expected a mapping of MPC parameters, got {section!r}")
+    known = [f.name for f in dataclasses.fields(MPCParams)]
+    for key in section:
+        if key not in known:
+            close = difflib.get_close_matches(key, known, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else f"; known: {', '.join(known)}"
+            raise ValueError(f"planner.mpc.{key}: unknown MPC parameter{hint}")
 
 
 def check_planner(scenario: Scenario) -> FactorGraphParams:
@@ -37,6 +51,9 @@ def check_planner(scenario: Scenario) -> FactorGraphParams:
     known = [f.name for f in dataclasses.fields(FactorGraphParams)]
     defaults = FactorGraphParams()
     for key, value in scenario.planner.items():
+        if key == MPC_SECTION:
+            _check_mpc(value)
+            continue
         if key not in known:
             lower = {k.lower(): k for k in known}  # N and Ts are capitalised
             close = difflib.get_close_matches(key.lower(), lower, n=1)

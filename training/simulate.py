@@ -31,7 +31,7 @@ from mrcap_env.presets import sample_layout
 from mrcap_env.scenario_file import StepDisturbance, plan_step_at
 from mrcap_env.transport_env import TransportEnv
 from policies import pure_simulation
-from policies.planner_params import FactorGraphParams
+from policies.planner_params import FactorGraphParams, factor_graph_overrides
 from policies.pure_simulation import KinematicResult
 from policies.registry import make_policy
 from policies.staged_motion import DriveParams
@@ -85,7 +85,7 @@ def kinematic_params(scenario: Scenario) -> FactorGraphParams:
         ratio = paper.safety_radius / paper.system_radius
         values.update(system_radius=scenario.system_radius,
                       safety_radius=ratio * scenario.system_radius)  # fmt: skip
-    values.update(scenario.planner)
+    values.update(factor_graph_overrides(scenario.planner))
     return FactorGraphParams(**values)
 
 

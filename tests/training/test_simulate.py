@@ -264,3 +264,18 @@ def test_moving_a_layout_on_the_physics_world_keeps_the_metrics_roughly() -> Non
                                atol=0.02)  # fmt: skip
     for key in ("path_length_m", "avg_deviation_m", "time_to_goal_s", "min_clearance_m"):
         assert b.metrics[key] == pytest.approx(a.metrics[key], rel=0.02, abs=0.02), key
+
+
+def test_mpc_parameters_in_a_scenario_file_reach_the_mpc(tmp_path) -> None:
+    from policies.registry import make_policy
+    from training.scenario_cli import read_scenario
+
+    path = tmp_path / "mpc.yaml"
+    path.write_text("goal: [5.0, 0.0]\nplanner: {N: 10, mpc: {w_control: 0.1}}\n")
+    scenario = read_scenario(str(path))
+    policy = make_policy("mpc-p", scenario)
+    assert policy.planner.params.w_control == 0.1 and policy.planner.params.N == 10
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("goal: [5.0, 0.0]\nplanner: {mpc: {w_contrl: 1.0}}\n")
+    with pytest.raises(ValueError, match="did you mean 'w_control'"):
+        read_scenario(str(bad))
