@@ -10,6 +10,7 @@ from functools import cached_property
 
 import numpy as np
 
+from mrcap_env.observation import consecutive_slices
 from mrcap_env.state import WorldState
 
 AGENT_PREFIX = "robot_"
@@ -71,11 +72,7 @@ class AgentObservationLayout:
             "wheels": 2, "alive": 1, "neighbours": 3 * (self.n_robots - 1),
             "obstacles": 4 * self.n_obstacles, "time_left": 1,
         }  # fmt: skip
-        out, start = {}, 0
-        for name, size in sizes.items():
-            out[name] = slice(start, start + size)
-            start += size
-        return out
+        return consecutive_slices(sizes)
 
     @property
     def size(self) -> int:

@@ -11,6 +11,15 @@ import numpy as np
 from mrcap_env.state import WorldState
 
 
+def consecutive_slices(sizes: dict[str, int]) -> dict[str, slice]:
+    """Name -> slice of a flat vector holding blocks of the given sizes in order."""
+    out, start = {}, 0
+    for name, size in sizes.items():
+        out[name] = slice(start, start + size)
+        start += size
+    return out
+
+
 @dataclass(frozen=True)
 class ObservationLayout:
     """Fixed-shape float32 observation for I robots and K obstacle slots.
@@ -46,11 +55,7 @@ class ObservationLayout:
             "robot_wheels": 2 * self.n_robots, "robot_alive": self.n_robots,
             "obstacles": 4 * self.n_obstacles, "time_left": 1,
         }
-        out, start = {}, 0
-        for name, size in sizes.items():
-            out[name] = slice(start, start + size)
-            start += size
-        return out
+        return consecutive_slices(sizes)
 
     @property
     def size(self) -> int:
