@@ -78,7 +78,8 @@ class Disturbance:
     """World-frame impulse on the payload centroid [N s], spread over one physics step."""
 
     def __post_init__(self) -> None:
-        _check(self.time >= 0 and math.isfinite(self.time), "disturbance", "time", self.time, ">= 0")
+        _check(self.time >= 0 and math.isfinite(self.time), "disturbance", "time", self.time,
+               ">= 0")
         _check(_finite([self.dx, self.dy, *self.impulse]), "disturbance", "dx/dy/impulse",
                (self.dx, self.dy, self.impulse), "must be finite")
 
@@ -116,7 +117,8 @@ class RandomLayout:
 
     def __post_init__(self) -> None:
         x0, y0, x1, y1 = self.area
-        _check(x1 > x0 and y1 > y0, "layout", "area", self.area, "needs x_max > x_min, y_max > y_min")
+        _check(x1 > x0 and y1 > y0, "layout", "area", self.area,
+               "needs x_max > x_min, y_max > y_min")
         _check(self.min_distance > 0, "layout", "min_distance", self.min_distance, "> 0")
         lo, hi = self.n_obstacles
         _check(0 <= lo <= hi, "layout", "n_obstacles", self.n_obstacles, "needs 0 <= low <= high")
