@@ -37,8 +37,15 @@ def register(name: str) -> Callable[[Factory], Factory]:
     return add
 
 
+def _register_others() -> None:
+    """Import the modules that register more policies (light: torch loads only on use)."""
+    import policies.baselines  # noqa: F401  (random, zero)
+    import policies.learned  # noqa: F401  (bc:, dagger:, ppo:, sac:, ppo-shared:)
+
+
 def names() -> list[str]:
     """Registered policy names."""
+    _register_others()
     return sorted(_REGISTRY)
 
 
@@ -52,6 +59,7 @@ def make_policy(
     (for example the expert's `reference`); it ignores the others.
     """
     name, _, arg = spec.partition(":")
+    _register_others()
     if name not in _REGISTRY:
         raise ValueError(f"unknown policy {name!r}; known: {names()}")
     return _REGISTRY[name](scenario, action_mode, mode, arg or None, **options)

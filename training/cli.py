@@ -21,7 +21,8 @@ from training.atomic import atomic_write
 from training.plotting import plot_trajectory, write_animation
 from training.rollout import Episode, run_episode
 
-SUBCOMMAND_MODULES = ("bench", "simulate", "scenario_cli", "sweep_cli")
+SUBCOMMAND_MODULES = ("bench", "simulate", "scenario_cli", "sweep_cli", "demos", "train_cli",
+                      "scoreboard")
 """Modules under `training` that define `add_parser(subparsers)`."""
 
 TABLE_KEYS = (
