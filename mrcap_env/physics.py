@@ -45,6 +45,32 @@ _TWIST = _Fields.VELOCITY | _Fields.ANGULAR_VELOCITY
 
 Index = slice | np.ndarray
 
+
+def _batch_columns(fields: pymunk.batch.BodyFields, names: tuple[str, ...]) -> np.ndarray | None:
+    """Where each named value sits in a `pymunk.batch` row of `fields`, or None if in order.
+
+    The experimental batch module orders a row's values differently between Pymunk releases
+    (7.3 puts the position first, 7.4 the angle), so the order is read off a probe body.
+    """
+    probe = {"x": 11.0, "y": 12.0, "angle": 13.0, "vx": 14.0, "vy": 15.0, "omega": 16.0}
+    space = pymunk.Space()
+    body = pymunk.Body(1.0, 1.0)
+    body.position = (probe["x"], probe["y"])
+    body.angle = probe["angle"]
+    body.velocity = (probe["vx"], probe["vy"])
+    body.angular_velocity = probe["omega"]
+    space.add(body, pymunk.Circle(body, 1.0))
+    buffer = pymunk.batch.Buffer()
+    pymunk.batch.get_space_bodies(space, fields, buffer)
+    row = np.frombuffer(buffer.float_buf(), dtype=np.float64)
+    columns = np.array([int(np.flatnonzero(row == probe[name])[0]) for name in names])
+    return None if np.array_equal(columns, np.arange(len(names))) else columns
+
+
+_POSE_TWIST_COLUMNS = _batch_columns(_POSE_TWIST, ("x", "y", "angle", "vx", "vy", "omega"))
+_HEADING_TWIST_COLUMNS = _batch_columns(_HEADING_TWIST, ("angle", "vx", "vy", "omega"))
+_TWIST_COLUMNS = _batch_columns(_TWIST, ("vx", "vy", "omega"))
+
 _LEFT_RIGHT = np.array([-1.0, 1.0])
 """Signs of the yaw term in the left and right wheel speeds."""
 
@@ -174,8 +200,12 @@ class World:
         self._box_index = _as_index(np.concatenate([[0], live + 1]))
         self._buffer = pymunk.batch.Buffer()
         self._drive_values = np.zeros((self._n_bodies, 3))
+        """Control velocities vx, vy, omega per body row."""
+        self._drive_raw = (self._drive_values if _TWIST_COLUMNS is None
+                           else np.zeros((self._n_bodies, 3)))
+        """The same in the order `pymunk.batch` writes them."""
         self._drive_buffer = pymunk.batch.Buffer()
-        self._drive_buffer.set_float_buf(self._drive_values.reshape(-1))
+        self._drive_buffer.set_float_buf(self._drive_raw.reshape(-1))
         self._impulses = np.zeros((self.scenario.substeps, len(live)))
         """Joint impulses of the current control period's physics steps [N s]."""
         self._update_drive_status()
@@ -194,15 +224,17 @@ class World:
         self._v = r * (wheels[:, 0] + wheels[:, 1]) / 2.0
         self._omega = r * (wheels[:, 1] - wheels[:, 0]) / track
 
-    def _read(self, fields: pymunk.batch.BodyFields = _POSE_TWIST, width: int = 6) -> np.ndarray:
+    def _read(self, fields: pymunk.batch.BodyFields = _POSE_TWIST, width: int = 6,
+              columns: np.ndarray | None = _POSE_TWIST_COLUMNS) -> np.ndarray:
         """(bodies, width) rows of the given body fields (default x, y, angle, vx, vy, omega)."""
         self._buffer.clear()
         pymunk.batch.get_space_bodies(self.space, fields, self._buffer)
-        return np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, width)
+        rows = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, width)
+        return rows if columns is None else rows[:, columns]
 
     def _drive(self) -> None:
         """Set every control body's velocity from its robot's heading and wheel commands."""
-        rows = self._read(_HEADING_TWIST, 4)
+        rows = self._read(_HEADING_TWIST, 4, _HEADING_TWIST_COLUMNS)
         values = self._drive_values
         values[:] = rows[:, 1:]
         heading = rows[self._robot_rows, 0]
@@ -217,6 +249,8 @@ class World:
         values[controls, 0] = v * cos
         values[controls, 1] = v * sin
         values[controls, 2] = omega
+        if _TWIST_COLUMNS is not None:
+            self._drive_raw[:, _TWIST_COLUMNS] = values
         pymunk.batch.set_space_bodies(self.space, _TWIST, self._drive_buffer)
 
     # Stepping ---------------------------------------------------------------------------------
@@ -367,7 +401,7 @@ class World:
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        for key in ("_buffer", "_drive_buffer", "_drive_values", "_impulses"):
+        for key in ("_buffer", "_drive_buffer", "_drive_values", "_drive_raw", "_impulses"):
             state.pop(key, None)
         return state
 
