@@ -281,6 +281,12 @@ def _overrides(args: argparse.Namespace) -> tuple:
     return tuple(parse_overrides(args.set or []).items())
 
 
+def _task(_: None, job: tuple) -> dict[str, Any]:
+    """One scoreboard episode as a Ray task (Ray has no pool initializer)."""
+    _init()
+    return episode(*job)
+
+
 def run_scoreboard(args: argparse.Namespace) -> dict[str, Any]:
     from training.cli import write_json
 
@@ -298,7 +304,15 @@ def run_scoreboard(args: argparse.Namespace) -> dict[str, Any]:
         build(spec, args.scenario, args.action_mode, args.mode, overrides=overrides)
     started = time.perf_counter()
     bar = tqdm(total=len(jobs), unit="ep", desc="scoreboard", disable=args.quiet)
-    if args.workers > 1:
+    if args.backend == "ray":
+        from training.backend import run_tasks
+
+        results = [None] * len(jobs)
+        for index, record in run_tasks(_task, None, jobs, backend="ray", address=args.address,
+                                       workers=args.workers):
+            results[index] = record
+            bar.update()
+    elif args.workers > 1:
         with ProcessPoolExecutor(
             args.workers, mp_context=get_context("spawn"), initializer=_init
         ) as pool:
@@ -374,7 +388,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--bootstrap", type=int, default=2000, help="bootstrap resamples [2000]")
     p.add_argument("--gifs", type=int, default=0, help="failure animations per policy [0]")
-    p.add_argument("--workers", type=int, default=1, help="worker processes [1]")
+    p.add_argument("--workers", type=int, default=1,
+                   help="worker processes, or Ray tasks at once with --backend ray [1]")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="run episodes in local processes or as Ray tasks [local]")
+    p.add_argument("--address", default=None,
+                   help="with --backend ray: an existing Ray cluster (default: a local Ray)")
     p.add_argument("--out", default="results/scoreboard", help="output folder")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=run_scoreboard)

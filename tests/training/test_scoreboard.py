@@ -126,3 +126,19 @@ def test_policy_specs_import_light_and_never_training() -> None:
         "assert not heavy, heavy"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_ray_backend_gives_the_local_results(tiny_set, tmp_path) -> None:
+    import json
+
+    from training.cli import main
+
+    tables = {}
+    for backend in ("local", "ray"):
+        out = tmp_path / backend
+        argv = ["scoreboard", "--scenario", "open", *tiny_set, "--episodes", "2",
+                "--policies", "fg,zero", "--backend", backend, "--out", str(out), "--quiet"]
+        assert main(argv) == 0
+        rows = json.loads((out / "scoreboard.json").read_text())["rows"]
+        tables[backend] = [(r["policy"], r["success_rate"], r["distance_to_goal_m"]) for r in rows]
+    assert tables["ray"] == tables["local"]

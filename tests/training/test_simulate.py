@@ -187,11 +187,14 @@ def layouts(draw) -> Scenario:
         step = draw(st.integers(0, N - 1))
         push = draw(st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5)))
         events = (StepDisturbance(step=step, time=8.0 * (step + 1), dx=push[0], dy=push[1]),)
+    heading = draw(st.floats(-math.pi, math.pi))
+    # At exactly the 10 deg rotation threshold, rounding decides whether the formation turns.
+    assume(abs(abs(heading) - 0.17453) > 1e-6)
     try:
         return make_scenario(
             "open", n_robots=draw(st.integers(2, 6)), formation=draw(st.sampled_from(
                 ["square", "ring", "grid"])),
-            start=(0.0, 0.0, draw(st.floats(-math.pi, math.pi))), goal=(length, 0.0, 0.0),
+            start=(0.0, 0.0, heading), goal=(length, 0.0, 0.0),
             obstacles=tuple((x, y, 0.05) for x, y in obstacles), events=events,
             planner={"N": N, "Ts": 8.0, "obstacle_gating": draw(st.sampled_from(
                 ["reference", "symmetric"]))})  # fmt: skip
