@@ -15,13 +15,14 @@ and, with `--gifs K`, animations of each learned policy's first K failures under
 |---|---|
 | success [95 % CI] | success rate; percentile bootstrap over episodes (`--bootstrap` resamples) |
 | gap to ref. [95 % CI] | success rate minus the reference's, paired bootstrap over the same seeds |
-| time / path / deviation vs ref. | ratio of means over the seeds both reached the goal (n) |
+| time / path / deviation vs ref. | ratio of means over the seeds both reached the goal (n); no deviation ratio when the reference's is below 1 cm |
+| deviation [m] | mean distance of the centroid to the initial straight path, all episodes |
 | dist. to goal | mean final centroid-goal distance [m], all episodes |
 | contacts | mean obstacle contacts per episode (`collisions`) |
 | peak force | mean of each episode's peak payload-joint force [N] |
 | ms / step | mean wall time of one policy call (the expert: planning and control) |
 | max ms / step | the slowest call (the expert's replanning steps) |
-"""
+"""  # noqa: E501
 
 from __future__ import annotations
 
@@ -133,6 +134,10 @@ def _ratio(a: Sequence[float], b: Sequence[float]) -> float:
     return float(a.mean() / b.mean())
 
 
+MIN_DEVIATION = 0.01
+"""Below this mean reference deviation [m] (a straight run) no deviation ratio is given."""
+
+
 def score(
     records: dict[str, list[dict[str, Any]]],
     reference: str,
@@ -144,6 +149,7 @@ def score(
     rng = np.random.default_rng(seed)
     ref = records[reference]
     ref_success = np.array([r["success"] for r in ref], dtype=float)
+    ref_deviation = float(np.mean([r["avg_deviation_m"] for r in ref]))
     rows = []
     for spec, recs in records.items():
         success = np.array([r["success"] for r in recs], dtype=float)
@@ -171,7 +177,10 @@ def score(
                 "both_succeeded": len(both),
                 "relative_time_to_goal": rel("time_to_goal_s"),
                 "relative_path_length": rel("path_length_m"),
-                "relative_deviation": rel("avg_deviation_m"),
+                "relative_deviation": rel("avg_deviation_m")
+                if ref_deviation >= MIN_DEVIATION
+                else math.nan,
+                "deviation_m": mean("avg_deviation_m"),
                 "distance_to_goal_m": mean("distance_to_goal_m"),
                 "contacts_per_episode": mean("collisions"),
                 "peak_joint_force_n": mean("peak_joint_force_n"),
@@ -195,9 +204,9 @@ def markdown(rows: list[dict[str, Any]], reference: str, title: str) -> str:
         f"**{title}**",
         "",
         f"| policy | success [95 % CI] | gap to {reference} [95 % CI] | time vs ref. | "
-        "path vs ref. | deviation vs ref. | both reached (n) | dist. to goal [m] | "
+        "path vs ref. | deviation vs ref. | deviation [m] | both reached (n) | dist. to goal [m] | "
         "contacts / ep. | peak force [N] | ms / step | max ms / step |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lo, hi = r["success_ci95"]
@@ -209,6 +218,7 @@ def markdown(rows: list[dict[str, Any]], reference: str, title: str) -> str:
             f(r["relative_time_to_goal"], "{:.2f}"),
             f(r["relative_path_length"], "{:.2f}"),
             f(r["relative_deviation"], "{:.2f}"),
+            f(r["deviation_m"], "{:.3f}"),
             str(r["both_succeeded"]),
             f(r["distance_to_goal_m"], "{:.3f}"),
             f(r["contacts_per_episode"], "{:.2f}"),
@@ -308,8 +318,9 @@ def run_scoreboard(args: argparse.Namespace) -> dict[str, Any]:
         from training.backend import run_tasks
 
         results = [None] * len(jobs)
-        for index, record in run_tasks(_task, None, jobs, backend="ray", address=args.address,
-                                       workers=args.workers):
+        for index, record in run_tasks(
+            _task, None, jobs, backend="ray", address=args.address, workers=args.workers
+        ):
             results[index] = record
             bar.update()
     elif args.workers > 1:
@@ -388,12 +399,23 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--bootstrap", type=int, default=2000, help="bootstrap resamples [2000]")
     p.add_argument("--gifs", type=int, default=0, help="failure animations per policy [0]")
-    p.add_argument("--workers", type=int, default=1,
-                   help="worker processes, or Ray tasks at once with --backend ray [1]")
-    p.add_argument("--backend", choices=("local", "ray"), default="local",
-                   help="run episodes in local processes or as Ray tasks [local]")
-    p.add_argument("--address", default=None,
-                   help="with --backend ray: an existing Ray cluster (default: a local Ray)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="worker processes, or Ray tasks at once with --backend ray [1]",
+    )
+    p.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="run episodes in local processes or as Ray tasks [local]",
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        help="with --backend ray: an existing Ray cluster (default: a local Ray)",
+    )
     p.add_argument("--out", default="results/scoreboard", help="output folder")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=run_scoreboard)

@@ -47,6 +47,15 @@ def test_score_compares_each_policy_with_the_reference_on_the_same_seeds() -> No
     assert "| `bc` | 50% [" in table and table.count("\n") == 6
 
 
+def test_no_deviation_ratio_against_a_reference_that_runs_straight() -> None:
+    ref = [{**_record(True, s), "avg_deviation_m": 1e-4} for s in range(4)]
+    other = [_record(True, s) for s in range(4)]
+    rows = {r["policy"]: r for r in score({"fg": ref, "ppo": other}, "fg", resamples=50)}
+    assert np.isnan(rows["ppo"]["relative_deviation"])
+    assert rows["ppo"]["deviation_m"] == pytest.approx(0.1)
+    assert "| – | 0.100 |" in markdown(list(rows.values()), "fg", "t")
+
+
 def test_bootstrap_interval_is_seeded_and_brackets_the_mean() -> None:
     values = np.r_[np.ones(30), np.zeros(20)]
     a = bootstrap(values, np.random.default_rng(1), 1000)
