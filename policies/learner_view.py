@@ -13,6 +13,8 @@ wheel actions are frame-free, twist actions turn their (vx, vy).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from mrcap_env.observation import ObservationLayout
@@ -98,14 +100,21 @@ PAYLOAD_INPUTS = (
 wheels (those only enter its twist-to-wheels reduction, which the env does in twist mode)."""
 
 
-def input_indices(layout: ObservationLayout, inputs: str) -> np.ndarray:
-    """Indices of the observation a learner reads: ``"all"``, or ``"payload"`` (the slices
-    of `PAYLOAD_INPUTS`)."""
-    if inputs == "all":
-        return np.arange(layout.size)
-    if inputs != "payload":
-        raise ValueError(f"inputs={inputs!r}: must be 'all' or 'payload'")
-    return np.concatenate([np.arange(layout.size)[layout.slices[name]] for name in PAYLOAD_INPUTS])
+def input_indices(layout: ObservationLayout, inputs: str | Sequence[str]) -> np.ndarray:
+    """Indices of the observation a learner reads: ``"all"``, ``"payload"`` (the slices
+    of `PAYLOAD_INPUTS`), or a list of slice names."""
+    if isinstance(inputs, str):
+        if inputs == "all":
+            return np.arange(layout.size)
+        if inputs != "payload":
+            raise ValueError(f"inputs={inputs!r}: must be 'all', 'payload' or slice names")
+        inputs = PAYLOAD_INPUTS
+    unknown = sorted(set(inputs) - set(layout.slices))
+    if unknown or not inputs:
+        raise ValueError(
+            f"inputs={list(inputs)!r}: unknown slices {unknown}; known: {list(layout.slices)}"
+        )
+    return np.concatenate([np.arange(layout.size)[layout.slices[name]] for name in inputs])
 
 
 class LearnerView:
@@ -115,7 +124,7 @@ class LearnerView:
         layout: The env's observation layout.
         action_mode: ``"wheels"`` or ``"twist"``.
         frame: ``"world"`` or ``"path"`` (see the module docstring).
-        inputs: ``"all"`` or ``"payload"`` (see `input_indices`).
+        inputs: ``"all"``, ``"payload"`` or slice names (see `input_indices`).
         goal_scales: Append tanh(payload_to_goal / s) for each scale s [m].
         obstacle_features: Append, per obstacle slot, tanh(edge gap / 1 m) and the unit
             vector toward it (zeros for an empty slot): the edge gap is |d| - radius, d the
@@ -127,7 +136,7 @@ class LearnerView:
         layout: ObservationLayout,
         action_mode: str,
         frame: str = "world",
-        inputs: str = "all",
+        inputs: str | Sequence[str] = "all",
         goal_scales: tuple[float, ...] = (),
         obstacle_features: bool = False,
     ) -> None:
@@ -138,7 +147,7 @@ class LearnerView:
         self.layout = layout
         self.action_mode = action_mode
         self.frame = frame
-        self.inputs = inputs
+        self.inputs = inputs if isinstance(inputs, str) else tuple(inputs)
         self.goal_scales = tuple(float(s) for s in goal_scales)
         self.obstacle_features = bool(obstacle_features)
         self.indices = input_indices(layout, inputs)

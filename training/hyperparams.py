@@ -24,7 +24,7 @@ Keys (imitation: `bc`, `dagger`):
 | key | meaning |
 |---|---|
 | `frame` | `"path"`: the learner sees observations (and twists) in the frame of the initial straight path (`policies.learner_view`); `"world"`: as the env gives them |
-| `inputs` | `"all"` slices, or `"payload"`: without the robots' offsets, headings and wheels (`policies.learner_view.PAYLOAD_INPUTS`; the expert's twist does not depend on them) |
+| `inputs` | `"all"` slices, `"payload"`: without the robots' offsets, headings and wheels (`policies.learner_view.PAYLOAD_INPUTS`; the expert's twist does not depend on them), or a list of observation slice names |
 | `obstacle_features` | append per obstacle slot tanh(edge gap / 1 m) and the unit vector to it (`LearnerView`) |
 | `goal_scales` | append tanh(payload_to_goal / s) for each s [m]: the final approach's resolution (`LearnerView`) |
 | `net_arch`, `activation` | the actor MLP |
@@ -32,7 +32,9 @@ Keys (imitation: `bc`, `dagger`):
 | `gradient_steps` | BC: in total; DAgger: per round |
 | `noise_std`, `noise_correlation` | BC demonstrations and DAgger's round 0: AR(1) noise added to the executed action (DART, Laskey et al. 2017), std drawn uniformly from the range per episode, correlation from the list; the recorded action is the expert's own |
 | `labels` | DAgger's labeller: `"shadow"` (the closed-loop expert replayed on the learner's observations, `imitation.ShadowLabeler`) or `"stateless"` (`FactorGraphExpert.label`) |
+| `takeover` | DAgger's learner rounds: the expert executes its own action at steps where the learner's differs by more than this (largest component, normalised units; None: never) (`imitation.TakeoverActor`) |
 | `rounds`, `max_episode_steps` | DAgger: rounds after round 0; cap on a learner rollout |
+| `expert_steps`, `expert_gradient_steps` | DAgger's round 0 (the expert acts): env steps (None: an even share of `--timesteps`) and gradient steps (None: `gradient_steps`) |
 | `workers` | processes for rollouts and labels |
 | `eval`, `checkpoint_freq` | as above, in gradient steps (BC) or rounds (DAgger); `eval.freq` 0: only the final evaluation (the default: each DAgger round already reports its rollouts' success) |
 """  # noqa: E501
@@ -84,7 +86,10 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "noise_std": [0.0, 0.0],
         "noise_correlation": [0.0],
         "labels": "shadow",
+        "takeover": None,
         "rounds": 6,
+        "expert_steps": None,
+        "expert_gradient_steps": None,
         "max_episode_steps": None,
         "checkpoint_freq": 1,
     },
@@ -147,9 +152,13 @@ PRESETS: dict[tuple[str, str], dict[str, Any]] = {
     ("bc", "random"): {"gradient_steps": 60_000},
     ("bc", "open"): {"gradient_steps": 30_000},
     ("dagger", "random"): {
+        "net_arch": [512, 512, 512],
+        "obstacle_features": True,
         "rounds": 3,
+        "expert_steps": 500_000,
+        "expert_gradient_steps": 60_000,
         "gradient_steps": 15_000,
-        "max_episode_steps": 2_400,
+        "takeover": 0.2,
         "noise_std": [0.1, 0.5],
         "noise_correlation": [0.9, 0.98],
     },

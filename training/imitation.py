@@ -12,7 +12,9 @@ algorithms are written here:
   and relabels each state it visits with the expert's action for that state, aggregates
   everything and trains on. The labeller is the closed-loop expert replayed on the learner's
   observations (`ShadowLabeler`, the default) or the expert's stateless query
-  (`FactorGraphExpert.label`, `ExpertLabeler`); both act from observations alone.
+  (`FactorGraphExpert.label`, `ExpertLabeler`); both act from observations alone. With a
+  `takeover` threshold the expert executes its own action wherever the learner's differs by
+  more (`TakeoverActor`), so learner rounds stay near the states the expert's labels fit.
 """
 
 from __future__ import annotations
@@ -194,6 +196,9 @@ class ExpertLabeler:
             self.expert._corridor = cached  # type: ignore[method-assign]
         self.calls = 0
 
+    def reset(self) -> None:
+        pass
+
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         self.calls += 1
         return self.expert.label(obs)
@@ -223,11 +228,18 @@ class ShadowLabeler:
         self.expert = FactorGraphExpert(scenario, mode="continuous", action_mode=action_mode)
         self.calls = 0
 
+    def reset(self) -> None:
+        """Start a new episode (the observations that follow are fed in order)."""
+        self.expert.reset()
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        self.calls += 1
+        return self.expert(obs)
+
     def label_episode(self, observations: np.ndarray) -> np.ndarray:
         """Labels (T, A) of an episode's observations (T, D), from a fresh expert."""
-        self.expert.reset()
-        self.calls += len(observations)
-        return np.stack([self.expert(o) for o in observations]).astype(np.float32)
+        self.reset()
+        return np.stack([self(o) for o in observations]).astype(np.float32)
 
     def as_policy(self) -> Any:
         """The expert acting (DAgger's round 0)."""
@@ -252,6 +264,32 @@ class LabelerPolicy:
         return self.labeler(obs)
 
 
+class TakeoverActor:
+    """The learner acting with the expert beside it, who takes over at every step where their
+    actions differ by more than `threshold` (largest component, normalised units).
+
+    An automatic version of HG-DAgger's gate (Kelly et al. 2019): the visited states stay near
+    the expert's own, where its labels describe what it would keep doing. `labels` holds the
+    expert's action at every step of the episode.
+    """
+
+    def __init__(self, learner: Any, labeler: ExpertLabeler | ShadowLabeler, threshold: float):
+        self.learner, self.labeler, self.threshold = learner, labeler, float(threshold)
+        self.labels: list[np.ndarray] = []
+        self.last_info: dict[str, Any] = {}
+
+    def reset(self, seed: int | None = None) -> None:
+        self.learner.reset(seed=seed)
+        self.labeler.reset()
+        self.labels = []
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        action = np.asarray(self.learner(obs), dtype=np.float32)
+        label = np.asarray(self.labeler(obs), dtype=np.float32)
+        self.labels.append(label)
+        return label if np.max(np.abs(action - label)) > self.threshold else action
+
+
 def learner_arrays(demos: Demonstrations, view: LearnerView) -> tuple[np.ndarray, np.ndarray]:
     """(inputs, targets) of `demos` as the learner sees them."""
     return view.observe(demos.observations), view.target(demos.actions, demos.observations)
@@ -264,14 +302,21 @@ def labelled_rollout(
     seed: int,
     max_steps: int | None,
     noise: Noise | None = None,
+    takeover: float | None = None,
 ) -> Demonstrations:
     """Roll out `actor` from `seed` (its actions perturbed by `noise`, if given); the stored
     `actions` are the expert's labels of the visited states (`executed_actions`, rewards and
     `episode_success` are the actor's). An `actor` that is the labeller's own policy keeps
-    its actions as labels."""
-    episode = record_episode(env, actor, seed, max_steps=max_steps, noise=noise)
+    its actions as labels. `takeover`: the expert executes its own action wherever the
+    actor's differs by more than this (`TakeoverActor`)."""
     if actor is labeler.as_policy() or isinstance(actor, LabelerPolicy):
+        return record_episode(env, actor, seed, max_steps=max_steps, noise=noise)
+    if takeover is not None:
+        gated = TakeoverActor(actor, labeler, takeover)
+        episode = record_episode(env, gated, seed, max_steps=max_steps, noise=noise)
+        episode.actions = np.stack(gated.labels)
         return episode
+    episode = record_episode(env, actor, seed, max_steps=max_steps, noise=noise)
     episode.actions = labeler.label_episode(episode.observations)
     return episode
 
@@ -283,7 +328,7 @@ class RolloutSpec:
     scenario: str
     action_mode: str
     frame: str
-    inputs: str
+    inputs: str | tuple[str, ...]
     goal_scales: tuple[float, ...] = ()
     obstacle_features: bool = False
     overrides: tuple[tuple[str, Any], ...] = ()
@@ -291,6 +336,8 @@ class RolloutSpec:
     """Exploration noise while the expert acts (round 0); the labels stay the expert's own."""
     labels: str = "shadow"
     """`LABELERS` key: the closed-loop expert in the learner's shadow, or the stateless label."""
+    takeover: float | None = None
+    """Learner rounds: the expert acts where the actions differ by more (`TakeoverActor`)."""
 
 
 _DAGGER: dict[str, Any] = {}
@@ -328,7 +375,7 @@ def _dagger_episode(policy_file: str | None, seed: int, max_steps: int | None) -
             _DAGGER["policy_file"] = policy_file
         actor = _DAGGER["actor"]
     noise = spec.noise if policy_file is None else None
-    return labelled_rollout(env, actor, _DAGGER["labeler"], seed, max_steps, noise)
+    return labelled_rollout(env, actor, _DAGGER["labeler"], seed, max_steps, noise, spec.takeover)
 
 
 def gather(
@@ -385,6 +432,7 @@ def gather(
         "schema_version": SCHEMA_VERSION,
         "policy": "fg" if policy_file is None else "learner",
         "labels": f"fg (continuous, {spec.labels})",
+        "takeover": spec.takeover if policy_file is not None else None,
         "scenario": spec.scenario,
         "overrides": dict(spec.overrides),
         "action_mode": spec.action_mode,

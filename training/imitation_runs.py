@@ -4,9 +4,12 @@
   (`demos/`): expert episodes (the continuous-mode `fg`, with the `noise_*` exploration of
   the hyperparameters) from seed `DEMO_SEED + 10_000 * seed` on, until `--timesteps` env
   steps are gathered. Then `gradient_steps` BC steps, checkpointed every `checkpoint_freq`.
-* **dagger**: `--timesteps` env steps split evenly over round 0 (the expert acts) and
-  `rounds` learner rounds; the rollouts of each round are saved (`data/round_NN/`) and a
-  checkpoint follows every round. `--resume` reloads the rounds done and goes on.
+* **dagger**: round 0 rolls out the expert (full episodes, the `noise_*` exploration) for
+  `expert_steps` env steps and trains `expert_gradient_steps`; each of the `rounds` learner
+  rounds rolls out the learner (episodes capped at `max_episode_steps`) for the rest of
+  `--timesteps` split evenly, labels it and trains `gradient_steps` more on everything. The
+  rollouts of each round are saved (`data/round_NN/`) and a checkpoint follows every round.
+  `--resume` reloads the rounds done and goes on.
 """
 
 from __future__ import annotations
@@ -204,13 +207,30 @@ def run_bc(
     return result
 
 
+def dagger_schedule(hp: dict[str, Any], budget: int) -> tuple[list[int], list[int]]:
+    """Env steps and gradient steps of each DAgger round (round 0 first); raises on a budget
+    or hyperparameters that leave a round empty."""
+    rounds = int(hp["rounds"])
+    expert = budget // (rounds + 1) if hp["expert_steps"] is None else int(hp["expert_steps"])
+    if rounds < 0 or not 0 < expert <= budget or (rounds and expert == budget):
+        raise ValueError(
+            f"dagger: rounds={rounds}, expert_steps={expert} must leave env steps for every "
+            f"round in --timesteps={budget}"
+        )
+    if hp["takeover"] is not None and not hp["takeover"] >= 0:
+        raise ValueError(f"dagger: takeover={hp['takeover']!r} must be >= 0 or null")
+    per_round = int(np.ceil((budget - expert) / max(rounds, 1)))
+    grads = int(hp["expert_gradient_steps"] or hp["gradient_steps"])
+    return [expert] + [per_round] * rounds, [grads] + [int(hp["gradient_steps"])] * rounds
+
+
 def run_dagger(
     run: RunFolder, config: dict[str, Any], *, resume: bool, progress: bool = True
 ) -> dict[str, Any]:
     """DAgger in a run folder; returns the result record."""
     hp = config["hyperparams"]
     rounds = int(hp["rounds"])
-    per_round = int(np.ceil(config["timesteps"] / (rounds + 1)))
+    steps_of_round, grads_of_round = dagger_schedule(hp, int(config["timesteps"]))
     env = TransportEnv(run_scenario(config), action_mode=config["action_mode"])
     spec = RolloutSpec(
         config["scenario"],
@@ -222,8 +242,9 @@ def run_dagger(
         tuple((config.get("overrides") or {}).items()),
         Noise(std=tuple(hp["noise_std"]), correlation=tuple(hp["noise_correlation"])),
         hp["labels"],
+        hp["takeover"],
     )
-    total = int(hp["gradient_steps"]) * (rounds + 1)
+    total = sum(grads_of_round)
     first_seed = ROLLOUT_SEED + 10_000 * config["seed"]
     seeds_used = 0
 
@@ -252,9 +273,9 @@ def run_dagger(
             spec,
             policy_file,
             seeds,
-            per_round,
+            steps_of_round[r],
             workers=hp["workers"],
-            max_steps=hp["max_episode_steps"],
+            max_steps=hp["max_episode_steps"] if r > 0 else None,
             progress=progress,
         )
         seeds_used += new.n_episodes
@@ -268,13 +289,16 @@ def run_dagger(
             policy = new_policy(obs, env, **_policy_kwargs(hp))
             trainer = factory(policy)
         rollout_time = time.perf_counter() - started
-        loss = trainer.fit(obs, actions, int(hp["gradient_steps"]))
+        loss = trainer.fit(obs, actions, grads_of_round[r])
         record = {
             "round": r,
             "acting": new.metadata["acting"],
             "episodes": new.n_episodes,
             "steps": new.n_steps,
             "rollout_success": float(np.mean(new.episode_success)),
+            "expert_share": 1.0
+            if r == 0
+            else float(np.mean(np.all(new.executed_actions == new.actions, axis=1))),
             "dataset_steps": data.n_steps,
             "loss": loss,
             "rollout_time_s": rollout_time,
@@ -287,7 +311,8 @@ def run_dagger(
         if progress:
             print(
                 f"dagger round {r}: {record['episodes']} episodes ({record['acting']}), "
-                f"success {record['rollout_success']:.0%}, dataset {data.n_steps} steps, "
+                f"success {record['rollout_success']:.0%}, expert acting "
+                f"{record['expert_share']:.0%}, dataset {data.n_steps} steps, "
                 f"loss {loss:.2e}, {record['wall_time_s']:.0f} s"
             )
     result = _final(run, config, policy, env, folder)

@@ -77,6 +77,10 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     torch.set_num_threads(args.threads)
     run = RunFolder(args.out)
     config = make_config(args)
+    if args.algo == "dagger":  # a bad schedule fails before the run folder is written
+        from training.imitation_runs import dagger_schedule
+
+        dagger_schedule(config["hyperparams"], config["timesteps"])
     if run.exists():
         if not args.resume:
             raise ValueError(

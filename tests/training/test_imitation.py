@@ -80,6 +80,13 @@ def test_payload_inputs_and_goal_scales_set_the_input_size() -> None:
     assert (np.abs(gap) <= 1).all()
     with pytest.raises(ValueError, match="inputs"):
         LearnerView(env.layout, "twist", inputs="robots")
+    named = LearnerView(env.layout, "twist", inputs=["payload_to_goal", "time_left"])
+    sl = env.layout.slices
+    assert np.array_equal(
+        named.observe(obs), np.r_[obs[sl["payload_to_goal"]], obs[sl["time_left"]]]
+    )
+    with pytest.raises(ValueError, match="unknown slices \\['clock'\\]"):
+        LearnerView(env.layout, "twist", inputs=["payload_to_goal", "clock"])
 
 
 def test_cached_labeler_gives_the_experts_label() -> None:
@@ -104,6 +111,30 @@ def test_shadow_labels_of_the_experts_own_episode_are_its_actions(tiny) -> None:
     assert np.array_equal(shadow.label_episode(episode.observations), episode.actions)
     stateless = ExpertLabeler(tiny, "twist").label_episode(episode.observations)
     assert not np.allclose(stateless, episode.actions, atol=1e-3)
+
+
+class _Still:
+    """A learner that never moves."""
+
+    def reset(self, seed=None) -> None:
+        pass
+
+    def __call__(self, obs):
+        return np.zeros(3, dtype=np.float32)
+
+
+def test_takeover_gate_hands_control_to_the_expert_past_the_threshold(tiny) -> None:
+    from training.imitation import ShadowLabeler, labelled_rollout
+
+    env = TransportEnv(tiny, action_mode="twist")
+    shadow = ShadowLabeler(tiny, "twist")
+    expert = labelled_rollout(env, shadow.as_policy(), shadow, seed=3, max_steps=None)
+    gated = labelled_rollout(env, _Still(), shadow, seed=3, max_steps=None, takeover=0.0)
+    assert gated.episode_success[0] and gated.n_steps == expert.n_steps
+    assert np.array_equal(gated.executed_actions, gated.actions)
+    assert np.array_equal(gated.actions, expert.actions)
+    never = labelled_rollout(env, _Still(), shadow, seed=3, max_steps=50, takeover=10.0)
+    assert not never.executed_actions.any() and np.abs(never.actions).max() > 0.1
 
 
 def test_bc_beats_a_random_policy(bc_run, tiny) -> None:
@@ -251,6 +282,7 @@ def test_dagger_relabels_learner_rollouts_and_resumes(
     result = json.loads((tmp_path / "d" / "result.json").read_text())
     rounds = result["rounds"]
     assert [r["acting"] for r in rounds] == ["expert", "learner", "learner"]
+    assert rounds[0]["expert_share"] == 1.0
     assert rounds[0]["rollout_success"] == 1.0
     assert rounds[-1]["dataset_steps"] == sum(r["steps"] for r in rounds)
     assert all(r["steps"] >= 200 for r in rounds)
@@ -258,3 +290,12 @@ def test_dagger_relabels_learner_rollouts_and_resumes(
     assert policy.view.frame == "path"
     with pytest.raises(ValueError, match="observations of size"):
         make_policy(f"dagger:{tmp_path / 'd'}", make_scenario("open"), action_mode="twist")
+
+
+@pytest.mark.parametrize("hp", ["expert_steps=600", "expert_steps=0", "takeover=-1"])
+def test_dagger_schedule_errors_come_before_the_run_folder(tiny_set, tmp_path, capsys, hp) -> None:
+    out = tmp_path / "d"
+    args = ["train", "--algo", "dagger", "--scenario", "open", *tiny_set, "--action-mode"]
+    args += ["twist", "--timesteps", "600", "--out", str(out), "--hp", "rounds=2", "--hp", hp]
+    assert main(args) == 2
+    assert hp.split("=")[0] in capsys.readouterr().err and not out.exists()
