@@ -27,6 +27,7 @@ test-all: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check mrcap_env policies training tests benchmarks
+	$(BIN)/ruff format --check mrcap_env policies training tests benchmarks
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_env.py

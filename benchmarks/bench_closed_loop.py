@@ -16,11 +16,15 @@ from policies.expert import FactorGraphExpert
 from training.rollout import run_episode
 
 COLUMNS = (
-    ("success", "success", None), ("distance_to_goal_m", "dist. to goal [m]", 4),
+    ("success", "success", None),
+    ("distance_to_goal_m", "dist. to goal [m]", 4),
     ("avg_deviation_m", "avg deviation [m]", 3),
-    ("max_inter_robot_error_m", "max inter-robot err. [m]", 4), ("path_length_m", "path [m]", 3),
-    ("time_to_goal_s", "time to goal [s]", 1), ("collisions", "contacts", None),
-    ("min_clearance_m", "min clearance [m]", 3), ("peak_joint_force_n", "peak joint force [N]", 1),
+    ("max_inter_robot_error_m", "max inter-robot err. [m]", 4),
+    ("path_length_m", "path [m]", 3),
+    ("time_to_goal_s", "time to goal [s]", 1),
+    ("collisions", "contacts", None),
+    ("min_clearance_m", "min clearance [m]", 3),
+    ("peak_joint_force_n", "peak joint force [N]", 1),
     ("optimization_time_s", "planner time [s]", 3),
 )
 
@@ -38,12 +42,14 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     rows = []
-    runs = [(name, mode) for name in PRESETS if name != "random"
-            for mode in ("paper", "continuous")]
+    runs = [
+        (name, mode) for name in PRESETS if name != "random" for mode in ("paper", "continuous")
+    ]
     for name, mode in tqdm(runs, desc="closed loop"):
         scenario = make_scenario(name)
-        metrics = run_episode(TransportEnv(scenario), FactorGraphExpert(scenario, mode=mode),
-                              seed=args.seed).metrics
+        metrics = run_episode(
+            TransportEnv(scenario), FactorGraphExpert(scenario, mode=mode), seed=args.seed
+        ).metrics
         rows.append([name, mode] + [cell(metrics[key], d) for key, _, d in COLUMNS])
     header = ["scenario", "mode"] + [label for _, label, _ in COLUMNS]
     print("| " + " | ".join(header) + " |")

@@ -61,8 +61,10 @@ def main() -> None:
     print(f"success rate        {success / n:.3f}")
     print(f"episodes w/ contact {contacts}")
     print(f"solver failures     {failures} of {plans} plans")
-    print(f"RSS first/last 10%  {np.mean(memory[:tenth]):.1f} / {np.mean(memory[-tenth:]):.1f} MiB "
-          f"(growth {growth:+.1f} MiB)")
+    print(
+        f"RSS first/last 10%  {np.mean(memory[:tenth]):.1f} / {np.mean(memory[-tenth:]):.1f} MiB "
+        f"(growth {growth:+.1f} MiB)"
+    )
     for seed, text in errors[:5]:
         print(f"--- seed {seed}\n{text}")
 

@@ -78,10 +78,16 @@ class Disturbance:
     """World-frame impulse on the payload centroid [N s], spread over one physics step."""
 
     def __post_init__(self) -> None:
-        _check(self.time >= 0 and math.isfinite(self.time), "disturbance", "time", self.time,
-               ">= 0")
-        _check(_finite([self.dx, self.dy, *self.impulse]), "disturbance", "dx/dy/impulse",
-               (self.dx, self.dy, self.impulse), "must be finite")
+        _check(
+            self.time >= 0 and math.isfinite(self.time), "disturbance", "time", self.time, ">= 0"
+        )
+        _check(
+            _finite([self.dx, self.dy, *self.impulse]),
+            "disturbance",
+            "dx/dy/impulse",
+            (self.dx, self.dy, self.impulse),
+            "must be finite",
+        )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -98,8 +104,13 @@ class RobotFailure:
     def __post_init__(self) -> None:
         _check(self.time >= 0 and math.isfinite(self.time), "failure", "time", self.time, ">= 0")
         _check(self.robot >= 0, "failure", "robot", self.robot, ">= 0")
-        _check(self.mode in ("detach", "unpowered"), "failure", "mode", self.mode,
-               "one of 'detach', 'unpowered'")
+        _check(
+            self.mode in ("detach", "unpowered"),
+            "failure",
+            "mode",
+            self.mode,
+            "one of 'detach', 'unpowered'",
+        )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -117,14 +128,20 @@ class RandomLayout:
 
     def __post_init__(self) -> None:
         x0, y0, x1, y1 = self.area
-        _check(x1 > x0 and y1 > y0, "layout", "area", self.area,
-               "needs x_max > x_min, y_max > y_min")
+        _check(
+            x1 > x0 and y1 > y0, "layout", "area", self.area, "needs x_max > x_min, y_max > y_min"
+        )
         _check(self.min_distance > 0, "layout", "min_distance", self.min_distance, "> 0")
         lo, hi = self.n_obstacles
         _check(0 <= lo <= hi, "layout", "n_obstacles", self.n_obstacles, "needs 0 <= low <= high")
         rlo, rhi = self.obstacle_radius
-        _check(0 < rlo <= rhi, "layout", "obstacle_radius", self.obstacle_radius,
-               "needs 0 < low <= high")
+        _check(
+            0 < rlo <= rhi,
+            "layout",
+            "obstacle_radius",
+            self.obstacle_radius,
+            "needs 0 < low <= high",
+        )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -201,38 +218,81 @@ class Scenario:
 
     def __post_init__(self) -> None:
         own = "scenario"
-        _check(isinstance(self.n_robots, int | np.integer) and not isinstance(self.n_robots, bool)
-               and self.n_robots >= 1, own, "n_robots", self.n_robots, "must be an integer >= 1")
+        _check(
+            isinstance(self.n_robots, int | np.integer)
+            and not isinstance(self.n_robots, bool)
+            and self.n_robots >= 1,
+            own,
+            "n_robots",
+            self.n_robots,
+            "must be an integer >= 1",
+        )
         for name in ("start", "goal"):
             value = getattr(self, name)
-            _check(len(value) == 3 and _finite(value), own, name, value,
-                   "must be 3 finite numbers (x, y, heading)")
-        for name in ("payload_mass", "friction", "joint_max_force", "dt", "control_period",
-                     "time_limit", "goal_tolerance", "settle_speed"):
+            _check(
+                len(value) == 3 and _finite(value),
+                own,
+                name,
+                value,
+                "must be 3 finite numbers (x, y, heading)",
+            )
+        for name in (
+            "payload_mass",
+            "friction",
+            "joint_max_force",
+            "dt",
+            "control_period",
+            "time_limit",
+            "goal_tolerance",
+            "settle_speed",
+        ):
             value = getattr(self, name)
             _check(math.isfinite(value) and value > 0, own, name, value, "must be finite and > 0")
         _check(self.start_jitter >= 0, own, "start_jitter", self.start_jitter, ">= 0")
         ratio = self.control_period / self.dt
-        _check(abs(ratio - round(ratio)) < 1e-9, own, "control_period", self.control_period,
-               f"must be a whole multiple of dt={self.dt}")
+        _check(
+            abs(ratio - round(ratio)) < 1e-9,
+            own,
+            "control_period",
+            self.control_period,
+            f"must be a whole multiple of dt={self.dt}",
+        )
         _check(self.n_obstacle_obs >= 0, own, "n_obstacle_obs", self.n_obstacle_obs, ">= 0")
         if self.payload_size is not None:
-            _check(len(self.payload_size) == 2 and min(self.payload_size) > 0, own,
-                   "payload_size", self.payload_size, "must be two sizes > 0")
+            _check(
+                len(self.payload_size) == 2 and min(self.payload_size) > 0,
+                own,
+                "payload_size",
+                self.payload_size,
+                "must be two sizes > 0",
+            )
         if self.system_radius is not None:
             _check(self.system_radius > 0, own, "system_radius", self.system_radius, "> 0")
         for i, obstacle in enumerate(self.obstacles):
-            _check(len(obstacle) == 3 and _finite(obstacle) and obstacle[2] > 0, own,
-                   f"obstacles[{i}]", obstacle, "must be (x, y, radius > 0)")
+            _check(
+                len(obstacle) == 3 and _finite(obstacle) and obstacle[2] > 0,
+                own,
+                f"obstacles[{i}]",
+                obstacle,
+                "must be (x, y, radius > 0)",
+            )
         offsets = formations.resolve(self.formation, self.n_robots, self.robot.radius)
         formations.check_no_overlap(offsets, self.robot.radius)
         for event in self.events:
             if isinstance(event, RobotFailure):
-                _check(event.robot < self.n_robots, own, "events", event,
-                       f"robot index must be < n_robots={self.n_robots}")
+                _check(
+                    event.robot < self.n_robots,
+                    own,
+                    "events",
+                    event,
+                    f"robot index must be < n_robots={self.n_robots}",
+                )
         if self.layout is None:
-            self.check_layout(np.asarray(self.start), np.asarray(self.goal),
-                              np.asarray(self.obstacles, dtype=float).reshape(-1, 3))
+            self.check_layout(
+                np.asarray(self.start),
+                np.asarray(self.goal),
+                np.asarray(self.obstacles, dtype=float).reshape(-1, 3),
+            )
 
     # Derived geometry -------------------------------------------------------------------------
 
@@ -283,9 +343,14 @@ class Scenario:
         for name, pose in (("start", start), ("goal", goal)):
             for obstacle in obstacles:
                 gap = np.hypot(*(pose[:2] - obstacle[:2])) - obstacle[2] - self.team_radius
-                _check(gap > 0, "scenario", name, tuple(np.round(pose, 3).tolist()),
-                       f"team (radius {self.team_radius:.2f} m) overlaps obstacle "
-                       f"{tuple(np.round(obstacle, 3).tolist())}")
+                _check(
+                    gap > 0,
+                    "scenario",
+                    name,
+                    tuple(np.round(pose, 3).tolist()),
+                    f"team (radius {self.team_radius:.2f} m) overlaps obstacle "
+                    f"{tuple(np.round(obstacle, 3).tolist())}",
+                )
 
 
 def with_overrides(base: Scenario, **overrides: Any) -> Scenario:
@@ -299,8 +364,9 @@ def with_overrides(base: Scenario, **overrides: Any) -> Scenario:
             hint = f"; did you mean {close[0]!r}?" if close else ""
             raise ValueError(f"unknown scenario field {key!r}{hint}")
     if robot_overrides:
-        overrides["robot"] = dataclasses.replace(overrides.get("robot", base.robot),
-                                                 **robot_overrides)
+        overrides["robot"] = dataclasses.replace(
+            overrides.get("robot", base.robot), **robot_overrides
+        )
     for key in ("start", "goal", "payload_size"):
         if key in overrides and overrides[key] is not None:
             overrides[key] = tuple(float(v) for v in overrides[key])

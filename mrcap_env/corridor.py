@@ -27,8 +27,12 @@ def _cell(xy: np.ndarray, area: Area, cell: float, shape: tuple[int, int]) -> tu
 
 
 def grid_path(
-    start_xy: np.ndarray, goal_xy: np.ndarray, obstacles: np.ndarray, radius: float,
-    area: Area, cell: float = 0.1,
+    start_xy: np.ndarray,
+    goal_xy: np.ndarray,
+    obstacles: np.ndarray,
+    radius: float,
+    area: Area,
+    cell: float = 0.1,
 ) -> np.ndarray | None:
     """Shortest 8-connected grid path (P, 2) [m] for a disc of `radius` [m], or None.
 
@@ -90,8 +94,12 @@ def _prune(points: np.ndarray, free: np.ndarray, area: Area, cell: float) -> np.
 
 
 def corridor_exists(
-    start_xy: np.ndarray, goal_xy: np.ndarray, obstacles: np.ndarray, radius: float,
-    area: Area, cell: float = 0.1,
+    start_xy: np.ndarray,
+    goal_xy: np.ndarray,
+    obstacles: np.ndarray,
+    radius: float,
+    area: Area,
+    cell: float = 0.1,
 ) -> bool:
     """Can a disc of `radius` [m] go from start to goal between the obstacles?"""
     return grid_path(start_xy, goal_xy, obstacles, radius, area, cell) is not None

@@ -32,8 +32,11 @@ def _grid(n: int, robot_radius: float) -> tuple:
     cols = math.ceil(math.sqrt(n))
     rows = math.ceil(n / cols)
     spacing = 2.0 * robot_radius + _GAP
-    xy = [((c - (cols - 1) / 2) * spacing, (r - (rows - 1) / 2) * spacing)
-          for r in range(rows) for c in range(cols)][:n]
+    xy = [
+        ((c - (cols - 1) / 2) * spacing, (r - (rows - 1) / 2) * spacing)
+        for r in range(rows)
+        for c in range(cols)
+    ][:n]
     xy = np.asarray(xy) - np.mean(xy, axis=0)
     return tuple((float(np.hypot(x, y)), float(math.atan2(y, x) % (2 * math.pi))) for x, y in xy)
 

@@ -83,8 +83,12 @@ def track_point_velocity(
 
 
 def pivot_wheels(
-    headings: np.ndarray, targets: np.ndarray, wheel_radius: float, track: float,
-    max_wheel_speed: float, gain: float = 2.0,
+    headings: np.ndarray,
+    targets: np.ndarray,
+    wheel_radius: float,
+    track: float,
+    max_wheel_speed: float,
+    gain: float = 2.0,
 ) -> np.ndarray:
     """Wheel speeds (I, 2) [rad/s] that turn each robot in place toward a target heading [rad]."""
     omega = gain * wrap_angle(targets - headings)

@@ -49,11 +49,17 @@ class ObservationLayout:
     def slices(self) -> dict[str, slice]:
         """Name -> slice of the flat vector."""
         sizes = {
-            "payload_to_goal": 2, "payload_heading": 2, "payload_twist": 3,
-            "start_to_goal": 2, "start_heading": 2,
-            "robot_offset": 2 * self.n_robots, "robot_heading": 2 * self.n_robots,
-            "robot_wheels": 2 * self.n_robots, "robot_alive": self.n_robots,
-            "obstacles": 4 * self.n_obstacles, "time_left": 1,
+            "payload_to_goal": 2,
+            "payload_heading": 2,
+            "payload_twist": 3,
+            "start_to_goal": 2,
+            "start_heading": 2,
+            "robot_offset": 2 * self.n_robots,
+            "robot_heading": 2 * self.n_robots,
+            "robot_wheels": 2 * self.n_robots,
+            "robot_alive": self.n_robots,
+            "obstacles": 4 * self.n_obstacles,
+            "time_left": 1,
         }
         return consecutive_slices(sizes)
 
@@ -73,8 +79,13 @@ class ObservationLayout:
         return low, high
 
     def build(
-        self, state: WorldState, start: np.ndarray, goal: np.ndarray, obstacles: np.ndarray,
-        max_wheel_speed: float, time_limit: float,
+        self,
+        state: WorldState,
+        start: np.ndarray,
+        goal: np.ndarray,
+        obstacles: np.ndarray,
+        max_wheel_speed: float,
+        time_limit: float,
     ) -> np.ndarray:
         """Assemble the observation from a world state and the episode's layout.
 

@@ -201,8 +201,9 @@ class World:
         self._buffer = pymunk.batch.Buffer()
         self._drive_values = np.zeros((self._n_bodies, 3))
         """Control velocities vx, vy, omega per body row."""
-        self._drive_raw = (self._drive_values if _TWIST_COLUMNS is None
-                           else np.zeros((self._n_bodies, 3)))
+        self._drive_raw = (
+            self._drive_values if _TWIST_COLUMNS is None else np.zeros((self._n_bodies, 3))
+        )
         """The same in the order `pymunk.batch` writes them."""
         self._drive_buffer = pymunk.batch.Buffer()
         self._drive_buffer.set_float_buf(self._drive_raw.reshape(-1))
@@ -224,8 +225,12 @@ class World:
         self._v = r * (wheels[:, 0] + wheels[:, 1]) / 2.0
         self._omega = r * (wheels[:, 1] - wheels[:, 0]) / track
 
-    def _read(self, fields: pymunk.batch.BodyFields = _POSE_TWIST, width: int = 6,
-              columns: np.ndarray | None = _POSE_TWIST_COLUMNS) -> np.ndarray:
+    def _read(
+        self,
+        fields: pymunk.batch.BodyFields = _POSE_TWIST,
+        width: int = 6,
+        columns: np.ndarray | None = _POSE_TWIST_COLUMNS,
+    ) -> np.ndarray:
         """(bodies, width) rows of the given body fields (default x, y, angle, vx, vy, omega)."""
         self._buffer.clear()
         pymunk.batch.get_space_bodies(self.space, fields, self._buffer)

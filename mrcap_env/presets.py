@@ -49,18 +49,33 @@ def _exp1() -> Scenario:
     )
 
 
-_HW = {"goal": (3.0, 0.0, 0.0), "formation": "hardware", "start_jitter": 0.05,
-       "time_limit": 600.0, "planner": {"N": 10}}
+_HW = {
+    "goal": (3.0, 0.0, 0.0),
+    "formation": "hardware",
+    "start_jitter": 0.05,
+    "time_limit": 600.0,
+    "planner": {"N": 10},
+}
 
 PRESETS: dict[str, Scenario] = {
     "exp1": _exp1(),
-    "exp2": Scenario(name="exp2", start=(0.0, 0.0, 0.0), goal=(5.0, 3.0, 0.0),
-                     formation="gazebo", time_limit=900.0),
-    "hw-disturbance": Scenario(name="hw-disturbance", **_HW,
-                               events=(Disturbance(time=30.0, dy=0.40),)),
+    "exp2": Scenario(
+        name="exp2",
+        start=(0.0, 0.0, 0.0),
+        goal=(5.0, 3.0, 0.0),
+        formation="gazebo",
+        time_limit=900.0,
+    ),
+    "hw-disturbance": Scenario(
+        name="hw-disturbance", **_HW, events=(Disturbance(time=30.0, dy=0.40),)
+    ),
     "hw-obstacles": Scenario(name="hw-obstacles", **_HW, obstacles=_HW_OBSTACLES),
-    "hw-failure": Scenario(name="hw-failure", **_HW, obstacles=_HW_OBSTACLES,
-                           events=(RobotFailure(time=40.0, robot=3, mode="detach"),)),
+    "hw-failure": Scenario(
+        name="hw-failure",
+        **_HW,
+        obstacles=_HW_OBSTACLES,
+        events=(RobotFailure(time=40.0, robot=3, mode="detach"),),
+    ),
     "open": Scenario(name="open", goal=(5.0, 0.0, 0.0), time_limit=900.0),
     "random": Scenario(name="random", layout=RandomLayout(), time_limit=900.0),
 }
@@ -97,10 +112,16 @@ def sample_layout(
     x0, y0, x1, y1 = layout.area
     margin = scenario.team_radius
     for _ in range(max_tries):
-        start = np.array([rng.uniform(x0 + margin, x1 - margin),
-                          rng.uniform(y0 + margin, y1 - margin), rng.uniform(-np.pi, np.pi)])
-        goal = np.array([rng.uniform(x0 + margin, x1 - margin),
-                         rng.uniform(y0 + margin, y1 - margin), 0.0])
+        start = np.array(
+            [
+                rng.uniform(x0 + margin, x1 - margin),
+                rng.uniform(y0 + margin, y1 - margin),
+                rng.uniform(-np.pi, np.pi),
+            ]
+        )
+        goal = np.array(
+            [rng.uniform(x0 + margin, x1 - margin), rng.uniform(y0 + margin, y1 - margin), 0.0]
+        )
         if np.hypot(*(goal[:2] - start[:2])) < layout.min_distance:
             continue
         n = int(rng.integers(layout.n_obstacles[0], layout.n_obstacles[1] + 1))

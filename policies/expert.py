@@ -149,8 +149,10 @@ class FactorGraphExpert:
         self.planner = CentroidPlanner(self.params) if planner is None else planner
         horizon = (self.planner.params.N, self.planner.params.Ts)
         if horizon != (self.params.N, self.params.Ts):
-            raise ValueError(f"planner (N, Ts) = {horizon} differs from params' "
-                             f"{(self.params.N, self.params.Ts)}")
+            raise ValueError(
+                f"planner (N, Ts) = {horizon} differs from params' "
+                f"{(self.params.N, self.params.Ts)}"
+            )
         self.layout = ObservationLayout(self.scenario.n_robots, self.scenario.n_obstacle_obs)
         self.dt = self.scenario.control_period
         self.last_info: dict[str, Any] = {}
@@ -245,8 +247,9 @@ class FactorGraphExpert:
         points = np.vstack([view["start"], np.zeros(2), view["obstacles"][:, :2]])
         margin = self.params.system_radius + 2.0
         area = (*(points.min(axis=0) - margin), *(points.max(axis=0) + margin))
-        return grid_path(view["start"], np.zeros(2), view["obstacles"],
-                         self.params.system_radius, area)
+        return grid_path(
+            view["start"], np.zeros(2), view["obstacles"], self.params.system_radius, area
+        )
 
     # Planning -----------------------------------------------------------------------------------
 

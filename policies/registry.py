@@ -50,7 +50,11 @@ def names() -> list[str]:
 
 
 def make_policy(
-    spec: str, scenario: Scenario, *, action_mode: str = "wheels", mode: str = "paper",
+    spec: str,
+    scenario: Scenario,
+    *,
+    action_mode: str = "wheels",
+    mode: str = "paper",
     **options: Any,
 ) -> Policy:
     """Build the policy `spec` ("fg", or "name:ARG" such as a checkpoint path).
@@ -66,15 +70,22 @@ def make_policy(
 
 
 @register("fg")
-def _factor_graph(scenario: Scenario, action_mode: str, mode: str, arg: str | None,
-                  reference: str = "corridor", **_: Any) -> Policy:
+def _factor_graph(
+    scenario: Scenario,
+    action_mode: str,
+    mode: str,
+    arg: str | None,
+    reference: str = "corridor",
+    **_: Any,
+) -> Policy:
     from policies.expert import FactorGraphExpert
 
     return FactorGraphExpert(scenario, mode=mode, action_mode=action_mode, reference=reference)
 
 
-def _mpc(form: str, scenario: Scenario, action_mode: str, mode: str, arg: str | None,
-         reference: str) -> Policy:
+def _mpc(
+    form: str, scenario: Scenario, action_mode: str, mode: str, arg: str | None, reference: str
+) -> Policy:
     """The closed-loop expert driven by an MPC baseline; `arg` is ``g`` (default) or ``gf``."""
     from policies.expert import FactorGraphExpert, planner_params
     from policies.mpc import MPCPlanner
@@ -84,20 +95,38 @@ def _mpc(form: str, scenario: Scenario, action_mode: str, mode: str, arg: str | 
     params = planner_params(scenario)
     overrides = scenario.planner.get(MPC_SECTION, {})
     mpc = MPCParams.from_spec(f"{form}:{arg or 'g'}", **overrides).matching(params)
-    return FactorGraphExpert(scenario, mode=mode, action_mode=action_mode, reference=reference,
-                             params=params, planner=MPCPlanner(mpc))
+    return FactorGraphExpert(
+        scenario,
+        mode=mode,
+        action_mode=action_mode,
+        reference=reference,
+        params=params,
+        planner=MPCPlanner(mpc),
+    )
 
 
 @register("mpc-c")
-def _mpc_c(scenario: Scenario, action_mode: str, mode: str, arg: str | None,
-           reference: str = "corridor", **_: Any) -> Policy:
+def _mpc_c(
+    scenario: Scenario,
+    action_mode: str,
+    mode: str,
+    arg: str | None,
+    reference: str = "corridor",
+    **_: Any,
+) -> Policy:
     """MPC-C (motion model and obstacles as constraints): `mpc-c` or `mpc-c:g` (AUGLAG),
     `mpc-c:gf` (COBYLA)."""
     return _mpc("C", scenario, action_mode, mode, arg, reference)
 
 
 @register("mpc-p")
-def _mpc_p(scenario: Scenario, action_mode: str, mode: str, arg: str | None,
-           reference: str = "corridor", **_: Any) -> Policy:
+def _mpc_p(
+    scenario: Scenario,
+    action_mode: str,
+    mode: str,
+    arg: str | None,
+    reference: str = "corridor",
+    **_: Any,
+) -> Policy:
     """MPC-P (both as penalties): `mpc-p`, `mpc-p:g` (AUGLAG) or `mpc-p:gf` (COBYLA)."""
     return _mpc("P", scenario, action_mode, mode, arg, reference)

@@ -8,8 +8,7 @@ from mrcap_env import make_scenario
 from mrcap_env.transport_env import TransportEnv
 from policies.expert import FactorGraphExpert
 
-SETTINGS = settings(max_examples=12, deadline=None,
-                    suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 @st.composite
@@ -18,20 +17,29 @@ def scenarios(draw):
     heading = draw(st.floats(-np.pi, np.pi))
     goal = (draw(st.floats(-6, 6)), draw(st.floats(-6, 6)), 0.0)
     formation = draw(st.sampled_from(["square", "ring", "grid"]))
-    return make_scenario("open", n_robots=n, formation=formation, start=(0.0, 0.0, heading),
-                         goal=goal, time_limit=20.0)
+    return make_scenario(
+        "open",
+        n_robots=n,
+        formation=formation,
+        start=(0.0, 0.0, heading),
+        goal=goal,
+        time_limit=20.0,
+    )
 
 
 @SETTINGS
-@given(scenario=scenarios(), seed=st.integers(0, 2**16),
-       actions=st.lists(st.floats(-3, 3, allow_nan=False), min_size=8, max_size=8))
+@given(
+    scenario=scenarios(),
+    seed=st.integers(0, 2**16),
+    actions=st.lists(st.floats(-3, 3, allow_nan=False), min_size=8, max_size=8),
+)
 def test_valid_actions_never_raise_and_outputs_stay_finite(scenario, seed, actions) -> None:
     env = TransportEnv(scenario)
     obs, _ = env.reset(seed=seed)
     size = env.action_space.shape[0]
     for k in range(15):
         action = np.resize(np.asarray(actions, dtype=np.float32), size) * (k % 3 - 1)
-        obs, reward, *_ , info = env.step(action)
+        obs, reward, *_, info = env.step(action)
         assert np.all(np.isfinite(obs)) and np.isfinite(reward)
         assert env.observation_space.contains(obs)
 

@@ -15,15 +15,19 @@ EXP1_OBSTACLES = np.array([[1, 0.4, 0], [2, -0.4, 0], [3, -0.6, 0], [4, 0.7, 0],
 
 
 def _plan(params: FactorGraphParams, obstacles: np.ndarray):
-    reference, u_ref = straight_reference(np.array([-2.0, 0.0]), np.array([7.0, 0.0]),
-                                          params.N, params.Ts)
+    reference, u_ref = straight_reference(
+        np.array([-2.0, 0.0]), np.array([7.0, 0.0]), params.N, params.Ts
+    )
     return CentroidPlanner(params).plan(0, reference[0], reference, reference, u_ref, obstacles)
 
 
 def test_lm_that_does_not_converge_is_reported_with_a_finite_plan() -> None:
-    result = _plan(FactorGraphParams(max_iterations=1, relative_error_tol=1e-12,
-                                     absolute_error_tol=1e-12, error_tol=1e-12),
-                   EXP1_OBSTACLES)
+    result = _plan(
+        FactorGraphParams(
+            max_iterations=1, relative_error_tol=1e-12, absolute_error_tol=1e-12, error_tol=1e-12
+        ),
+        EXP1_OBSTACLES,
+    )
     assert result.status == "not_converged"
     assert np.all(np.isfinite(result.poses_xy)) and np.all(np.isfinite(result.controls_xy))
 

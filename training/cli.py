@@ -21,8 +21,15 @@ from training.atomic import atomic_write
 from training.plotting import plot_trajectory, write_animation
 from training.rollout import Episode, run_episode
 
-SUBCOMMAND_MODULES = ("bench", "simulate", "scenario_cli", "sweep_cli", "demos", "train_cli",
-                      "scoreboard")
+SUBCOMMAND_MODULES = (
+    "bench",
+    "simulate",
+    "scenario_cli",
+    "sweep_cli",
+    "demos",
+    "train_cli",
+    "scoreboard",
+)
 """Modules under `training` that define `add_parser(subparsers)`."""
 
 TABLE_KEYS = (
@@ -78,31 +85,55 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     scenario = make_scenario(args.scenario)
     render = "rgb_array" if (args.gif or args.png) else None
     env = TransportEnv(scenario, render_mode=render, action_mode=args.action_mode)
-    policy = make_policy(args.policy, scenario, action_mode=args.action_mode, mode=args.mode,
-                         reference=args.reference)
+    policy = make_policy(
+        args.policy,
+        scenario,
+        action_mode=args.action_mode,
+        mode=args.mode,
+        reference=args.reference,
+    )
     episodes: list[Episode] = []
-    for i in tqdm(range(args.episodes), desc=f"{args.policy} on {args.scenario}", unit="ep",
-                  disable=args.quiet):
+    for i in tqdm(
+        range(args.episodes),
+        desc=f"{args.policy} on {args.scenario}",
+        unit="ep",
+        disable=args.quiet,
+    ):
         episodes.append(run_episode(env, policy, args.seed + i, record=bool(args.gif) and i == 0))
     records = [e.metrics for e in episodes]
     summary = summarize_many(records)
-    print(f"{args.policy} ({args.mode} mode) on {args.scenario}, {args.episodes} episode(s), "
-          f"seed {args.seed}:")
+    print(
+        f"{args.policy} ({args.mode} mode) on {args.scenario}, {args.episodes} episode(s), "
+        f"seed {args.seed}:"
+    )
     print(format_table(summary))
-    result = {"policy": args.policy, "mode": args.mode, "scenario": args.scenario,
-              "seed": args.seed, "episodes": records, "summary": summary}
+    result = {
+        "policy": args.policy,
+        "mode": args.mode,
+        "scenario": args.scenario,
+        "seed": args.seed,
+        "episodes": records,
+        "summary": summary,
+    }
     if args.json:
         write_json(args.json, result)
     first = episodes[0]
     if args.png:
         trace = first.trace
-        plot_trajectory(args.png, obstacles=trace.obstacles, start=trace.start_xy,
-                        goal=trace.goal_xy, centroid_xy=trace.centroid_xy,
-                        robot_xy=trace.robot_xy, planned_paths=first.planned_paths[::4],
-                        safety_radius=scenario.planner_system_radius,
-                        title=f"{args.policy} ({args.mode}) on {args.scenario}",
-                        metrics={label: first.metrics[key] for key, label, _ in TABLE_KEYS
-                                 if key in first.metrics})
+        plot_trajectory(
+            args.png,
+            obstacles=trace.obstacles,
+            start=trace.start_xy,
+            goal=trace.goal_xy,
+            centroid_xy=trace.centroid_xy,
+            robot_xy=trace.robot_xy,
+            planned_paths=first.planned_paths[::4],
+            safety_radius=scenario.planner_system_radius,
+            title=f"{args.policy} ({args.mode}) on {args.scenario}",
+            metrics={
+                label: first.metrics[key] for key, label, _ in TABLE_KEYS if key in first.metrics
+            },
+        )
     if args.gif:
         write_animation(args.gif, first.frames, fps=10)
     for path in (args.json, args.png, args.gif):
@@ -115,11 +146,19 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
 def demo(args: argparse.Namespace) -> None:
     """The main job: the expert on the default scenario, metrics, a plot and an animation."""
     out = Path(args.out)
-    ns = argparse.Namespace(policy="fg", scenario=args.scenario, episodes=1, seed=args.seed,
-                            mode=args.mode, action_mode="wheels", quiet=False,
-                            reference="corridor",
-                            json=str(out / "demo.json"), png=str(out / "demo.png"),
-                            gif=str(out / "demo.gif"))
+    ns = argparse.Namespace(
+        policy="fg",
+        scenario=args.scenario,
+        episodes=1,
+        seed=args.seed,
+        mode=args.mode,
+        action_mode="wheels",
+        quiet=False,
+        reference="corridor",
+        json=str(out / "demo.json"),
+        png=str(out / "demo.png"),
+        gif=str(out / "demo.gif"),
+    )
     evaluate(ns)
 
 
@@ -133,12 +172,24 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--scenario", default="exp1", help=f"preset name, one of {sorted(PRESETS)}")
     ev.add_argument("--episodes", type=int, default=1, help="number of episodes [1]")
     ev.add_argument("--seed", type=int, default=0, help="seed of the first episode [0]")
-    ev.add_argument("--mode", choices=("paper", "continuous"), default="paper",
-                    help="expert robot controller [paper]")
-    ev.add_argument("--reference", choices=("corridor", "straight"), default="corridor",
-                    help="expert reference path: grid corridor or the paper's straight line")
-    ev.add_argument("--action-mode", choices=("wheels", "twist"), default="wheels",
-                    help="env action mode [wheels]")
+    ev.add_argument(
+        "--mode",
+        choices=("paper", "continuous"),
+        default="paper",
+        help="expert robot controller [paper]",
+    )
+    ev.add_argument(
+        "--reference",
+        choices=("corridor", "straight"),
+        default="corridor",
+        help="expert reference path: grid corridor or the paper's straight line",
+    )
+    ev.add_argument(
+        "--action-mode",
+        choices=("wheels", "twist"),
+        default="wheels",
+        help="env action mode [wheels]",
+    )
     ev.add_argument("--json", help="write per-episode records and a summary here")
     ev.add_argument("--png", help="write a trajectory plot of the first episode here")
     ev.add_argument("--gif", help="write an animation of the first episode here (.gif/.mp4)")

@@ -23,8 +23,9 @@ class Episode:
     planned_paths: list[np.ndarray] = field(default_factory=list)
 
 
-def run_episode(env: TransportEnv, policy: Policy, seed: int, *, record: bool = False,
-                frame_every: int = 10) -> Episode:
+def run_episode(
+    env: TransportEnv, policy: Policy, seed: int, *, record: bool = False, frame_every: int = 10
+) -> Episode:
     """Roll out `policy` from `env.reset(seed=seed)` until termination or truncation.
 
     Solver time is the policy's own (`last_info["solve_time_s"]` summed), so it excludes
@@ -32,8 +33,9 @@ def run_episode(env: TransportEnv, policy: Policy, seed: int, *, record: bool = 
     """
     obs, info = env.reset(seed=seed)
     policy.reset(seed=seed)
-    rows: dict[str, list] = {k: [] for k in ("t", "pose", "robots", "alive", "clearance",
-                                             "contact", "force", "slip")}
+    rows: dict[str, list] = {
+        k: [] for k in ("t", "pose", "robots", "alive", "clearance", "contact", "force", "slip")
+    }
     frames, plans = [], []
     steps = 0
     offset = env.goal[:2]
@@ -73,16 +75,30 @@ def run_episode(env: TransportEnv, policy: Policy, seed: int, *, record: bool = 
         frames.append(env.render())
     pose = np.array(rows["pose"])
     trace = EpisodeTrace(
-        times=np.array(rows["t"]), centroid_xy=pose[:, :2], centroid_heading=pose[:, 2],
-        robot_xy=np.array(rows["robots"]), alive=np.array(rows["alive"]),
-        start_xy=env.start[:2], goal_xy=env.goal[:2], obstacles=env.obstacles,
-        clearance=np.array(rows["clearance"]), contacts=np.array(rows["contact"]),
-        joint_force=np.array(rows["force"]), lateral_speed=np.array(rows["slip"]),
+        times=np.array(rows["t"]),
+        centroid_xy=pose[:, :2],
+        centroid_heading=pose[:, 2],
+        robot_xy=np.array(rows["robots"]),
+        alive=np.array(rows["alive"]),
+        start_xy=env.start[:2],
+        goal_xy=env.goal[:2],
+        obstacles=env.obstacles,
+        clearance=np.array(rows["clearance"]),
+        contacts=np.array(rows["contact"]),
+        joint_force=np.array(rows["force"]),
+        lateral_speed=np.array(rows["slip"]),
         optimization_time_s=solve_time if np.isfinite(solve_time) else 0.0,
-        goal_tolerance=env.scenario.goal_tolerance, success=bool(info["is_success"]),
+        goal_tolerance=env.scenario.goal_tolerance,
+        success=bool(info["is_success"]),
     )
     metrics = summarize_episode(trace)
-    metrics.update(seed=seed, steps=steps, sim_time_s=float(rows["t"][-1]),
-                   wall_time_s=wall, solver_failures=failures,
-                   solver_plans=int(stats.get("plans", 0)), truncated=bool(truncated))
+    metrics.update(
+        seed=seed,
+        steps=steps,
+        sim_time_s=float(rows["t"][-1]),
+        wall_time_s=wall,
+        solver_failures=failures,
+        solver_plans=int(stats.get("plans", 0)),
+        truncated=bool(truncated),
+    )
     return Episode(trace=trace, metrics=metrics, frames=frames, planned_paths=plans)

@@ -45,8 +45,7 @@ def test_expert_finishes_after_robot_failure() -> None:
 
 @pytest.mark.parametrize("heading", [0.7, np.pi, -2.0])
 def test_expert_works_for_any_start_heading_and_team_size(heading: float) -> None:
-    scenario = make_scenario("open", start=(0.0, 0.0, heading), goal=(-3.0, 2.0, 0.0),
-                             n_robots=6)
+    scenario = make_scenario("open", start=(0.0, 0.0, heading), goal=(-3.0, 2.0, 0.0), n_robots=6)
     env = TransportEnv(scenario)
     for mode in ("paper", "continuous"):
         episode = run_episode(env, FactorGraphExpert(scenario, mode=mode), seed=0)
@@ -83,8 +82,9 @@ def test_twist_action_mode_matches_env() -> None:
 
 def test_expert_is_deterministic() -> None:
     scenario = make_scenario("hw-obstacles")
-    runs = [run_episode(TransportEnv(scenario), FactorGraphExpert(scenario), seed=3)
-            for _ in range(2)]
+    runs = [
+        run_episode(TransportEnv(scenario), FactorGraphExpert(scenario), seed=3) for _ in range(2)
+    ]
     np.testing.assert_array_equal(runs[0].trace.centroid_xy, runs[1].trace.centroid_xy)
 
 

@@ -9,25 +9,54 @@ from training.cli import main
 
 def test_evaluate_writes_json_png_gif(tmp_path, capsys) -> None:
     out = tmp_path / "out.json"
-    code = main(["evaluate", "--policy", "fg", "--scenario", "open", "--episodes", "2",
-                 "--mode", "continuous", "--json", str(out), "--png", str(tmp_path / "a.png"),
-                 "--gif", str(tmp_path / "a.gif"), "--quiet"])
+    code = main(
+        [
+            "evaluate",
+            "--policy",
+            "fg",
+            "--scenario",
+            "open",
+            "--episodes",
+            "2",
+            "--mode",
+            "continuous",
+            "--json",
+            str(out),
+            "--png",
+            str(tmp_path / "a.png"),
+            "--gif",
+            str(tmp_path / "a.gif"),
+            "--quiet",
+        ]
+    )
     assert code == 0
     data = json.loads(out.read_text())
     assert len(data["episodes"]) == 2
-    for key in ("success", "distance_to_goal_m", "avg_deviation_m", "max_inter_robot_error_m",
-                "path_length_m", "optimization_time_s", "time_to_goal_s", "collisions",
-                "min_clearance_m", "peak_joint_force_n"):
+    for key in (
+        "success",
+        "distance_to_goal_m",
+        "avg_deviation_m",
+        "max_inter_robot_error_m",
+        "path_length_m",
+        "optimization_time_s",
+        "time_to_goal_s",
+        "collisions",
+        "min_clearance_m",
+        "peak_joint_force_n",
+    ):
         assert key in data["episodes"][0]
     assert data["summary"]["success"]["rate"] == 1.0
     assert (tmp_path / "a.png").stat().st_size > 0 and (tmp_path / "a.gif").stat().st_size > 0
     assert "dist. to goal" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["evaluate", "--scenario", "nope"], "unknown scenario"),
-    (["evaluate", "--policy", "nope"], "unknown policy"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["evaluate", "--scenario", "nope"], "unknown scenario"),
+        (["evaluate", "--policy", "nope"], "unknown policy"),
+    ],
+)
 def test_bad_arguments_exit_nonzero_with_one_line(argv, message, capsys) -> None:
     assert main(argv) == 2
     err = capsys.readouterr().err

@@ -145,8 +145,21 @@ def test_ray_backend_gives_the_local_results(tiny_set, tmp_path) -> None:
     tables = {}
     for backend in ("local", "ray"):
         out = tmp_path / backend
-        argv = ["scoreboard", "--scenario", "open", *tiny_set, "--episodes", "2",
-                "--policies", "fg,zero", "--backend", backend, "--out", str(out), "--quiet"]
+        argv = [
+            "scoreboard",
+            "--scenario",
+            "open",
+            *tiny_set,
+            "--episodes",
+            "2",
+            "--policies",
+            "fg,zero",
+            "--backend",
+            backend,
+            "--out",
+            str(out),
+            "--quiet",
+        ]
         assert main(argv) == 0
         rows = json.loads((out / "scoreboard.json").read_text())["rows"]
         tables[backend] = [(r["policy"], r["success_rate"], r["distance_to_goal_m"]) for r in rows]
