@@ -50,6 +50,7 @@ from mrcap_env.transport_env import TransportEnv
 from policies.learned import ALGOS as LEARNED
 from policies.registry import Policy, make_policy
 from training.atomic import atomic_write
+from training.hyperparams import add_set_option, scenario_overrides
 from training.provenance import provenance, scenario_config
 
 SCHEMA_VERSION = 1
@@ -380,15 +381,13 @@ def run_collect(args: argparse.Namespace) -> Demonstrations:
     noise = Noise(
         std=(args.noise_std[0], args.noise_std[-1]), correlation=tuple(args.noise_correlation)
     )
-    from training.hyperparams import parse_overrides
-
     spec = CollectSpec(
         scenario=args.scenario,
         policy=args.policy,
         action_mode=args.action_mode,
         mode=args.mode,
         noise=noise,
-        overrides=tuple(parse_overrides(args.set or []).items()),
+        overrides=tuple(scenario_overrides(args).items()),
     )
     demos = collect(
         spec,
@@ -439,12 +438,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         metavar="RHO",
         help="AR(1) correlation of the noise, one drawn per episode [0]",
     )
-    p.add_argument(
-        "--set",
-        action="append",
-        metavar="FIELD=VALUE",
-        help="scenario override, JSON value (e.g. n_robots=2, goal=[1,0,0])",
-    )
+    add_set_option(p)
     p.add_argument("--workers", type=int, default=1, help="worker processes [1]")
     p.add_argument("--out", required=True, help="output folder (demos.npz, metadata.json)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -41,6 +41,7 @@ Keys (imitation: `bc`, `dagger`):
 
 from __future__ import annotations
 
+import argparse
 import copy
 import difflib
 import json
@@ -72,6 +73,25 @@ _IMITATION = {
     "eval": {"freq": 0, "episodes": 10, "seed": EVAL_SEED},
 }
 
+_PPO: dict[str, Any] = {
+    "n_envs": 8,
+    "normalize": {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "gamma": 0.99},
+    "policy_kwargs": {"net_arch": [64, 64]},
+    "algo_kwargs": {
+        "n_steps": 256,
+        "batch_size": 256,
+        "n_epochs": 10,
+        "gamma": 0.99,
+        "gae_lambda": 0.95,
+        "learning_rate": 3e-4,
+        "ent_coef": 0.0,
+    },
+    "env_kwargs": {},
+    "eval": dict(_EVAL),
+    "checkpoint_freq": 50_000,
+}
+"""PPO on the centralised env (and the base of parameter-shared PPO)."""
+
 DEFAULTS: dict[str, dict[str, Any]] = {
     "bc": {
         **_IMITATION,
@@ -93,23 +113,7 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "max_episode_steps": None,
         "checkpoint_freq": 1,
     },
-    "ppo": {
-        "n_envs": 8,
-        "normalize": {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "gamma": 0.99},
-        "policy_kwargs": {"net_arch": [64, 64]},
-        "algo_kwargs": {
-            "n_steps": 256,
-            "batch_size": 256,
-            "n_epochs": 10,
-            "gamma": 0.99,
-            "gae_lambda": 0.95,
-            "learning_rate": 3e-4,
-            "ent_coef": 0.0,
-        },
-        "env_kwargs": {},
-        "eval": dict(_EVAL),
-        "checkpoint_freq": 50_000,
-    },
+    "ppo": _PPO,
     "sac": {
         "n_envs": 1,
         "normalize": {"norm_obs": True, "norm_reward": False, "clip_obs": 10.0, "gamma": 0.99},
@@ -128,22 +132,10 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "eval": dict(_EVAL, freq=10_000),
         "checkpoint_freq": 10_000,
     },
-    "ppo-shared": {
+    "ppo-shared": {  # slots = copies x robots, so fewer copies and steps per rollout
+        **_PPO,
         "n_envs": 4,
-        "normalize": {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "gamma": 0.99},
-        "policy_kwargs": {"net_arch": [64, 64]},
-        "algo_kwargs": {
-            "n_steps": 128,
-            "batch_size": 256,
-            "n_epochs": 10,
-            "gamma": 0.99,
-            "gae_lambda": 0.95,
-            "learning_rate": 3e-4,
-            "ent_coef": 0.0,
-        },
-        "env_kwargs": {},
-        "eval": dict(_EVAL),
-        "checkpoint_freq": 50_000,
+        "algo_kwargs": {**_PPO["algo_kwargs"], "n_steps": 128},
     },
 }
 """Defaults per algorithm (any scenario)."""
@@ -196,6 +188,21 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
             node = node.setdefault(part, {})
         node[leaf] = value
     return out
+
+
+def add_set_option(parser: argparse.ArgumentParser) -> None:
+    """The `--set FIELD=VALUE` scenario overrides of `collect`, `train` and `scoreboard`."""
+    parser.add_argument(
+        "--set",
+        action="append",
+        metavar="FIELD=VALUE",
+        help="scenario override, JSON value (e.g. n_robots=2, goal=[1,0,0])",
+    )
+
+
+def scenario_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The `--set` overrides of parsed arguments, as scenario fields."""
+    return parse_overrides(args.set or [])
 
 
 def _merge(base: dict[str, Any], changes: dict[str, Any], where: str) -> None:

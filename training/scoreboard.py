@@ -47,6 +47,7 @@ from policies.learned import ALGOS as LEARNED
 from policies.learned import spec_action_mode
 from policies.registry import Policy, make_policy
 from training.atomic import atomic_write
+from training.hyperparams import add_set_option, scenario_overrides
 from training.plotting import write_animation
 from training.rollout import run_episode
 
@@ -273,7 +274,12 @@ def failure_gifs(spec: str, args: argparse.Namespace, seeds: Sequence[int], out:
     """Animations of `spec` on `seeds` (re-run with rendering; episodes are deterministic)."""
     written = []
     env, policy, _ = build(
-        spec, args.scenario, args.action_mode, args.mode, overrides=_overrides(args), render=True
+        spec,
+        args.scenario,
+        args.action_mode,
+        args.mode,
+        overrides=tuple(scenario_overrides(args).items()),
+        render=True,
     )
     for seed in seeds:
         steps = run_episode(env, policy, seed).metrics["steps"]
@@ -283,12 +289,6 @@ def failure_gifs(spec: str, args: argparse.Namespace, seeds: Sequence[int], out:
         written.append(str(path))
     env.close()
     return written
-
-
-def _overrides(args: argparse.Namespace) -> tuple:
-    from training.hyperparams import parse_overrides
-
-    return tuple(parse_overrides(args.set or []).items())
 
 
 def _task(_: None, job: tuple) -> dict[str, Any]:
@@ -304,7 +304,7 @@ def run_scoreboard(args: argparse.Namespace) -> dict[str, Any]:
     if args.reference not in specs:
         specs.insert(0, args.reference)
     seeds = list(range(args.seed, args.seed + args.episodes))
-    overrides = _overrides(args)
+    overrides = tuple(scenario_overrides(args).items())
     jobs = [
         (spec, args.scenario, args.action_mode, args.mode, overrides, s)
         for spec in specs
@@ -391,12 +391,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         default="wheels",
         help="action mode of the non-learned policies [wheels]",
     )
-    p.add_argument(
-        "--set",
-        action="append",
-        metavar="FIELD=VALUE",
-        help="scenario override, JSON value (e.g. n_robots=2)",
-    )
+    add_set_option(p)
     p.add_argument("--bootstrap", type=int, default=2000, help="bootstrap resamples [2000]")
     p.add_argument("--gifs", type=int, default=0, help="failure animations per policy [0]")
     p.add_argument(

@@ -24,7 +24,13 @@ from typing import Any
 import policies.baselines  # noqa: F401  (registers random, zero)
 import policies.learned  # noqa: F401  (registers bc:, dagger:, ppo:, sac:, ppo-shared:)
 from mrcap_env.presets import PRESETS, make_scenario
-from training.hyperparams import ALGOS, hyperparams, parse_overrides
+from training.hyperparams import (
+    ALGOS,
+    add_set_option,
+    hyperparams,
+    parse_overrides,
+    scenario_overrides,
+)
 from training.provenance import provenance, scenario_config
 from training.runs import RunFolder
 
@@ -35,22 +41,21 @@ _MATCH = ("algo", "scenario", "overrides", "action_mode", "seed", "demos", "hype
 def make_config(args: argparse.Namespace) -> dict[str, Any]:
     """The run's config from the command line (hyperparameters merged)."""
     hp = hyperparams(args.algo, args.scenario, parse_overrides(args.hp or []))
+    overrides = scenario_overrides(args)
     return {
         "algo": args.algo,
         "scenario": args.scenario,
         "action_mode": args.action_mode,
         "timesteps": int(args.timesteps),
         "seed": int(args.seed),
-        "overrides": parse_overrides(args.set or []),
+        "overrides": overrides,
         "demos": args.demos,
         "frame": hp.get("frame", "world"),
         "inputs": hp.get("inputs", "all"),
         "goal_scales": hp.get("goal_scales", []),
         "obstacle_features": hp.get("obstacle_features", False),
         "hyperparams": hp,
-        "scenario_config": scenario_config(
-            make_scenario(args.scenario, **parse_overrides(args.set or []))
-        ),
+        "scenario_config": scenario_config(make_scenario(args.scenario, **overrides)),
         "tensorboard": importlib.util.find_spec("tensorboard") is not None,
         "torch_threads": args.threads,
         **provenance(),
@@ -136,12 +141,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="run folder, e.g. runs/NAME")
     p.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
-    p.add_argument(
-        "--set",
-        action="append",
-        metavar="FIELD=VALUE",
-        help="scenario override, JSON value (e.g. n_robots=2, goal=[1,0,0])",
-    )
+    add_set_option(p)
     p.add_argument("--demos", help="bc: train on this demonstrations folder (mrcap collect)")
     p.add_argument(
         "--hp",

@@ -23,6 +23,19 @@ TINY_SET = [arg for key, value in TINY.items() for arg in ("--set", f"{key}={jso
 """The same as `mrcap ... --set` arguments."""
 
 
+def train_argv(algo, out, timesteps, *extra, hp=(), action_mode="twist", seed=0):
+    """`mrcap train` arguments for a quiet run on the tiny scenario; `hp`: KEY=VALUE items."""
+    argv = ["train", "--algo", algo, "--scenario", "open", *TINY_SET, "--action-mode"]
+    argv += [action_mode, "--timesteps", str(timesteps), "--seed", str(seed), "--out", str(out)]
+    return [*argv, "--quiet", *(arg for item in hp for arg in ("--hp", item)), *extra]
+
+
+@pytest.fixture(scope="session")
+def train_args():
+    """`train_argv`, for the test modules."""
+    return train_argv
+
+
 @pytest.fixture(autouse=True, scope="session")
 def one_torch_thread():
     torch.set_num_threads(1)
@@ -51,38 +64,8 @@ def bc_run(tmp_path_factory):
     from training.cli import main
 
     out = tmp_path_factory.mktemp("runs") / "bc"
-    code = main(
-        [
-            "train",
-            "--algo",
-            "bc",
-            "--scenario",
-            "open",
-            *TINY_SET,
-            "--action-mode",
-            "twist",
-            "--timesteps",
-            "1500",
-            "--seed",
-            "0",
-            "--out",
-            str(out),
-            "--quiet",
-            "--hp",
-            "gradient_steps=1500",
-            "--hp",
-            "workers=1",
-            "--hp",
-            "eval.episodes=2",
-            "--hp",
-            "checkpoint_freq=500",
-            "--hp",
-            "net_arch=[64,64]",
-            "--hp",
-            "batch_size=64",
-            "--hp",
-            "learning_rate=3e-3",
-        ]
-    )
+    hp = ["gradient_steps=1500", "workers=1", "eval.episodes=2", "checkpoint_freq=500"]
+    hp += ["net_arch=[64,64]", "batch_size=64", "learning_rate=3e-3"]
+    code = main(train_argv("bc", out, 1500, hp=hp))
     assert code == 0
     return out

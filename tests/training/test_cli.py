@@ -4,6 +4,7 @@ import json
 
 import pytest
 
+from mrcap_env.metrics import SUMMARY_KEYS
 from training.cli import main
 
 
@@ -32,19 +33,7 @@ def test_evaluate_writes_json_png_gif(tmp_path, capsys) -> None:
     assert code == 0
     data = json.loads(out.read_text())
     assert len(data["episodes"]) == 2
-    for key in (
-        "success",
-        "distance_to_goal_m",
-        "avg_deviation_m",
-        "max_inter_robot_error_m",
-        "path_length_m",
-        "optimization_time_s",
-        "time_to_goal_s",
-        "collisions",
-        "min_clearance_m",
-        "peak_joint_force_n",
-    ):
-        assert key in data["episodes"][0]
+    assert set(SUMMARY_KEYS) <= set(data["episodes"][0])
     assert data["summary"]["success"]["rate"] == 1.0
     assert (tmp_path / "a.png").stat().st_size > 0 and (tmp_path / "a.gif").stat().st_size > 0
     assert "dist. to goal" in capsys.readouterr().out

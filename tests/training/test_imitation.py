@@ -166,33 +166,9 @@ def test_bc_run_folder(bc_run) -> None:
         make_policy(f"dagger:{bc_run}", make_scenario("open"), action_mode="twist")
 
 
-def _bc_args(tiny_set, demos, out, *extra):
-    return [
-        "train",
-        "--algo",
-        "bc",
-        "--scenario",
-        "open",
-        *tiny_set,
-        "--action-mode",
-        "twist",
-        "--timesteps",
-        "1",
-        "--seed",
-        "3",
-        "--demos",
-        str(demos),
-        "--out",
-        str(out),
-        "--quiet",
-        "--hp",
-        "gradient_steps=300",
-        "--hp",
-        "checkpoint_freq=100",
-        "--hp",
-        "eval.episodes=1",
-        *extra,
-    ]
+def _bc_args(train_args, demos, out, *extra):
+    hp = ["gradient_steps=300", "checkpoint_freq=100", "eval.episodes=1"]
+    return train_args("bc", out, 1, "--demos", str(demos), *extra, hp=hp, seed=3)
 
 
 def _weights(run):
@@ -202,13 +178,13 @@ def _weights(run):
 
 
 def test_bc_is_deterministic_and_resumes_after_an_interruption(
-    bc_run, tiny_set, tmp_path, monkeypatch
+    bc_run, train_args, tmp_path, monkeypatch
 ) -> None:
     demos = bc_run / "demos"
-    assert main(_bc_args(tiny_set, demos, tmp_path / "a", "--hp", "eval.freq=300")) == 0
+    assert main(_bc_args(train_args, demos, tmp_path / "a", "--hp", "eval.freq=300")) == 0
     (evaluation,) = json.loads((tmp_path / "a" / "evaluations.json").read_text())
     assert evaluation["step"] == 300 and evaluation["episodes"] == 1
-    assert main(_bc_args(tiny_set, demos, tmp_path / "b")) == 0
+    assert main(_bc_args(train_args, demos, tmp_path / "b")) == 0
     a, b = _weights(tmp_path / "a"), _weights(tmp_path / "b")
     assert all(torch.equal(a[k], b[k]) for k in a)
 
@@ -223,12 +199,12 @@ def test_bc_is_deterministic_and_resumes_after_an_interruption(
 
     monkeypatch.setattr(BCTrainer, "fit", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        main(_bc_args(tiny_set, demos, tmp_path / "c"))
+        main(_bc_args(train_args, demos, tmp_path / "c"))
     latest = json.loads((tmp_path / "c" / "checkpoints" / "latest.json").read_text())
     assert latest["step"] == 100 and not (tmp_path / "c" / "result.json").exists()
-    assert main(_bc_args(tiny_set, demos, tmp_path / "c")) == 2  # never overwrites a run
+    assert main(_bc_args(train_args, demos, tmp_path / "c")) == 2  # never overwrites a run
     monkeypatch.setattr(BCTrainer, "fit", fit)
-    assert main(_bc_args(tiny_set, demos, tmp_path / "c", "--resume")) == 0
+    assert main(_bc_args(train_args, demos, tmp_path / "c", "--resume")) == 0
     result = json.loads((tmp_path / "c" / "result.json").read_text())
     assert result["gradient_steps"] == 300
     c = _weights(tmp_path / "c")
@@ -236,35 +212,10 @@ def test_bc_is_deterministic_and_resumes_after_an_interruption(
 
 
 def test_dagger_relabels_learner_rollouts_and_resumes(
-    tiny, tiny_set, tmp_path, monkeypatch
+    tiny, train_args, tmp_path, monkeypatch
 ) -> None:
-    args = [
-        "train",
-        "--algo",
-        "dagger",
-        "--scenario",
-        "open",
-        *tiny_set,
-        "--action-mode",
-        "twist",
-        "--timesteps",
-        "600",
-        "--seed",
-        "0",
-        "--out",
-        str(tmp_path / "d"),
-        "--quiet",
-        "--hp",
-        "rounds=2",
-        "--hp",
-        "gradient_steps=200",
-        "--hp",
-        "workers=1",
-        "--hp",
-        "eval.episodes=1",
-        "--hp",
-        "max_episode_steps=150",
-    ]
+    hp = ["rounds=2", "gradient_steps=200", "workers=1", "eval.episodes=1"]
+    args = train_args("dagger", tmp_path / "d", 600, hp=[*hp, "max_episode_steps=150"])
     gather = imitation.gather
     calls = []
 
@@ -293,9 +244,9 @@ def test_dagger_relabels_learner_rollouts_and_resumes(
 
 
 @pytest.mark.parametrize("hp", ["expert_steps=600", "expert_steps=0", "takeover=-1"])
-def test_dagger_schedule_errors_come_before_the_run_folder(tiny_set, tmp_path, capsys, hp) -> None:
+def test_dagger_schedule_errors_come_before_the_run_folder(
+    train_args, tmp_path, capsys, hp
+) -> None:
     out = tmp_path / "d"
-    args = ["train", "--algo", "dagger", "--scenario", "open", *tiny_set, "--action-mode"]
-    args += ["twist", "--timesteps", "600", "--out", str(out), "--hp", "rounds=2", "--hp", hp]
-    assert main(args) == 2
+    assert main(train_args("dagger", out, 600, hp=["rounds=2", hp])) == 2
     assert hp.split("=")[0] in capsys.readouterr().err and not out.exists()

@@ -40,42 +40,16 @@ TINY_HP = {
 }
 
 
-def train(algo, out, tiny_set, timesteps, *extra, action_mode=None):
+def train(algo, out, train_args, timesteps, *extra, action_mode=None):
     mode = action_mode or ("wheels" if algo == "ppo-shared" else "twist")
-    hp = [arg for item in TINY_HP[algo] for arg in ("--hp", item)]
-    return main(
-        [
-            "train",
-            "--algo",
-            algo,
-            "--scenario",
-            "open",
-            *tiny_set,
-            "--action-mode",
-            mode,
-            "--timesteps",
-            str(timesteps),
-            "--seed",
-            "0",
-            "--out",
-            str(out),
-            "--quiet",
-            "--hp",
-            "eval.freq=128",
-            "--hp",
-            "eval.episodes=1",
-            "--hp",
-            "checkpoint_freq=128",
-            *hp,
-            *extra,
-        ]
-    )
+    hp = ["eval.freq=128", "eval.episodes=1", "checkpoint_freq=128", *TINY_HP[algo]]
+    return main(train_args(algo, out, timesteps, *extra, hp=hp, action_mode=mode))
 
 
 @pytest.mark.parametrize("algo", ["ppo", "sac", "ppo-shared"])
-def test_every_algorithm_trains_end_to_end(algo, tiny, tiny_set, tmp_path) -> None:
+def test_every_algorithm_trains_end_to_end(algo, tiny, train_args, tmp_path) -> None:
     out = tmp_path / algo
-    assert train(algo, out, tiny_set, 256) == 0
+    assert train(algo, out, train_args, 256) == 0
     config = run_config(out)
     assert config["hyperparams"]["checkpoint_freq"] == 128 and config["seed"] == 0
     assert "commit" in config["git"] and config["versions"]["stable_baselines3"]
@@ -102,23 +76,23 @@ def _parameters(out):
     return PPO.load(model_files(out)["model"], device="cpu").policy.state_dict()
 
 
-def test_ppo_is_deterministic_and_resume_continues(tiny_set, tmp_path) -> None:
-    assert train("ppo", tmp_path / "a", tiny_set, 256) == 0
-    assert train("ppo", tmp_path / "b", tiny_set, 256) == 0
+def test_ppo_is_deterministic_and_resume_continues(train_args, tmp_path) -> None:
+    assert train("ppo", tmp_path / "a", train_args, 256) == 0
+    assert train("ppo", tmp_path / "b", train_args, 256) == 0
     a, b = _parameters(tmp_path / "a"), _parameters(tmp_path / "b")
     assert all(torch.equal(a[k], b[k]) for k in a)
-    assert train("ppo", tmp_path / "a", tiny_set, 256) == 2  # an existing run is kept
-    assert train("ppo", tmp_path / "a", tiny_set, 512, "--resume") == 0
+    assert train("ppo", tmp_path / "a", train_args, 256) == 2  # an existing run is kept
+    assert train("ppo", tmp_path / "a", train_args, 512, "--resume") == 0
     result = json.loads((tmp_path / "a" / "result.json").read_text())
     assert result["timesteps"] == 512
     steps = [e["timesteps"] for e in json.loads((tmp_path / "a" / "evaluations.json").read_text())]
     assert steps == sorted(steps) and steps[-1] == 512 and 256 in steps
     assert run_config(tmp_path / "a")["resumed_from"]["timesteps"] == 256
-    assert train("ppo", tmp_path / "a", tiny_set, 512, "--resume", "--seed", "1") == 2
+    assert train("ppo", tmp_path / "a", train_args, 512, "--resume", "--seed", "1") == 2
 
 
-def test_ppo_shared_needs_wheels(tiny_set, tmp_path, capsys) -> None:
-    assert train("ppo-shared", tmp_path / "x", tiny_set, 64, action_mode="twist") == 2
+def test_ppo_shared_needs_wheels(train_args, tmp_path, capsys) -> None:
+    assert train("ppo-shared", tmp_path / "x", train_args, 64, action_mode="twist") == 2
     assert "wheels" in capsys.readouterr().err
 
 
