@@ -11,9 +11,9 @@ import math
 from tqdm import tqdm
 
 from mrcap_env import PRESETS, make_scenario
-from mrcap_env.transport_env import TransportEnv
+from mrcap_env.envs.transport import TransportEnv
 from policies.expert import FactorGraphExpert
-from training.rollout import run_episode
+from training.experiments.rollout import run_episode
 
 COLUMNS = (
     ("success", "success", None),

@@ -20,9 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 from tqdm import tqdm
 
-from policies.factor_graph import CentroidPlanner
-from policies.planner_params import FactorGraphParams
-from policies.pure_simulation import EXP1, KinematicResult, simulate, square_formation
+from policies.kinematic.pure_simulation import EXP1, KinematicResult, simulate, square_formation
+from policies.planning.factor_graph import CentroidPlanner
+from policies.planning.params import FactorGraphParams
 
 HORIZONS = (20, 50, 100, 200)
 TOTAL_TIME = 160.0  # s; N = 20 with the code's Ts = 8 s

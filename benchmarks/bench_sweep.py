@@ -30,10 +30,10 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from training.backend import ray_session, run_tasks
-from training.space_file import load_space
-from training.sweep import run_sweep
-from training.sweep_space import SweepSpace
+from training.common.backend import ray_session, run_tasks
+from training.experiments.sweep.run import run_sweep
+from training.experiments.sweep.space import SweepSpace
+from training.experiments.sweep.space_file import load_space
 
 ROOT = Path(__file__).resolve().parents[1]
 

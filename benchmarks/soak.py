@@ -17,9 +17,9 @@ import numpy as np
 from tqdm import tqdm
 
 from mrcap_env import make_scenario
-from mrcap_env.transport_env import TransportEnv
+from mrcap_env.envs.transport import TransportEnv
 from policies.expert import FactorGraphExpert
-from training.rollout import run_episode
+from training.experiments.rollout import run_episode
 
 
 def rss_mib() -> float:

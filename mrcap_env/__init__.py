@@ -5,16 +5,16 @@ Importing the package registers the Gymnasium env `mrcap/Transport-v0`.
 
 from gymnasium.envs.registration import register, registry
 
-from mrcap_env.config import Disturbance, RandomLayout, RobotFailure, RobotSpec, Scenario
-from mrcap_env.observation import ObservationLayout
-from mrcap_env.presets import PRESETS, make_scenario
+from mrcap_env.observation.layout import ObservationLayout
+from mrcap_env.scenario.config import Disturbance, RandomLayout, RobotFailure, RobotSpec, Scenario
+from mrcap_env.scenario.presets import PRESETS, make_scenario
 
 ENV_ID = "mrcap/Transport-v0"
 
 if ENV_ID not in registry:
-    register(id=ENV_ID, entry_point="mrcap_env.transport_env:TransportEnv")
+    register(id=ENV_ID, entry_point="mrcap_env.envs.transport:TransportEnv")
 
-from mrcap_env.parallel_env import parallel_env  # noqa: E402  (after registration)
+from mrcap_env.envs.parallel import parallel_env  # noqa: E402  (after registration)
 
 __all__ = [
     "ENV_ID",

@@ -17,8 +17,8 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from mrcap_env.config import Scenario
 from mrcap_env.kinematics import attachment_points
+from mrcap_env.scenario.config import Scenario
 from mrcap_env.state import WorldState
 
 if TYPE_CHECKING:

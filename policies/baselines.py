@@ -11,8 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from mrcap_env.config import Scenario
-from policies.registry import Policy, register
+from mrcap_env.scenario.config import Scenario
+from policies.catalog import Policy, register
 
 
 def action_size(scenario: Scenario, action_mode: str) -> int:

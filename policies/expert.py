@@ -26,12 +26,12 @@ from typing import Any, Literal
 import numpy as np
 
 from mrcap_env import kinematics
-from mrcap_env.config import Scenario
-from mrcap_env.corridor import grid_path, resample
-from mrcap_env.observation import ObservationLayout
-from mrcap_env.presets import make_scenario
-from policies.factor_graph import CentroidPlanner, PlanResult, straight_reference
-from policies.planner_params import FactorGraphParams, factor_graph_overrides
+from mrcap_env.observation.layout import ObservationLayout
+from mrcap_env.scenario.config import Scenario
+from mrcap_env.scenario.corridor import grid_path, resample
+from mrcap_env.scenario.presets import make_scenario
+from policies.planning.factor_graph import CentroidPlanner, PlanResult, straight_reference
+from policies.planning.params import FactorGraphParams, factor_graph_overrides
 
 Mode = Literal["paper", "continuous"]
 Reference = Literal["straight", "corridor"]
@@ -112,7 +112,7 @@ class FactorGraphExpert:
         params: Planner parameters; default `planner_params(scenario)`.
         gains: Feedback gains.
         planner: Another centroid planner with `CentroidPlanner`'s `plan(...)` interface (e.g.
-            `policies.mpc.MPCPlanner`), whose `params.N` and `params.Ts` equal `params`'.
+            `policies.planning.mpc.MPCPlanner`), whose `params.N` and `params.Ts` equal `params`'.
             Default: `CentroidPlanner(params)`.
 
     After each call `last_info` holds the latest solver status, iterations, cost and solve

@@ -12,10 +12,10 @@ from typing import Any
 
 import numpy as np
 
-from mrcap_env.agent_observation import agent_index, agent_names
-from mrcap_env.config import Scenario
-from mrcap_env.observation import ObservationLayout
-from mrcap_env.presets import make_scenario
+from mrcap_env.observation.agent import agent_index, agent_names
+from mrcap_env.observation.layout import ObservationLayout
+from mrcap_env.scenario.config import Scenario
+from mrcap_env.scenario.presets import make_scenario
 from policies.expert import FactorGraphExpert, Mode
 
 

@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 
 from mrcap_env import make_scenario
-from mrcap_env.transport_env import TransportEnv
+from mrcap_env.envs.transport import TransportEnv
 from policies.expert import FactorGraphExpert, planner_params
-from policies.factor_graph import CentroidPlanner, straight_reference
-from policies.planner_params import FactorGraphParams
-from training.cli import build_parser, main
-from training.rollout import run_episode
+from policies.planning.factor_graph import CentroidPlanner, straight_reference
+from policies.planning.params import FactorGraphParams
+from training.cli.main import build_parser, main
+from training.experiments.rollout import run_episode
 
 EXP1_OBSTACLES = np.array([[1, 0.4, 0], [2, -0.4, 0], [3, -0.6, 0], [4, 0.7, 0], [5, 0.4, 0]])
 

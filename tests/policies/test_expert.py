@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from mrcap_env import PRESETS, make_scenario
-from mrcap_env.transport_env import TransportEnv
+from mrcap_env.envs.transport import TransportEnv
 from policies.expert import FactorGraphExpert, planner_params
-from training.rollout import run_episode
+from training.experiments.rollout import run_episode
 
 CLOSED_LOOP = [name for name in PRESETS if name != "random"]
 

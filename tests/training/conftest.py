@@ -8,8 +8,8 @@ import pytest
 import torch
 
 import policies.baselines  # noqa: F401  (registers random, zero)
-import policies.learned  # noqa: F401  (registers bc:, dagger:, ppo:, sac:, ppo-shared:)
-from mrcap_env.presets import make_scenario
+import policies.learned.loaders  # noqa: F401  (registers bc:, dagger:, ppo:, sac:, ppo-shared:)
+from mrcap_env.scenario.presets import make_scenario
 
 TINY = {
     "n_robots": 2,
@@ -61,7 +61,7 @@ def tiny_set():
 @pytest.fixture(scope="session")
 def bc_run(tmp_path_factory):
     """A BC agent (64 x 64) trained on 1500 expert steps of the tiny scenario (twist mode)."""
-    from training.cli import main
+    from training.cli.main import main
 
     out = tmp_path_factory.mktemp("runs") / "bc"
     hp = ["gradient_steps=1500", "workers=1", "eval.episodes=2", "checkpoint_freq=500"]

@@ -4,8 +4,8 @@ import json
 
 import pytest
 
-from mrcap_env.metrics import SUMMARY_KEYS
-from training.cli import main
+from mrcap_env.metrics.episode import SUMMARY_KEYS
+from training.cli.main import main
 
 
 def test_evaluate_writes_json_png_gif(tmp_path, capsys) -> None:

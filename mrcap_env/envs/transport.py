@@ -1,0 +1,265 @@
+"""The centralised Gymnasium env `mrcap/Transport-v0`."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from mrcap_env import kinematics
+from mrcap_env.observation.layout import ObservationLayout
+from mrcap_env.scenario.config import Scenario
+from mrcap_env.scenario.presets import make_scenario, sample_layout
+from mrcap_env.state import WorldState
+from mrcap_env.world.physics import World
+
+ACTION_MODES = ("wheels", "twist")
+REWARD_TERMS = ("progress", "collision", "joint_stress", "effort", "success")
+
+
+def check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """Return `action` as float64 of `shape`, or raise ValueError saying what is wrong."""
+    array = np.asarray(action)
+    if array.dtype.kind not in "biuf":
+        raise ValueError(f"action must be a real numeric array, got dtype {array.dtype}")
+    if array.shape != shape:
+        raise ValueError(f"action must have shape {shape}, got {array.shape}")
+    array = array.astype(np.float64)
+    if not np.isfinite(array).all():
+        bad = np.flatnonzero(~np.isfinite(array)).tolist()
+        raise ValueError(f"action contains NaN or inf at indices {bad}")
+    return array
+
+
+class TransportEnv(gym.Env):
+    """A team of differential-drive robots carries a pinned payload to a goal past obstacles.
+
+    ## Description
+    I robots (TurtleBot3 Waffle Pi-like) are pinned at their centres by revolute joints under
+    one rigid payload and rotate freely beneath it, as in MR.CAP (Jaafar, Kao, Saeedi). The
+    team must bring the payload centroid to the goal without touching the circular obstacles.
+    Physics: Pymunk, top view, no gravity; traction through Pymunk's tank pattern.
+
+    ## Action Space
+    | `action_mode` | space (float32) | meaning |
+    |---|---|---|
+    | `"wheels"` (default) | `Box(-1, 1, (2I,))` | left, right wheel speed of each robot / limit |
+    | `"twist"` | `Box(-1, 1, (3,))` | payload vx, vy (world axes), yaw rate / `twist_limits` |
+
+    The wheel speed limit is `RobotSpec.max_wheel_speed`; `Scenario.twist_limits` is the rim
+    speed limit for vx and vy and the yaw rate that moves the outermost robot at it. In twist
+    mode a built-in per-robot controller (`kinematics.track_point_velocity`, the Eq. 4-5
+    reduction) turns the twist into wheel speeds. Finite values outside [-1, 1] are clipped
+    (counted in `info["clipped"]`); NaN, inf, a wrong shape or a non-numeric dtype raise
+    `ValueError`. Wheel speeds are then clipped to the limit and rate-limited by
+    `max_wheel_accel` at every physics step.
+
+    ## Observation Space
+    `Box(low, high, (D,), float32)` (lengths within +-1e4 m) built by `ObservationLayout` (see
+    its table): payload pose relative to the goal, payload twist, the initial straight path,
+    every robot's offset, heading, wheel speeds and status, the K nearest obstacles, the time
+    left. `env.unwrapped.layout.decode(obs)` names every slice.
+
+    ## Rewards
+    Sum of weighted terms (`Scenario.reward`); `info["reward_terms"]` has them unweighted:
+    `progress` (decrease of the distance to goal [m]), `collision` (1 while touching an
+    obstacle), `joint_stress` (largest payload-joint force [N], the peak over the control
+    period's physics steps), `effort` (sum of squared normalised wheel commands of the powered
+    robots), `success` (1 on the step the goal is reached).
+
+    ## Info
+    `reward_terms`, `is_success`, `time` [s], `distance_to_goal` [m], `clearance` (smallest
+    body-obstacle distance [m], inf without obstacles), `contact` (clearance <= 1 mm),
+    `max_joint_force` [N], `max_lateral_slip` [m/s], `alive` ((I,) bool), `clipped` (number
+    of action entries clipped to [-1, 1]). `env.unwrapped.state` is the full `WorldState`.
+
+    ## Starting State
+    The payload at the scenario's start pose (plus `start_jitter`), robots at their formation
+    points facing the payload heading, at rest. The `random` scenario draws start, goal and
+    obstacles from the seeded generator (only layouts with a free corridor are kept).
+
+    ## Episode End
+    Terminated when the centroid is within `goal_tolerance` (default 0.02 m) of the goal at a
+    speed below `settle_speed` (`info["is_success"] = True`), or when no robot is left powered.
+    Truncated when the sim time reaches `time_limit` (the env owns its time limit).
+
+    ## Arguments
+    `gym.make("mrcap/Transport-v0", scenario="exp1", render_mode=None, action_mode="wheels",
+    **overrides)`: `scenario` is a preset name or a `Scenario`; any `Scenario` or `RobotSpec`
+    field can be overridden by keyword (`n_robots=8`); unknown names raise `ValueError`.
+
+    ## Version History
+    * v0: initial release.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        scenario: str | Scenario = "exp1",
+        render_mode: str | None = None,
+        action_mode: str = "wheels",
+        **overrides: Any,
+    ) -> None:
+        self.scenario = make_scenario(scenario, **overrides)
+        if action_mode not in ACTION_MODES:
+            raise ValueError(f"action_mode={action_mode!r}: must be one of {ACTION_MODES}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode={render_mode!r}: must be one of "
+                f"{self.metadata['render_modes']} or None"
+            )
+        self.render_mode = render_mode
+        self.action_mode = action_mode
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.scenario.control_period)}
+        n = self.scenario.n_robots
+        self.layout = ObservationLayout(n, self.scenario.n_obstacle_obs)
+        low, high = self.layout.bounds()
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        size = 2 * n if action_mode == "wheels" else 3
+        self.action_space = spaces.Box(-1.0, 1.0, (size,), np.float32)
+        self.twist_scale = self.scenario.twist_limits
+        self._weights = tuple(getattr(self.scenario.reward, k) for k in REWARD_TERMS)
+        self._offsets = self.scenario.formation_offsets
+        self.world: World | None = None
+        self.planned_path: np.ndarray | None = None
+        self._renderer = None
+
+    # Gymnasium API ----------------------------------------------------------------------------
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        sc = self.scenario
+        if sc.layout is not None:
+            start, goal, obstacles = sample_layout(sc, self.np_random)
+        else:
+            start = np.array(sc.start, dtype=float)
+            goal = np.array(sc.goal, dtype=float)
+            obstacles = np.array(sc.obstacles, dtype=float).reshape(-1, 3)
+            if sc.start_jitter > 0:
+                start[:2] += self.np_random.uniform(-sc.start_jitter, sc.start_jitter, 2)
+        self.start, self.goal, self.obstacles = start, goal, obstacles
+        self.world = World(sc, start, obstacles)
+        self.planned_path = None
+        self._state = self.world.state()
+        self._distance = self._distance_to_goal(self._state)
+        self._steps = 0
+        obs = self._observe()
+        info = self._info(self._state, dict.fromkeys(REWARD_TERMS, 0.0), 0, False, self._distance)
+        if self.render_mode == "human":
+            self.render()
+        return obs, info
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self.world is None:
+            raise RuntimeError("call reset() before step()")
+        action = check_action(action, self.action_space.shape)
+        clipped = int(np.count_nonzero(np.abs(action) > 1.0))
+        if clipped:
+            action = np.clip(action, -1.0, 1.0)
+        wheels = self.wheel_commands(action)
+        self.world.step(wheels)
+        self._steps += 1
+        state = self.world.state()
+        self._state = state
+        sc = self.scenario
+        distance = self._distance_to_goal(state)
+        speed = float(np.hypot(state.payload_twist[0], state.payload_twist[1]))
+        success = distance <= sc.goal_tolerance and speed <= sc.settle_speed
+        live = state.robot_alive
+        all_alive = live.all()
+        driven = wheels if all_alive else wheels[live]
+        terms = {
+            "progress": self._distance - distance,
+            "collision": float(state.contact),
+            "joint_stress": float(state.joint_force.max(initial=0.0)),
+            "effort": float(((driven / sc.robot.max_wheel_speed) ** 2).sum()),
+            "success": float(success),
+        }
+        self._distance = distance
+        reward = float(sum(w * v for w, v in zip(self._weights, terms.values(), strict=True)))
+        terminated = bool(success or not (all_alive or live.any()))
+        truncated = bool(not terminated and state.time >= sc.time_limit - 1e-9)
+        if self.render_mode == "human":
+            self.render()
+        info = self._info(state, terms, clipped, success, distance)
+        return self._observe(), reward, terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
+            return None
+        if self._renderer is None:
+            from mrcap_env.render import Renderer
+
+            self._renderer = Renderer(
+                self.scenario, mode=self.render_mode, fps=self.metadata["render_fps"]
+            )
+        frame = self._renderer.draw(
+            self._state, self.obstacles, self.start, self.goal, planned_path=self.planned_path
+        )
+        return frame if self.render_mode == "rgb_array" else None
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # Helpers ----------------------------------------------------------------------------------
+
+    @property
+    def state(self) -> WorldState:
+        """The last measured world state."""
+        return self._state
+
+    def wheel_commands(self, action: np.ndarray) -> np.ndarray:
+        """Wheel speeds (I, 2) [rad/s] for a normalised action of the current action mode."""
+        robot = self.scenario.robot
+        if self.action_mode == "wheels":
+            return action.reshape(-1, 2) * robot.max_wheel_speed
+        twist = action * self.twist_scale
+        pose = self._state.payload_pose
+        velocities = kinematics.attachment_velocities(pose[2], twist, self._offsets)
+        headings = np.nan_to_num(self._state.robot_poses[:, 2])
+        return kinematics.track_point_velocity(
+            headings, velocities, twist[2], robot.wheel_radius, robot.track, robot.max_wheel_speed
+        )
+
+    def _distance_to_goal(self, state: WorldState) -> float:
+        pose = state.payload_pose
+        return float(np.hypot(self.goal[0] - pose[0], self.goal[1] - pose[1]))
+
+    def _observe(self) -> np.ndarray:
+        return self.layout.build(
+            self._state,
+            self.start,
+            self.goal,
+            self.obstacles,
+            self.scenario.robot.max_wheel_speed,
+            self.scenario.time_limit,
+        )
+
+    def _info(
+        self,
+        state: WorldState,
+        terms: dict[str, float],
+        clipped: int,
+        success: bool,
+        distance: float,
+    ) -> dict[str, Any]:
+        return {
+            "reward_terms": terms,
+            "is_success": bool(success),
+            "time": state.time,
+            "distance_to_goal": distance,
+            "clearance": state.clearance,
+            "contact": state.contact,
+            "max_joint_force": terms["joint_stress"],
+            "max_lateral_slip": float(np.abs(state.lateral_speed).max(initial=0.0)),
+            "alive": state.robot_alive.copy(),
+            "clipped": clipped,
+        }

@@ -1,0 +1,163 @@
+"""Per-robot local observations for the multi-agent env: one layout object names every slice.
+
+Pure NumPy (no physics): policies may import it to decode a robot's view or to name agents.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from mrcap_env.observation.layout import consecutive_slices
+from mrcap_env.state import WorldState
+
+AGENT_PREFIX = "robot_"
+"""Agent `i` of the multi-agent env is named `f"{AGENT_PREFIX}{i}"`, for robot index `i`."""
+
+
+def agent_names(n_robots: int) -> list[str]:
+    """`["robot_0", ..., "robot_{I-1}"]`, in robot index order."""
+    return [f"{AGENT_PREFIX}{i}" for i in range(n_robots)]
+
+
+def agent_index(agent: str, n_robots: int) -> int:
+    """Robot index of an agent name; ValueError if it names no robot of a team of `n_robots`."""
+    ok = isinstance(agent, str) and agent.startswith(AGENT_PREFIX)
+    suffix = agent[len(AGENT_PREFIX) :] if ok else ""
+    if not (suffix.isdigit() and str(int(suffix)) == suffix and int(suffix) < n_robots):
+        raise ValueError(
+            f"unknown agent {agent!r}: agents are {AGENT_PREFIX}0 ... {AGENT_PREFIX}{n_robots - 1}"
+        )
+    return int(suffix)
+
+
+@dataclass(frozen=True)
+class AgentObservationLayout:
+    """Fixed-shape float32 local observation of each of I robots, with K obstacle slots.
+
+    Every vector is in the observing robot's own frame (x forward, y to its left); angles are
+    relative to its heading. A robot sees the payload, the goal relative to the payload, its
+    own wheels, its teammates and the obstacles nearest to itself, but not the start or the
+    absolute heading.
+
+    | slice            | size    | meaning                                                   |
+    |------------------|---------|-----------------------------------------------------------|
+    | `payload_offset` | 2       | payload centroid minus the robot's centre [m]             |
+    | `payload_heading`| 2       | cos, sin of the payload heading minus the robot's heading |
+    | `payload_to_goal`| 2       | goal minus payload centroid [m]                           |
+    | `payload_twist`  | 3       | payload vx, vy [m/s], yaw rate [rad/s]                    |
+    | `wheels`         | 2       | own measured left/right wheel speeds / limit (about +-1)  |
+    | `alive`          | 1       | 1 while the robot is attached and powered, else 0         |
+    | `neighbours`     | 3 (I-1) | robots i+1, i+2, ... (mod I): dx, dy [m], 1 if alive      |
+    | `obstacles`      | 4 K     | nearest ones (by edge distance): dx, dy, radius [m], 1 if there |
+    | `time_left`      | 1       | fraction of the time limit still left                     |
+
+    The pose of the robot relative to the payload is `payload_offset` and `payload_heading`
+    (its offset in the payload frame is minus `payload_offset` rotated by that angle). A
+    neighbour that has been detached reads 0, 0, 0; a detached robot's own observation (given
+    once, on the step it fails) is all zeros but `time_left`. The cyclic neighbour order gives
+    every robot the same structure, so one shared policy can drive them all.
+    """
+
+    n_robots: int
+    n_obstacles: int
+
+    @cached_property
+    def slices(self) -> dict[str, slice]:
+        """Name -> slice of the flat vector."""
+        sizes = {
+            "payload_offset": 2, "payload_heading": 2, "payload_to_goal": 2, "payload_twist": 3,
+            "wheels": 2, "alive": 1, "neighbours": 3 * (self.n_robots - 1),
+            "obstacles": 4 * self.n_obstacles, "time_left": 1,
+        }  # fmt: skip
+        return consecutive_slices(sizes)
+
+    @property
+    def size(self) -> int:
+        """Length of the flat vector."""
+        return self.slices["time_left"].stop
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high) float32 bounds: +-1e4 for lengths and speeds, tight for the rest."""
+        low = np.full(self.size, -1e4, dtype=np.float32)
+        high = np.full(self.size, 1e4, dtype=np.float32)
+        s = self.slices
+        low[s["payload_heading"]], high[s["payload_heading"]] = -1.0, 1.0
+        for name in ("alive", "time_left"):
+            low[s[name]], high[s[name]] = 0.0, 1.0
+        flags = np.arange(s["neighbours"].start + 2, s["neighbours"].stop, 3)
+        flags = np.concatenate([flags, np.arange(s["obstacles"].start + 3, s["obstacles"].stop, 4)])
+        low[flags], high[flags] = 0.0, 1.0
+        return low, high
+
+    def build(
+        self,
+        state: WorldState,
+        goal: np.ndarray,
+        obstacles: np.ndarray,
+        max_wheel_speed: float,
+        time_limit: float,
+    ) -> np.ndarray:
+        """Every robot's observation, (I, D) float32, from a world state and the episode.
+
+        All world-axes vectors are gathered in one (I, V, 2) array and rotated at once.
+        """
+        n, k, s = self.n_robots, self.n_obstacles, self.slices
+        attached = np.isfinite(state.robot_poses).all(axis=1)
+        poses = np.where(attached[:, None], state.robot_poses, 0.0)
+        xy, heading = poses[:, :2], poses[:, 2]
+        payload = state.payload_pose
+        # Row i lists robots i+1, i+2, ... (mod I).
+        others = (np.arange(n)[:, None] + np.arange(1, n)[None, :]) % n
+        nearest = np.zeros((n, 0), dtype=int)
+        if k and len(obstacles):
+            rel = obstacles[None, :, :2] - xy[:, None, :]
+            gap = np.hypot(rel[..., 0], rel[..., 1]) - obstacles[None, :, 2]
+            nearest = np.argsort(gap, axis=1, kind="stable")[:, :k]
+        m = nearest.shape[1]
+        vectors = np.empty((n, 3 + (n - 1) + m, 2))
+        vectors[:, 0] = payload[:2] - xy
+        vectors[:, 1] = goal[:2] - payload[:2]
+        vectors[:, 2] = state.payload_twist[:2]
+        vectors[:, 3 : n + 2] = (xy[others] - xy[:, None, :]) * attached[others][..., None]
+        if m:
+            vectors[:, n + 2 :] = obstacles[nearest, :2] - xy[:, None, :]
+        cos, sin = np.cos(heading)[:, None], np.sin(heading)[:, None]
+        x, y = vectors[..., 0], vectors[..., 1]
+        local = np.stack([cos * x + sin * y, -sin * x + cos * y], axis=-1)
+
+        obs = np.zeros((n, self.size))
+        obs[:, s["payload_offset"]] = local[:, 0]
+        relative = payload[2] - heading
+        obs[:, s["payload_heading"]] = np.column_stack([np.cos(relative), np.sin(relative)])
+        obs[:, s["payload_to_goal"]] = local[:, 1]
+        twist = obs[:, s["payload_twist"]]
+        twist[:, :2], twist[:, 2] = local[:, 2], state.payload_twist[2]
+        obs[:, s["wheels"]] = state.robot_wheels / max_wheel_speed
+        obs[:, s["alive"]] = state.robot_alive[:, None]
+        neighbours = obs[:, s["neighbours"]].reshape(n, n - 1, 3)
+        neighbours[..., :2] = local[:, 3 : n + 2]
+        neighbours[..., 2] = state.robot_alive[others]
+        block = obs[:, s["obstacles"]].reshape(n, k, 4)
+        if m:
+            block[:, :m, :2] = local[:, n + 2 :]
+            block[:, :m, 2] = obstacles[nearest, 2]
+            block[:, :m, 3] = 1.0
+        obs[~attached, : s["time_left"].start] = 0.0
+        obs[:, s["time_left"]] = max(0.0, 1.0 - state.time / time_limit)
+        return obs.astype(np.float32)
+
+    def get(self, obs: np.ndarray, name: str) -> np.ndarray:
+        """The named slice, reshaped per neighbour or per obstacle where it has several rows."""
+        part = np.asarray(obs)[..., self.slices[name]]
+        if name == "neighbours":
+            return part.reshape(*part.shape[:-1], self.n_robots - 1, 3)
+        if name == "obstacles":
+            return part.reshape(*part.shape[:-1], self.n_obstacles, 4)
+        return part
+
+    def decode(self, obs: np.ndarray) -> dict[str, np.ndarray]:
+        """Every slice by name (see `get`)."""
+        return {name: self.get(obs, name) for name in self.slices}

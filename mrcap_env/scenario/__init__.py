@@ -1,0 +1,1 @@
+"""What an episode is made of: scenario config, presets, formations, layouts, scenario files."""

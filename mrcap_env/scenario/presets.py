@@ -1,0 +1,140 @@
+"""The named scenarios (the paper's experiments and two generic ones), defined in one place."""
+
+from __future__ import annotations
+
+import difflib
+from typing import Any
+
+import numpy as np
+
+from mrcap_env.scenario.config import (
+    Disturbance,
+    RandomLayout,
+    RobotFailure,
+    Scenario,
+    with_overrides,
+)
+from mrcap_env.scenario.corridor import corridor_exists
+
+EXP1_PAPER_START = (-2.0, 0.0, 0.0)
+EXP1_PAPER_GOAL = (7.0, 0.0, 0.0)
+EXP1_PAPER_OBSTACLES = ((1.0, 0.4), (2.0, -0.4), (3.0, -0.6), (4.0, 0.7), (5.0, 0.4))
+"""Exp 1 as the paper states it: point obstacles [m], a team treated as a 0.5 m disc."""
+
+EXP1_SCALE = 2.0
+"""Exp 1 on the physics world is the paper's layout scaled by this factor (see `exp1`)."""
+
+_HW_OBSTACLES = ((1.5, 0.6, 0.05), (2.5, -0.95, 0.05))
+
+
+def _exp1() -> Scenario:
+    """The paper's Exp 1 slalom, made physical.
+
+    The paper's point obstacles are 0.503 m from its centroid path, closer than four real
+    Waffle Pis under a payload reach (about 0.81 m). The layout is therefore scaled by
+    `EXP1_SCALE` = 2: start (-4, 0), goal (14, 0), poles of radius 0.05 m at twice the paper's
+    centres, and the planner's system radius 1.0 m (twice the paper's 0.5 m; safety radius
+    likewise doubled). The paper's point geometry stays available as `EXP1_PAPER_*`.
+    """
+    s = EXP1_SCALE
+    return Scenario(
+        name="exp1",
+        start=(EXP1_PAPER_START[0] * s, 0.0, 0.0),
+        goal=(EXP1_PAPER_GOAL[0] * s, 0.0, 0.0),
+        obstacles=tuple((x * s, y * s, 0.05) for x, y in EXP1_PAPER_OBSTACLES),
+        formation="square",
+        system_radius=0.5 * s,
+        time_limit=900.0,
+        planner={"Ts": 8.0, "N": 20},
+    )
+
+
+_HW = {
+    "goal": (3.0, 0.0, 0.0),
+    "formation": "hardware",
+    "start_jitter": 0.05,
+    "time_limit": 600.0,
+    "planner": {"N": 10},
+}
+
+PRESETS: dict[str, Scenario] = {
+    "exp1": _exp1(),
+    "exp2": Scenario(
+        name="exp2",
+        start=(0.0, 0.0, 0.0),
+        goal=(5.0, 3.0, 0.0),
+        formation="gazebo",
+        time_limit=900.0,
+    ),
+    "hw-disturbance": Scenario(
+        name="hw-disturbance", **_HW, events=(Disturbance(time=30.0, dy=0.40),)
+    ),
+    "hw-obstacles": Scenario(name="hw-obstacles", **_HW, obstacles=_HW_OBSTACLES),
+    "hw-failure": Scenario(
+        name="hw-failure",
+        **_HW,
+        obstacles=_HW_OBSTACLES,
+        events=(RobotFailure(time=40.0, robot=3, mode="detach"),),
+    ),
+    "open": Scenario(name="open", goal=(5.0, 0.0, 0.0), time_limit=900.0),
+    "random": Scenario(name="random", layout=RandomLayout(), time_limit=900.0),
+}
+"""Every named scenario. `exp2` is the paper's Gazebo trial, `hw-*` its hardware trials
+(start near (0, 0), goal (3, 0), planner N = 10; a 0.40 m disturbance at t = 30 s; two poles on
+the way; robot 3 detached at t = 40 s during avoidance), `open` has no obstacles, `random`
+draws a layout per reset.
+"""
+
+
+def make_scenario(scenario: str | Scenario = "exp1", **overrides: Any) -> Scenario:
+    """Return a preset (by name) or a given scenario, with any fields overridden."""
+    if isinstance(scenario, str):
+        if scenario not in PRESETS:
+            close = difflib.get_close_matches(scenario, PRESETS, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ValueError(f"unknown scenario {scenario!r}{hint}; known: {sorted(PRESETS)}")
+        scenario = PRESETS[scenario]
+    elif not isinstance(scenario, Scenario):
+        raise TypeError(f"scenario must be a preset name or a Scenario, not {type(scenario)}")
+    return with_overrides(scenario, **overrides) if overrides else scenario
+
+
+def sample_layout(
+    scenario: Scenario, rng: np.random.Generator, max_tries: int = 200
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Draw (start (3,), goal (3,), obstacles (M, 3)) with a collision-free corridor.
+
+    A layout is kept only if a grid search finds a path for the team's disc (radius
+    `team_radius`) from start to goal between the obstacles.
+    """
+    layout = scenario.layout
+    assert layout is not None
+    x0, y0, x1, y1 = layout.area
+    margin = scenario.team_radius
+    for _ in range(max_tries):
+        start = np.array(
+            [
+                rng.uniform(x0 + margin, x1 - margin),
+                rng.uniform(y0 + margin, y1 - margin),
+                rng.uniform(-np.pi, np.pi),
+            ]
+        )
+        goal = np.array(
+            [rng.uniform(x0 + margin, x1 - margin), rng.uniform(y0 + margin, y1 - margin), 0.0]
+        )
+        if np.hypot(*(goal[:2] - start[:2])) < layout.min_distance:
+            continue
+        n = int(rng.integers(layout.n_obstacles[0], layout.n_obstacles[1] + 1))
+        # Obstacles near the straight line make the task interesting.
+        t = rng.uniform(0.2, 0.8, n)
+        line = start[:2] + t[:, None] * (goal[:2] - start[:2])
+        centres = line + rng.normal(0.0, 1.0, (n, 2))
+        radii = rng.uniform(*layout.obstacle_radius, n)
+        obstacles = np.column_stack([centres, radii])
+        try:
+            scenario.check_layout(start, goal, obstacles)
+        except ValueError:
+            continue
+        if corridor_exists(start[:2], goal[:2], obstacles, margin, layout.area):
+            return start, goal, obstacles
+    raise RuntimeError(f"no feasible random layout found in {max_tries} draws; widen the area")

@@ -1,0 +1,1 @@
+"""The Pymunk world: bodies, joints, traction, events."""

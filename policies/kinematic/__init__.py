@@ -1,0 +1,1 @@
+"""The paper's pure kinematic simulation: staged robot motion along a centroid plan."""

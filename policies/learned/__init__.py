@@ -1,0 +1,1 @@
+"""Learned policies: SB3 networks, what they observe, and loaders for trained runs."""

@@ -1,0 +1,234 @@
+"""Learned policies as `--policy` specs: `bc:RUN`, `dagger:RUN`, `ppo:RUN`, `sac:RUN`,
+`ppo-shared:RUN`, where RUN is a run folder written by `mrcap train`.
+
+A run folder holds `config.json` (algorithm, scenario, action mode, observation frame, ...)
+and checkpoint folders (`model.pt` for BC/DAgger, `model.zip` + `vecnormalize.pkl` for SB3
+agents); the final one is named by `result.json`, the newest by `checkpoints/latest.json`
+(used while a run is unfinished). Importing this module is light: torch
+and SB3 load only when a policy is built.
+
+`ppo-shared` drives every robot with one network from its own local observation (the
+PettingZoo env's); on the centralised env those are rebuilt from the global observation by
+`local_observations` (exact while every obstacle fits in the observation's K slots and no
+robot is left attached unpowered, whose pose the global observation zeroes).
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+from mrcap_env.observation.agent import AgentObservationLayout
+from mrcap_env.observation.layout import ObservationLayout
+from mrcap_env.scenario.config import Scenario
+from policies.catalog import Policy, register
+from policies.learned.view import LearnerView
+
+IMITATION_ALGOS = ("bc", "dagger")
+SB3_ALGOS = {"ppo": "PPO", "sac": "SAC", "ppo-shared": "PPO"}
+ALGOS = (*IMITATION_ALGOS, *SB3_ALGOS)
+CONFIG_FILE = "config.json"
+
+
+def checkpoint_folder(run: str | Path) -> Path:
+    """The run's final checkpoint folder (`result.json`), else its newest (`latest.json`)."""
+    run = Path(run)
+    for pointer, key, base in (
+        (run / "result.json", "checkpoint", run),
+        (run / "checkpoints" / "latest.json", "folder", run / "checkpoints"),
+    ):
+        if pointer.exists():
+            return base / json.loads(pointer.read_text())[key]
+    raise FileNotFoundError(f"no model in {run}: neither result.json nor checkpoints/latest.json")
+
+
+def model_files(run: str | Path) -> dict[str, Path]:
+    """The model file (and the SB3 agents' `VecNormalize`) of a run's checkpoint."""
+    folder = checkpoint_folder(run)
+    files = {}
+    for name, key in (
+        ("model.pt", "model"),
+        ("model.zip", "model"),
+        ("vecnormalize.pkl", "vecnormalize"),
+    ):
+        if (folder / name).exists():
+            files[key] = folder / name
+    if "model" not in files:
+        raise FileNotFoundError(f"no model.pt or model.zip in {folder}")
+    return files
+
+
+def run_config(run: str | Path) -> dict[str, Any]:
+    """The `config.json` of a run folder."""
+    path = Path(run) / CONFIG_FILE
+    if not path.exists():
+        raise FileNotFoundError(f"{path} not found: is {run} a run folder of `mrcap train`?")
+    return json.loads(path.read_text())
+
+
+def spec_action_mode(spec: str) -> str | None:
+    """The action mode a learned `spec` was trained in (None for other policies)."""
+    name, _, arg = spec.partition(":")
+    if name not in ALGOS or not arg:
+        return None
+    return run_config(arg)["action_mode"]
+
+
+class TorchActor:
+    """An SB3 policy as a `Policy`: deterministic actions, clipped to the action space.
+
+    Args:
+        policy: An SB3 `BasePolicy`.
+        normalizer: An SB3 `VecNormalize` whose observation statistics are applied first.
+        view: What the policy reads and how its outputs become env actions
+            (`policies.learned.view.LearnerView`; default: the observation as it is).
+    """
+
+    def __init__(
+        self, policy: Any, normalizer: Any = None, view: LearnerView | None = None
+    ) -> None:
+        self.policy = policy
+        self.normalizer = normalizer
+        self.view = view
+        self.last_info: dict[str, Any] = {}
+
+    def reset(self, seed: int | None = None) -> None:
+        pass
+
+    def act(self, inputs: np.ndarray) -> np.ndarray:
+        """Raw outputs for a batch of policy inputs (B, D) -> (B, A)."""
+        inputs = np.asarray(inputs, dtype=np.float32)
+        if self.normalizer is not None:
+            inputs = self.normalizer.normalize_obs(inputs).astype(np.float32)
+        action, _ = self.policy.predict(inputs, deterministic=True)
+        return np.asarray(action, dtype=np.float32)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float32)
+        if self.view is None:
+            return self.act(obs[None])[0]
+        return self.view.action(self.act(self.view.observe(obs)[None])[0], obs)
+
+
+class SharedActor(TorchActor):
+    """A parameter-shared per-robot policy on the centralised env (wheel actions)."""
+
+    def __init__(self, policy: Any, scenario: Scenario, normalizer: Any = None) -> None:
+        super().__init__(policy, normalizer)
+        self.scenario = scenario
+        self.layout = ObservationLayout(scenario.n_robots, scenario.n_obstacle_obs)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        local = local_observations(obs, self.scenario)
+        wheels = self.act(local)
+        wheels[self.layout.get(obs, "robot_alive") <= 0.5] = 0.0
+        return wheels.reshape(-1)
+
+
+def local_observations(obs: np.ndarray, scenario: Scenario) -> np.ndarray:
+    """Every robot's PettingZoo observation (I, D_local) from the centralised one.
+
+    The goal is put at the origin (local observations hold only differences).
+    """
+    n, k = scenario.n_robots, scenario.n_obstacle_obs
+    d = ObservationLayout(n, k).decode(np.asarray(obs, dtype=np.float64))
+    position = -d["payload_to_goal"]
+    heading = float(np.arctan2(d["payload_heading"][1], d["payload_heading"][0]))
+    c, s = np.cos(heading), np.sin(heading)
+    offsets = d["robot_offset"]
+    alive = d["robot_alive"] > 0.5
+    xy = position + np.column_stack(
+        [c * offsets[:, 0] - s * offsets[:, 1], s * offsets[:, 0] + c * offsets[:, 1]]
+    )
+    robot_heading = np.arctan2(d["robot_heading"][:, 1], d["robot_heading"][:, 0])
+    poses = np.column_stack([xy, robot_heading])
+    poses[~alive] = np.nan  # detached: the global observation zeroes them
+    present = d["obstacles"][:, 3] > 0.5
+    obstacles = np.column_stack(
+        [position + d["obstacles"][present, :2], d["obstacles"][present, 2]]
+    )
+    state = SimpleNamespace(
+        robot_poses=poses,
+        payload_pose=np.array([position[0], position[1], heading]),
+        payload_twist=d["payload_twist"],
+        robot_wheels=d["robot_wheels"] * scenario.robot.max_wheel_speed,
+        robot_alive=alive,
+        time=(1.0 - float(d["time_left"][0])) * scenario.time_limit,
+    )
+    return AgentObservationLayout(n, k).build(
+        state, np.zeros(2), obstacles, scenario.robot.max_wheel_speed, scenario.time_limit
+    )
+
+
+def load_policy(algo: str, run: str | Path, scenario: Scenario, action_mode: str) -> Policy:
+    """The learned policy of a run folder, checked against the env it will drive."""
+    config = run_config(run)
+    if config["algo"] != algo:
+        raise ValueError(
+            f"{run} holds a {config['algo']!r} run, not {algo!r}; "
+            f"use --policy {config['algo']}:{run}"
+        )
+    trained = config["action_mode"]
+    if trained != action_mode:
+        raise ValueError(
+            f"{algo}:{run} was trained with action mode {trained!r}; pass --action-mode {trained}"
+        )
+    files = model_files(run)
+    if algo in IMITATION_ALGOS:
+        from stable_baselines3.common.policies import ActorCriticPolicy
+
+        policy = ActorCriticPolicy.load(str(files["model"]), device="cpu")
+        normalizer = None
+    else:
+        import stable_baselines3
+
+        model = getattr(stable_baselines3, SB3_ALGOS[algo]).load(str(files["model"]), device="cpu")
+        policy = model.policy
+        normalizer = None
+        if "vecnormalize" in files:
+            with open(files["vecnormalize"], "rb") as f:
+                normalizer = pickle.load(f)
+            normalizer.training = False
+    policy.set_training_mode(False)
+    layout = ObservationLayout(scenario.n_robots, scenario.n_obstacle_obs)
+    if algo == "ppo-shared":
+        actor: TorchActor = SharedActor(policy, scenario, normalizer)
+        expected = AgentObservationLayout(scenario.n_robots, scenario.n_obstacle_obs).size
+    else:
+        view = LearnerView(
+            layout,
+            trained,
+            config.get("frame", "world"),
+            config.get("inputs", "all"),
+            tuple(config.get("goal_scales", ())),
+            config.get("obstacle_features", False),
+        )
+        actor = TorchActor(policy, normalizer, view)
+        expected = view.size
+    got = int(np.prod(policy.observation_space.shape))
+    if got != expected:
+        raise ValueError(
+            f"{algo}:{run} takes observations of size {got}, this scenario gives "
+            f"{expected} (n_robots={scenario.n_robots}, "
+            f"n_obstacle_obs={scenario.n_obstacle_obs})"
+        )
+    return actor
+
+
+def _factory(algo: str):
+    def make(scenario: Scenario, action_mode: str, mode: str, arg: str | None, **_: Any) -> Policy:
+        if not arg:
+            raise ValueError(f"policy {algo!r} needs a run folder: --policy {algo}:runs/NAME")
+        return load_policy(algo, arg, scenario, action_mode)
+
+    make.__doc__ = f"`{algo}:RUN`: the {algo} agent of a `mrcap train` run folder."
+    return make
+
+
+for _algo in ALGOS:
+    register(_algo)(_factory(_algo))

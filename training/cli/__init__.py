@@ -1,0 +1,1 @@
+"""The mrcap command line: one module per command."""

@@ -1,0 +1,154 @@
+"""`mrcap train`: train a learned agent into a run folder (layout: `training.learning.runs`).
+
+```
+mrcap train --algo bc|dagger|ppo|sac|ppo-shared --scenario NAME --action-mode wheels|twist \\
+            --timesteps T --seed S --out runs/NAME [--resume] [--demos FOLDER] [--hp KEY=VALUE]
+```
+
+`--timesteps` is the env-step budget: expert demonstration steps for `bc` (ignored with
+`--demos`), expert plus learner rollout steps for `dagger`, interaction steps for the RL
+agents. Hyperparameters come from `training.learning.hyperparams` (with `--hp` overrides) and are
+recorded in `config.json` with the seed, git commit and package versions. A run is
+deterministic given its seed (torch on one thread). Without `--resume` an existing run folder
+is never overwritten; with it, training continues from the newest checkpoint (the config
+must match, except a larger `--timesteps`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import time
+from typing import Any
+
+import policies.baselines  # noqa: F401  (registers random, zero)
+import policies.learned.loaders  # noqa: F401  (registers bc:, dagger:, ppo:, sac:, ppo-shared:)
+from mrcap_env.scenario.presets import PRESETS, make_scenario
+from training.common.provenance import provenance, scenario_config
+from training.learning.hyperparams import (
+    ALGOS,
+    add_set_option,
+    hyperparams,
+    parse_overrides,
+    scenario_overrides,
+)
+from training.learning.runs import RunFolder
+
+_MATCH = ("algo", "scenario", "overrides", "action_mode", "seed", "demos", "hyperparams")
+"""Config entries a resumed run must share with the saved one."""
+
+
+def make_config(args: argparse.Namespace) -> dict[str, Any]:
+    """The run's config from the command line (hyperparameters merged)."""
+    hp = hyperparams(args.algo, args.scenario, parse_overrides(args.hp or []))
+    overrides = scenario_overrides(args)
+    return {
+        "algo": args.algo,
+        "scenario": args.scenario,
+        "action_mode": args.action_mode,
+        "timesteps": int(args.timesteps),
+        "seed": int(args.seed),
+        "overrides": overrides,
+        "demos": args.demos,
+        "frame": hp.get("frame", "world"),
+        "inputs": hp.get("inputs", "all"),
+        "goal_scales": hp.get("goal_scales", []),
+        "obstacle_features": hp.get("obstacle_features", False),
+        "hyperparams": hp,
+        "scenario_config": scenario_config(make_scenario(args.scenario, **overrides)),
+        "tensorboard": importlib.util.find_spec("tensorboard") is not None,
+        "torch_threads": args.threads,
+        **provenance(),
+    }
+
+
+def _check_resume(saved: dict[str, Any], config: dict[str, Any]) -> None:
+    for key in _MATCH:
+        if saved.get(key) != config.get(key):
+            raise ValueError(
+                f"--resume: {key} differs from the saved run "
+                f"({saved.get(key)!r} != {config.get(key)!r})"
+            )
+    if config["timesteps"] < saved["timesteps"]:
+        raise ValueError(
+            f"--resume: --timesteps {config['timesteps']} is below the saved {saved['timesteps']}"
+        )
+
+
+def train(args: argparse.Namespace) -> dict[str, Any]:
+    """Set up or reopen the run folder, train, write `result.json`, print a summary."""
+    import torch
+
+    torch.set_num_threads(args.threads)
+    run = RunFolder(args.out)
+    config = make_config(args)
+    if args.algo == "dagger":  # a bad schedule fails before the run folder is written
+        from training.learning.imitation_runs import dagger_schedule
+
+        dagger_schedule(config["hyperparams"], config["timesteps"])
+    if run.exists():
+        if not args.resume:
+            raise ValueError(
+                f"{run.path} already holds a run; pass --resume to continue it "
+                "or choose another --out"
+            )
+        saved = run.read_config()
+        _check_resume(saved, config)
+        config["resumed_from"] = {k: saved.get(k) for k in ("created_utc", "timesteps")}
+    run.write_config(config)
+    tensorboard = str(run.path / "tb") if config["tensorboard"] else None
+    started = time.perf_counter()
+    progress = not args.quiet
+    if args.algo == "bc":
+        from training.learning.imitation_runs import run_bc
+
+        result = run_bc(run, config, resume=args.resume, progress=progress)
+    elif args.algo == "dagger":
+        from training.learning.imitation_runs import run_dagger
+
+        result = run_dagger(run, config, resume=args.resume, progress=progress)
+    else:
+        from training.learning.rl import train_rl
+
+        result = train_rl(
+            run, config, resume=args.resume, progress=progress, tensorboard=tensorboard
+        )
+    result["command_wall_time_s"] = time.perf_counter() - started
+    run.write_result(result)
+    final = result["final_eval"]
+    rate = result.get("train_steps_per_s")
+    print(
+        f"{args.algo} on {args.scenario} ({args.action_mode}): final eval success "
+        f"{final['success_rate']:.0%} over {final['episodes']} episodes (seeds "
+        f"{final['first_seed']}+), distance to goal {final['distance_to_goal_m']:.3f} m; "
+        f"{result['command_wall_time_s']:.0f} s"
+        + (
+            f"; {rate:.0f} env steps/s (env alone {result['env_only_steps_per_s']:.0f})"
+            if rate
+            else ""
+        )
+        + f"; wrote {run.path}"
+    )
+    return result
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("train", help="train a learned agent (bc, dagger, ppo, sac, ppo-shared)")
+    p.add_argument("--algo", choices=ALGOS, required=True)
+    p.add_argument("--scenario", default="random", help=f"one of {sorted(PRESETS)} [random]")
+    p.add_argument("--action-mode", choices=("wheels", "twist"), default="wheels")
+    p.add_argument("--timesteps", type=int, required=True, help="env-step budget")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, help="run folder, e.g. runs/NAME")
+    p.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
+    add_set_option(p)
+    p.add_argument("--demos", help="bc: train on this demonstrations folder (mrcap collect)")
+    p.add_argument(
+        "--hp",
+        action="append",
+        metavar="KEY=VALUE",
+        help="hyperparameter override, JSON value, dotted keys (repeatable)",
+    )
+    p.add_argument("--threads", type=int, default=1, help="torch threads [1]")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=train)

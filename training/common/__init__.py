@@ -1,0 +1,1 @@
+"""Shared by every command: atomic files, parallel backends, plotting, provenance."""

@@ -1,0 +1,1 @@
+"""Experiments: episode rollouts, mrcap simulate, the scoreboard, the paper's tables, sweeps."""

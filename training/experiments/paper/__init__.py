@@ -1,0 +1,1 @@
+"""The paper's tables and figures, measured here beside the published numbers."""

@@ -1,0 +1,217 @@
+"""Shared machinery of `mrcap bench`: the planners compared, a pure-simulation run, the
+interleaved timing loop, medians and paired ratios, and the atomic JSON/CSV output.
+
+Timing protocol: every case runs ``warmup`` times unrecorded, then ``repeats`` times. In each
+repeat all cases run once, in an order drawn from the seed, so methods are interleaved in the
+same process. A time is the median over repeats; a ratio to the factor graph is the median of
+the per-repeat ratios (each pair measured close in time).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import io
+from collections import Counter
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from mrcap_env.metrics import episode as metrics
+from mrcap_env.scenario.presets import EXP1_PAPER_GOAL, EXP1_PAPER_START
+from policies.kinematic.pure_simulation import simulate, square_formation
+from policies.planning.factor_graph import CentroidPlanner
+from policies.planning.mpc import MPCPlanner
+from policies.planning.mpc_params import MPCParams
+from policies.planning.params import FactorGraphParams
+from training.common.atomic import atomic_write
+
+Run = dict[str, Any]
+"""One measured run: metric name -> value (JSON-ready)."""
+
+
+@dataclass(frozen=True)
+class Method:
+    """A centroid planner of the benchmark: the factor graph, or an MPC baseline."""
+
+    key: str
+    label: str
+    mpc: MPCParams | None = None
+    """None: the factor graph; else the MPC, whose N, Ts and radii follow the factor graph's."""
+    overrides: tuple[tuple[str, Any], ...] = ()
+    """MPC fields set after matching the factor graph's (e.g. a different safety radius)."""
+
+    def planner(self, params: FactorGraphParams) -> CentroidPlanner | MPCPlanner:
+        if self.mpc is None:
+            return CentroidPlanner(params)
+        return MPCPlanner(dataclasses.replace(self.mpc.matching(params), **dict(self.overrides)))
+
+
+def _mpc(form: str, algorithm: str, *, collision_radius: bool = False) -> Method:
+    key, label = f"mpc-{form.lower()}-{algorithm.lower()}", f"MPC-{form} {algorithm}"
+    if not collision_radius:
+        return Method(key, label, MPCParams.paper(form, algorithm))  # type: ignore[arg-type]
+    return Method(
+        f"{key}-r0.5",
+        f"{label}, R=0.5",
+        MPCParams.paper(form, algorithm),  # type: ignore[arg-type]
+        overrides=(("safety_radius", 0.0),),
+    )
+
+
+FG = Method("fg", "FG (ours)")
+METHODS: dict[str, Method] = {
+    m.key: m
+    for m in (
+        FG,
+        _mpc("C", "G"),
+        _mpc("C", "GF"),
+        _mpc("P", "G"),
+        _mpc("P", "GF"),
+        _mpc("C", "G", collision_radius=True),
+        _mpc("C", "GF", collision_radius=True),
+    )
+}
+"""Every benchmarked planner. The ``-r0.5`` rows put MPC-C's obstacle constraint at the 0.5 m
+collision radius instead of the factor graph's R = 0.75 m (a sensitivity check: see README)."""
+# --------------------------------------------------------------------------- measuring
+
+
+def kinematic_run(method: Method, obstacles: Sequence, robots: int) -> Run:
+    """One Exp 1 pure-simulation run of a method, and its metrics."""
+    params = FactorGraphParams()
+    result = simulate(
+        EXP1_PAPER_START,
+        EXP1_PAPER_GOAL[:2],
+        obstacles or None,
+        square_formation(robots),
+        params,
+        planner=method.planner(params),
+    )
+    xy, ref = result.centroid_poses[:, :2], result.reference_xy
+    obstacle_xy = np.asarray(obstacles, dtype=float).reshape(-1, 2)
+    return {
+        "time_ms": 1e3 * result.loop_time_s,
+        "solve_ms": 1e3 * float(np.sum(result.solve_times_s)),
+        "avg_deviation_m": metrics.average_deviation_indexed(xy, ref),
+        "distance_to_goal_m": metrics.distance_to_goal(xy[-1], ref[-1]),
+        "path_length_m": metrics.path_length(xy),
+        "obstacle_free": not metrics.paper_collision(xy, obstacle_xy),
+        "min_clearance_m": metrics.min_obstacle_distance(xy, obstacle_xy),
+        "formation_rotations": result.formation_rotations,
+        "solver_iterations": int(np.sum(result.lm_iterations)),
+        "statuses": dict(sorted(Counter(result.statuses).items())),
+        "centroid_xy": xy.tolist(),
+    }
+
+
+def interleave(
+    cases: dict[str, Callable[[], Run]],
+    repeats: int,
+    warmup: int,
+    seed: int,
+    quiet: bool,
+    desc: str,
+) -> dict[str, list[Run]]:
+    """Run every case `warmup` times unrecorded, then `repeats` times in seeded random order."""
+    rng = np.random.default_rng(seed)
+    keys = list(cases)
+    runs: dict[str, list[Run]] = {key: [] for key in keys}
+    with tqdm(total=len(keys) * (warmup + repeats), desc=desc, unit="run", disable=quiet) as bar:
+        for _ in range(warmup):
+            for key in keys:
+                cases[key]()
+                bar.update()
+        for _ in range(repeats):
+            for index in rng.permutation(len(keys)):
+                runs[keys[index]].append(cases[keys[index]]())
+                bar.update()
+    return runs
+
+
+def summarize(runs: list[Run]) -> Run:
+    """Median times over repeats; the other fields from the first repeat (they are determined).
+
+    ``repeats_identical`` records whether every repeat gave the same non-time fields.
+    """
+    time_keys = [k for k in ("time_ms", "solve_ms") if k in runs[0]]
+    first = {k: v for k, v in runs[0].items() if k not in time_keys}
+    same = all({k: r[k] for k in first} == first for r in runs[1:])
+    times = {k: [r[k] for r in runs] for k in time_keys}
+    medians = {k: float(np.median(v)) for k, v in times.items()}
+    return {
+        **first,
+        **medians,
+        **{f"{k}_repeats": v for k, v in times.items()},
+        "repeats_identical": same,
+    }
+
+
+def paired_ratio(numerator: list[Run], denominator: list[Run], key: str = "time_ms") -> float:
+    """Median over repeats of numerator[r][key] / denominator[r][key]."""
+    return float(np.median([a[key] / b[key] for a, b in zip(numerator, denominator, strict=True)]))
+
+
+def check_counts(args: argparse.Namespace) -> None:
+    if args.repeats < 1:
+        raise ValueError(f"--repeats must be >= 1, got {args.repeats}")
+    if args.warmup < 0:
+        raise ValueError(f"--warmup must be >= 0, got {args.warmup}")
+
+
+def setting(args: argparse.Namespace, **extra: Any) -> dict[str, Any]:
+    return {"repeats": args.repeats, "warmup": args.warmup, "seed": args.seed, **extra}
+
+
+def write_outputs(
+    out: str, name: str, result: dict[str, Any], csv_rows: list[dict[str, Any]]
+) -> None:
+    from training.cli.main import write_json  # training.cli.main imports this module
+
+    folder = Path(out)
+    write_json(folder / f"{name}.json", result)
+    buffer = io.StringIO()
+    fields = list(dict.fromkeys(k for row in csv_rows for k in row))
+    writer = csv.DictWriter(buffer, fieldnames=fields, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(csv_rows)
+    with atomic_write(folder / f"{name}.csv", "w") as f:
+        f.write(buffer.getvalue())
+    print(f"wrote {folder / name}.json, .csv, .png")
+
+
+def selected(spec: str, known: Sequence[str]) -> list[str]:
+    chosen = [s.strip() for s in spec.split(",") if s.strip()]
+    unknown = [s for s in chosen if s not in known]
+    if unknown or not chosen:
+        raise ValueError(f"--methods {spec!r}: choose from {','.join(known)}")
+    return [k for k in known if k in chosen]
+
+
+def parse_ints(spec: str, name: str) -> list[int]:
+    try:
+        values = sorted({int(s) for s in spec.split(",") if s.strip()})
+    except ValueError as error:
+        raise ValueError(f"{name} {spec!r}: expected comma-separated integers") from error
+    if not values or values[0] < 0:
+        raise ValueError(f"{name} {spec!r}: expected non-negative integers")
+    return values
+
+
+def fmt_num(value: Any, fmt: str) -> str:
+    if value is None or (isinstance(value, float) and not np.isfinite(value)):
+        return "-" if value is None else ("inf" if value > 0 else "nan")
+    return format(value, fmt)
+
+
+def fmt_yes(value: Any) -> str:
+    return "-" if value is None else ("yes" if value else "no")
+
+
+def fmt_statuses(counts: dict[str, int]) -> str:
+    return ", ".join(f"{n} {s}" for s, n in counts.items())

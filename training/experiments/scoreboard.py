@@ -1,0 +1,416 @@
+"""`mrcap scoreboard`: every policy on the same seeded scenarios, scored against the expert.
+
+```
+mrcap scoreboard --scenario random --episodes 50 --seed 0 \\
+                 --policies fg,bc:runs/bc-random,dagger:runs/dagger-random --out results/sb
+```
+
+Each policy runs episodes `seed .. seed + episodes - 1` of the scenario (a learned policy in
+the action mode it was trained in, the others in `--action-mode`). The reference policy
+(`--reference`, default `fg`, run in `--mode`, default continuous) is added if missing. Writes
+`scoreboard.md` (the table), `scoreboard.png` (the chart), `scoreboard.json` (every episode)
+and, with `--gifs K`, animations of each learned policy's first K failures under `failures/`.
+
+| column | definition |
+|---|---|
+| success [95 % CI] | success rate; percentile bootstrap over episodes (`--bootstrap` resamples) |
+| gap to ref. [95 % CI] | success rate minus the reference's, paired bootstrap over the same seeds |
+| time / path / deviation vs ref. | ratio of means over the seeds both reached the goal (n); no deviation ratio when the reference's is below 1 cm |
+| deviation [m] | mean distance of the centroid to the initial straight path, all episodes |
+| dist. to goal | mean final centroid-goal distance [m], all episodes |
+| contacts | mean obstacle contacts per episode (`collisions`) |
+| peak force | mean of each episode's peak payload-joint force [N] |
+| ms / step | mean wall time of one policy call (the expert: planning and control) |
+| max ms / step | the slowest call (the expert's replanning steps) |
+"""  # noqa: E501
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import time
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+import policies.baselines  # noqa: F401  (registers random, zero)
+import policies.learned.loaders  # noqa: F401  (registers the learned-policy specs)
+from mrcap_env.envs.transport import TransportEnv
+from mrcap_env.scenario.presets import PRESETS, make_scenario
+from policies.catalog import Policy, make_policy
+from policies.learned.loaders import ALGOS as LEARNED
+from policies.learned.loaders import spec_action_mode
+from training.common.atomic import atomic_write
+from training.common.plotting import write_animation
+from training.experiments.rollout import run_episode
+from training.learning.hyperparams import add_set_option, scenario_overrides
+
+
+class TimedPolicy:
+    """Forwards to a policy and sums the wall time of its calls."""
+
+    def __init__(self, policy: Policy) -> None:
+        self.policy = policy
+        self.calls = 0
+        self.time_s = 0.0
+        self.max_s = 0.0
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.policy, name)
+
+    def reset(self, seed: int | None = None) -> None:
+        self.policy.reset(seed=seed)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        started = time.perf_counter()
+        action = self.policy(obs)
+        spent = time.perf_counter() - started
+        self.time_s += spent
+        self.max_s = max(self.max_s, spent)
+        self.calls += 1
+        return action
+
+
+def build(
+    spec: str,
+    scenario_name: str,
+    action_mode: str,
+    mode: str,
+    *,
+    overrides: tuple = (),
+    render: bool = False,
+) -> tuple[TransportEnv, TimedPolicy, str]:
+    """Env and timed policy for `spec` (a learned policy in its own action mode)."""
+    scenario = make_scenario(scenario_name, **dict(overrides))
+    mode_of_spec = spec_action_mode(spec) or action_mode
+    env = TransportEnv(
+        scenario, action_mode=mode_of_spec, render_mode="rgb_array" if render else None
+    )
+    policy = make_policy(spec, scenario, action_mode=mode_of_spec, mode=mode)
+    return env, TimedPolicy(policy), mode_of_spec
+
+
+_CACHE: dict[str, tuple[TransportEnv, TimedPolicy, str]] = {}
+
+
+def _init() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def episode(
+    spec: str, scenario: str, action_mode: str, mode: str, overrides: tuple, seed: int
+) -> dict[str, Any]:
+    """One scored episode: the metric record plus the policy's time per call."""
+    if spec not in _CACHE:
+        _CACHE[spec] = build(spec, scenario, action_mode, mode, overrides=overrides)
+    env, policy, _ = _CACHE[spec]
+    calls, spent, policy.max_s = policy.calls, policy.time_s, 0.0
+    record = dict(run_episode(env, policy, seed).metrics)
+    record["policy_ms_per_step"] = 1e3 * (policy.time_s - spent) / max(policy.calls - calls, 1)
+    record["policy_max_ms_per_step"] = 1e3 * policy.max_s
+    return record
+
+
+def bootstrap(values: np.ndarray, rng: np.random.Generator, resamples: int) -> tuple[float, float]:
+    """95 % percentile interval of the mean of `values` (rows resampled with replacement)."""
+    values = np.asarray(values, dtype=float)
+    index = rng.integers(0, len(values), (resamples, len(values)))
+    means = values[index].mean(axis=1)
+    low, high = np.percentile(means, [2.5, 97.5])
+    return float(low), float(high)
+
+
+def _ratio(a: Sequence[float], b: Sequence[float]) -> float:
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if len(a) == 0 or not np.isfinite(b).all() or b.mean() <= 0:
+        return math.nan
+    return float(a.mean() / b.mean())
+
+
+MIN_DEVIATION = 0.01
+"""Below this mean reference deviation [m] (a straight run) no deviation ratio is given."""
+
+
+def score(
+    records: dict[str, list[dict[str, Any]]],
+    reference: str,
+    *,
+    resamples: int = 2000,
+    seed: int = 0,
+) -> list[dict[str, Any]]:
+    """One row per policy: the table's statistics (records are per policy, in seed order)."""
+    rng = np.random.default_rng(seed)
+    ref = records[reference]
+    ref_success = np.array([r["success"] for r in ref], dtype=float)
+    ref_deviation = float(np.mean([r["avg_deviation_m"] for r in ref]))
+    rows = []
+    for spec, recs in records.items():
+        success = np.array([r["success"] for r in recs], dtype=float)
+        both = [i for i in range(len(recs)) if recs[i]["success"] and ref[i]["success"]]
+        low, high = bootstrap(success, rng, resamples)
+        gap = success - ref_success
+        gap_low, gap_high = bootstrap(gap, rng, resamples)
+
+        def rel(key: str, idx: list[int] = both, these: list = recs) -> float:
+            return _ratio([these[i][key] for i in idx], [ref[i][key] for i in idx])
+
+        def mean(key: str, these: list = recs) -> float:
+            values = np.array([np.nan if r[key] is None else r[key] for r in these], dtype=float)
+            values = values[np.isfinite(values)]
+            return float(values.mean()) if len(values) else math.nan
+
+        rows.append(
+            {
+                "policy": spec,
+                "episodes": len(recs),
+                "success_rate": float(success.mean()),
+                "success_ci95": [low, high],
+                "gap_to_reference": float(gap.mean()),
+                "gap_ci95": [gap_low, gap_high],
+                "both_succeeded": len(both),
+                "relative_time_to_goal": rel("time_to_goal_s"),
+                "relative_path_length": rel("path_length_m"),
+                "relative_deviation": rel("avg_deviation_m")
+                if ref_deviation >= MIN_DEVIATION
+                else math.nan,
+                "deviation_m": mean("avg_deviation_m"),
+                "distance_to_goal_m": mean("distance_to_goal_m"),
+                "contacts_per_episode": mean("collisions"),
+                "peak_joint_force_n": mean("peak_joint_force_n"),
+                "policy_ms_per_step": mean("policy_ms_per_step"),
+                "policy_max_ms_per_step": float(
+                    max((r.get("policy_max_ms_per_step", math.nan) for r in recs), default=math.nan)
+                ),
+                "failed_seeds": [r["seed"] for r in recs if not r["success"]],
+            }
+        )
+    return rows
+
+
+def markdown(rows: list[dict[str, Any]], reference: str, title: str) -> str:
+    """The scoreboard as a Markdown table."""
+
+    def f(value: float, fmt: str) -> str:
+        return "–" if value is None or not math.isfinite(value) else fmt.format(value)
+
+    lines = [
+        f"**{title}**",
+        "",
+        f"| policy | success [95 % CI] | gap to {reference} [95 % CI] | time vs ref. | "
+        "path vs ref. | deviation vs ref. | deviation [m] | both reached (n) | dist. to goal [m] | "
+        "contacts / ep. | peak force [N] | ms / step | max ms / step |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lo, hi = r["success_ci95"]
+        glo, ghi = r["gap_ci95"]
+        cells = [
+            f"`{r['policy']}`",
+            f"{r['success_rate']:.0%} [{lo:.0%}, {hi:.0%}]",
+            f"{r['gap_to_reference']:+.0%} [{glo:+.0%}, {ghi:+.0%}]",
+            f(r["relative_time_to_goal"], "{:.2f}"),
+            f(r["relative_path_length"], "{:.2f}"),
+            f(r["relative_deviation"], "{:.2f}"),
+            f(r["deviation_m"], "{:.3f}"),
+            str(r["both_succeeded"]),
+            f(r["distance_to_goal_m"], "{:.3f}"),
+            f(r["contacts_per_episode"], "{:.2f}"),
+            f(r["peak_joint_force_n"], "{:.1f}"),
+            f(r["policy_ms_per_step"], "{:.3f}"),
+            f(r["policy_max_ms_per_step"], "{:.1f}"),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def chart(path: Path, rows: list[dict[str, Any]], title: str) -> None:
+    """Success rate with its interval, and time / path / deviation relative to the reference."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [r["policy"] for r in rows]
+    x = np.arange(len(rows))
+    fig, (a, b) = plt.subplots(1, 2, figsize=(max(8, 2.2 * len(rows)), 4), layout="constrained")
+    rate = np.array([r["success_rate"] for r in rows])
+    ci = np.array([r["success_ci95"] for r in rows])
+    a.bar(x, rate, color="tab:blue")
+    a.errorbar(x, rate, yerr=[rate - ci[:, 0], ci[:, 1] - rate], fmt="none", ecolor="k", capsize=4)
+    a.set(xticks=x, ylim=(0, 1.05), ylabel="success rate (95 % bootstrap CI)", title=title)
+    a.set_xticklabels(names, rotation=20, ha="right")
+    width = 0.27
+    for i, (key, label) in enumerate(
+        (
+            ("relative_time_to_goal", "time"),
+            ("relative_path_length", "path"),
+            ("relative_deviation", "deviation"),
+        )
+    ):
+        values = np.array([r[key] for r in rows], dtype=float)
+        b.bar(x + (i - 1) * width, np.nan_to_num(values), width, label=label)
+    b.axhline(1.0, color="k", lw=0.8)
+    b.set(xticks=x, ylabel="ratio to the reference (seeds both reached)")
+    b.set_xticklabels(names, rotation=20, ha="right")
+    b.legend()
+    with atomic_write(path) as f:
+        fig.savefig(f, format="png", dpi=110)
+    plt.close(fig)
+
+
+def _slug(spec: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", spec).strip("_")
+
+
+def failure_gifs(spec: str, args: argparse.Namespace, seeds: Sequence[int], out: Path) -> list[str]:
+    """Animations of `spec` on `seeds` (re-run with rendering; episodes are deterministic)."""
+    written = []
+    env, policy, _ = build(
+        spec,
+        args.scenario,
+        args.action_mode,
+        args.mode,
+        overrides=tuple(scenario_overrides(args).items()),
+        render=True,
+    )
+    for seed in seeds:
+        steps = run_episode(env, policy, seed).metrics["steps"]
+        ep = run_episode(env, policy, seed, record=True, frame_every=max(10, steps // 120))
+        path = out / "failures" / f"{_slug(spec)}_seed{seed}.gif"
+        write_animation(path, ep.frames, fps=10)
+        written.append(str(path))
+    env.close()
+    return written
+
+
+def _task(_: None, job: tuple) -> dict[str, Any]:
+    """One scoreboard episode as a Ray task (Ray has no pool initializer)."""
+    _init()
+    return episode(*job)
+
+
+def run_scoreboard(args: argparse.Namespace) -> dict[str, Any]:
+    from training.cli.main import write_json
+
+    specs = [s.strip() for s in args.policies.split(",") if s.strip()]
+    if args.reference not in specs:
+        specs.insert(0, args.reference)
+    seeds = list(range(args.seed, args.seed + args.episodes))
+    overrides = tuple(scenario_overrides(args).items())
+    jobs = [
+        (spec, args.scenario, args.action_mode, args.mode, overrides, s)
+        for spec in specs
+        for s in seeds
+    ]
+    for spec in specs:  # fail fast on a bad spec, before any episode runs
+        build(spec, args.scenario, args.action_mode, args.mode, overrides=overrides)
+    started = time.perf_counter()
+    bar = tqdm(total=len(jobs), unit="ep", desc="scoreboard", disable=args.quiet)
+    if args.backend == "ray":
+        from training.common.backend import run_tasks
+
+        results = [None] * len(jobs)
+        for index, record in run_tasks(
+            _task, None, jobs, backend="ray", address=args.address, workers=args.workers
+        ):
+            results[index] = record
+            bar.update()
+    elif args.workers > 1:
+        with ProcessPoolExecutor(
+            args.workers, mp_context=get_context("spawn"), initializer=_init
+        ) as pool:
+            results = []
+            for record in pool.map(episode, *zip(*jobs, strict=True), chunksize=1):
+                results.append(record)
+                bar.update()
+    else:
+        results = []
+        for job in jobs:
+            results.append(episode(*job))
+            bar.update()
+    bar.close()
+    records = {spec: results[i * len(seeds) : (i + 1) * len(seeds)] for i, spec in enumerate(specs)}
+    rows = score(records, args.reference, resamples=args.bootstrap, seed=args.seed)
+    title = (
+        f"{args.scenario}, seeds {seeds[0]}-{seeds[-1]} ({len(seeds)} episodes), "
+        f"reference {args.reference} ({args.mode})"
+    )
+    out = Path(args.out)
+    table = markdown(rows, args.reference, title)
+    with atomic_write(out / "scoreboard.md", "w") as f:
+        f.write(table)
+    chart(out / "scoreboard.png", rows, f"{args.scenario} ({len(seeds)} seeds)")
+    gifs = {}
+    if args.gifs:
+        for row in rows:
+            learned = row["policy"].partition(":")[0] in LEARNED
+            if learned and row["failed_seeds"]:
+                gifs[row["policy"]] = failure_gifs(
+                    row["policy"], args, row["failed_seeds"][: args.gifs], out
+                )
+    result = {
+        "scenario": args.scenario,
+        "seeds": seeds,
+        "reference": args.reference,
+        "mode": args.mode,
+        "rows": rows,
+        "episodes": records,
+        "gifs": gifs,
+        "wall_time_s": time.perf_counter() - started,
+    }
+    write_json(out / "scoreboard.json", result)
+    print(table)
+    print(f"wrote {out / 'scoreboard.md'}, {out / 'scoreboard.png'}, {out / 'scoreboard.json'}")
+    return result
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("scoreboard", help="score policies against the expert on the same seeds")
+    p.add_argument("--policies", required=True, help="comma-separated specs, e.g. fg,bc:runs/X")
+    p.add_argument("--scenario", default="random", help=f"one of {sorted(PRESETS)} [random]")
+    p.add_argument("--episodes", type=int, default=50, help="episodes per policy [50]")
+    p.add_argument("--seed", type=int, default=0, help="first seed [0]")
+    p.add_argument("--reference", default="fg", help="the policy others are compared with [fg]")
+    p.add_argument(
+        "--mode",
+        choices=("paper", "continuous"),
+        default="continuous",
+        help="expert robot controller [continuous]",
+    )
+    p.add_argument(
+        "--action-mode",
+        choices=("wheels", "twist"),
+        default="wheels",
+        help="action mode of the non-learned policies [wheels]",
+    )
+    add_set_option(p)
+    p.add_argument("--bootstrap", type=int, default=2000, help="bootstrap resamples [2000]")
+    p.add_argument("--gifs", type=int, default=0, help="failure animations per policy [0]")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="worker processes, or Ray tasks at once with --backend ray [1]",
+    )
+    p.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="run episodes in local processes or as Ray tasks [local]",
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        help="with --backend ray: an existing Ray cluster (default: a local Ray)",
+    )
+    p.add_argument("--out", default="results/scoreboard", help="output folder")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=run_scoreboard)

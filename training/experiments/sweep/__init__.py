@@ -1,0 +1,1 @@
+"""Parameter sweeps on Ray: space files, trials, reports."""

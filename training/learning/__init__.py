@@ -1,0 +1,1 @@
+"""Learning from the env: expert demonstrations, BC, DAgger, RL, run folders."""

@@ -1,0 +1,274 @@
+"""PPO and SAC (Stable-Baselines3) on the centralised env; parameter-shared PPO on the
+PettingZoo env through `training.learning.shared_vec_env`.
+
+`train_rl(run, config, resume)` builds the vectorised env (`DummyVecEnv` of `Monitor`-wrapped
+`TransportEnv`s, or `make_shared_vec_env`), a `VecNormalize` if the hyperparameters ask for
+one, and the SB3 model, then learns with one callback that draws the progress bar, evaluates
+on the fixed seed list every `eval.freq` steps and writes checkpoints (model, `VecNormalize`
+statistics, SAC's replay buffer) every `checkpoint_freq` steps. `--resume` reloads the newest
+checkpoint and learns the remaining steps; the interrupted stretch since that checkpoint is
+run again (with fresh episodes: the physics world's state is not checkpointed).
+
+For `ppo-shared`, SB3 counts one time step per robot slot: `--timesteps` and the steps/s are
+agent steps; `result.json` also gives joint env steps/s (agent steps / robots).
+"""
+
+from __future__ import annotations
+
+import pickle
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import stable_baselines3
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper, VecNormalize
+from tqdm import tqdm
+
+from mrcap_env.envs.transport import TransportEnv
+from policies.learned.loaders import SB3_ALGOS, SharedActor, TorchActor
+from training.common.atomic import atomic_path
+from training.learning.evaluation import evaluate_on_seeds
+from training.learning.runs import RunFolder, run_scenario
+from training.learning.shared_vec_env import make_shared_vec_env
+
+
+class TimedVecEnv(VecEnvWrapper):
+    """Counts the wall time spent stepping the envs themselves (for the env's steps/s)."""
+
+    def __init__(self, venv: VecEnv) -> None:
+        super().__init__(venv)
+        self.env_time_s = 0.0
+        self.env_steps = 0
+
+    def reset(self) -> Any:
+        return self.venv.reset()
+
+    def step_wait(self) -> Any:
+        started = time.perf_counter()
+        out = self.venv.step_wait()
+        self.env_time_s += time.perf_counter() - started
+        self.env_steps += self.venv.num_envs
+        return out
+
+
+def make_vec_env(config: dict[str, Any]) -> tuple[VecEnv, TimedVecEnv]:
+    """The training VecEnv (normalised if asked) and its timing layer."""
+    hp = config["hyperparams"]
+    scenario = run_scenario(config, training=True)
+    if config["algo"] == "ppo-shared":
+        if config["action_mode"] != "wheels":
+            raise ValueError("ppo-shared drives each robot's wheels: use --action-mode wheels")
+        raw: VecEnv = make_shared_vec_env(scenario, n_envs=hp["n_envs"])
+    else:
+        mode = config["action_mode"]
+        raw = DummyVecEnv(
+            [lambda: Monitor(TransportEnv(scenario, action_mode=mode)) for _ in range(hp["n_envs"])]
+        )
+    raw.seed(config["seed"])
+    timed = TimedVecEnv(raw)
+    return timed, timed
+
+
+def _normalized(venv: VecEnv, config: dict[str, Any], folder: Path | None) -> VecEnv:
+    normalize = config["hyperparams"]["normalize"]
+    if not normalize:
+        return venv
+    if folder is not None and (folder / "vecnormalize.pkl").exists():
+        return VecNormalize.load(str(folder / "vecnormalize.pkl"), venv)
+    return VecNormalize(venv, **normalize)
+
+
+def eval_actor(model: BaseAlgorithm, config: dict[str, Any]) -> TorchActor:
+    """The model as a deterministic `Policy` on the centralised env."""
+    scenario = run_scenario(config)
+    venv = model.get_env()
+    normalizer = venv if isinstance(venv, VecNormalize) else None
+    if config["algo"] == "ppo-shared":
+        return SharedActor(model.policy, scenario, normalizer)
+    return TorchActor(model.policy, normalizer)
+
+
+class TrainingCallback(BaseCallback):
+    """Progress bar, steps/s, periodic evaluation and checkpoints of an SB3 run."""
+
+    def __init__(
+        self, run: RunFolder, config: dict[str, Any], timed: TimedVecEnv, total: int, progress: bool
+    ) -> None:
+        super().__init__()
+        self.run = run
+        self.config = config
+        self.timed = timed
+        self.total = total
+        self.progress = progress
+        hp = config["hyperparams"]
+        self.eval_freq = int(hp["eval"]["freq"])
+        self.checkpoint_freq = int(hp["checkpoint_freq"])
+        self.evaluations = run.read_evaluations()
+        self.eval_time_s = 0.0
+        self.checkpoint_time_s = 0.0
+        self.bar: tqdm | None = None
+
+    def _on_training_start(self) -> None:
+        self.start_steps = self.num_timesteps
+        self.started = time.perf_counter()
+        self.next_eval = _next_multiple(self.num_timesteps, self.eval_freq)
+        self.next_checkpoint = _next_multiple(self.num_timesteps, self.checkpoint_freq)
+        self.bar = tqdm(
+            total=self.total,
+            initial=self.num_timesteps,
+            unit="step",
+            desc=f"{self.config['algo']} {self.config['scenario']}",
+            disable=not self.progress,
+            smoothing=0.05,
+        )
+
+    def _on_step(self) -> bool:
+        assert self.bar is not None
+        self.bar.update(self.num_timesteps - self.bar.n)
+        if self.eval_freq and self.num_timesteps >= self.next_eval:
+            self.evaluate()
+            self.next_eval = _next_multiple(self.num_timesteps, self.eval_freq)
+        if self.checkpoint_freq and self.num_timesteps >= self.next_checkpoint:
+            self.checkpoint()
+            self.next_checkpoint = _next_multiple(self.num_timesteps, self.checkpoint_freq)
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+    def steps_per_s(self) -> dict[str, float]:
+        wall = time.perf_counter() - self.started
+        learn = wall - self.eval_time_s - self.checkpoint_time_s
+        steps = self.num_timesteps - self.start_steps
+        return {
+            "steps": steps,
+            "wall_time_s": wall,
+            "train_steps_per_s": steps / max(learn, 1e-9),
+            "env_only_steps_per_s": self.timed.env_steps / max(self.timed.env_time_s, 1e-9),
+            "env_time_share": self.timed.env_time_s / max(learn, 1e-9),
+            "eval_time_s": self.eval_time_s,
+        }
+
+    def evaluate(self) -> dict[str, Any]:
+        started = time.perf_counter()
+        hp = self.config["hyperparams"]["eval"]
+        summary = evaluate_on_seeds(
+            self.config, eval_actor(self.model, self.config), hp["seed"], hp["episodes"]
+        )
+        record = {"timesteps": int(self.num_timesteps), **summary, **self.steps_per_s()}
+        self.evaluations.append(record)
+        self.run.write_evaluations(self.evaluations)
+        self.eval_time_s += time.perf_counter() - started
+        assert self.bar is not None
+        self.bar.set_postfix(
+            success=f"{summary['success_rate']:.0%}",
+            dist=f"{summary['distance_to_goal_m']:.2f}",
+            sps=f"{record['train_steps_per_s']:.0f}",
+        )
+        return record
+
+    def checkpoint(self) -> Path:
+        started = time.perf_counter()
+        folder = save_checkpoint(self.run, self.model, self.num_timesteps)
+        self.checkpoint_time_s += time.perf_counter() - started
+        return folder
+
+
+def _next_multiple(value: int, every: int) -> int:
+    return (value // every + 1) * every if every else np.iinfo(np.int64).max
+
+
+def save_checkpoint(run: RunFolder, model: BaseAlgorithm, step: int) -> Path:
+    """Model, `VecNormalize` statistics and SAC's replay buffer into a new checkpoint folder."""
+    folder = run.new_checkpoint(step)
+    with atomic_path(folder / "model.zip") as temp:
+        model.save(temp)
+    venv = model.get_env()
+    if isinstance(venv, VecNormalize):
+        with atomic_path(folder / "vecnormalize.pkl") as temp, open(temp, "wb") as f:
+            pickle.dump(venv, f)
+    if hasattr(model, "replay_buffer") and model.replay_buffer is not None:
+        with atomic_path(folder / "replay_buffer.pkl") as temp:
+            model.save_replay_buffer(temp)
+    run.commit_checkpoint(folder, step)
+    return folder
+
+
+def build_model(config: dict[str, Any], venv: VecEnv, tensorboard: str | None) -> BaseAlgorithm:
+    hp = config["hyperparams"]
+    cls = getattr(stable_baselines3, SB3_ALGOS[config["algo"]])
+    return cls(
+        "MlpPolicy",
+        venv,
+        seed=config["seed"],
+        device="cpu",
+        verbose=0,
+        policy_kwargs=hp["policy_kwargs"],
+        tensorboard_log=tensorboard,
+        **hp["algo_kwargs"],
+    )
+
+
+def train_rl(
+    run: RunFolder,
+    config: dict[str, Any],
+    *,
+    resume: bool,
+    progress: bool = True,
+    tensorboard: str | None = None,
+    on_model: Callable[[BaseAlgorithm], None] | None = None,
+) -> dict[str, Any]:
+    """Train (or resume) an SB3 agent; returns the result record (also in `result.json`)."""
+    total = int(config["timesteps"])
+    venv, timed = make_vec_env(config)
+    latest = run.latest_checkpoint() if resume else None
+    folder = latest[0] if latest else None
+    venv = _normalized(venv, config, folder)
+    cls = getattr(stable_baselines3, SB3_ALGOS[config["algo"]])
+    if folder is not None:
+        model = cls.load(
+            str(folder / "model.zip"), env=venv, device="cpu", tensorboard_log=tensorboard
+        )
+        if (folder / "replay_buffer.pkl").exists():
+            model.load_replay_buffer(str(folder / "replay_buffer.pkl"))
+    else:
+        model = build_model(config, venv, tensorboard)
+    if on_model is not None:
+        on_model(model)
+    callback = TrainingCallback(run, config, timed, total, progress)
+    remaining = max(0, total - model.num_timesteps)
+    if remaining:
+        model.learn(
+            total_timesteps=remaining,
+            callback=callback,
+            reset_num_timesteps=False,
+            tb_log_name="tb",
+        )
+    else:
+        callback.init_callback(model)
+        callback._on_training_start()
+        callback._on_training_end()
+    rates = callback.steps_per_s()
+    final = save_checkpoint(run, model, model.num_timesteps)
+    hp_eval = config["hyperparams"]["eval"]
+    summary = evaluate_on_seeds(
+        config, eval_actor(model, config), hp_eval["seed"], hp_eval["episodes"]
+    )
+    venv.close()
+    result = {
+        "checkpoint": str(final.relative_to(run.path)),
+        "timesteps": int(model.num_timesteps),
+        "final_eval": summary,
+        **rates,
+    }
+    if config["algo"] == "ppo-shared":  # SB3 counts one step per robot slot
+        robots = run_scenario(config).n_robots
+        result["joint_env_steps_per_s"] = rates["train_steps_per_s"] / robots
+        result["env_only_joint_steps_per_s"] = rates["env_only_steps_per_s"] / robots
+    return result
