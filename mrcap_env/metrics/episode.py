@@ -5,21 +5,8 @@ scalars. The paper's metrics follow `mrcap-spec.md` §5 (the authors' `Metrics.h
 inter-robot error is the §5.5 reconstruction; the physics metrics (clearance, contacts,
 joint force, lateral slip) are this toolkit's own.
 
-| key of `summarize_episode`  | unit | definition                                          |
-|-----------------------------|------|-----------------------------------------------------|
-| `success`                   | —    | caller's verdict (`EpisodeTrace.success`)           |
-| `distance_to_goal_m`        | m    | `distance_to_goal` of the last centroid sample      |
-| `avg_deviation_m`           | m    | `average_deviation_indexed` with a reference, else  |
-|                             |      | `average_deviation_from_path`                       |
-| `max_inter_robot_error_m`   | m    | `max_inter_robot_error`                             |
-| `path_length_m`             | m    | `path_length` of the centroid                       |
-| `optimization_time_s`       | s    | total solver wall-clock time, as given              |
-| `time_to_goal_s`            | s    | `time_to_goal` (NaN: never)                         |
-| `collisions`                | —    | `count_contacts` of the contacts, or of the paper's |
-|                             |      | per-sample check (`collision_flags`) if none given  |
-| `min_clearance_m`           | m    | `min_clearance` (NaN: not measured)                 |
-| `peak_joint_force_n`        | N    | `peak_joint_force` (NaN: not measured)              |
-| `mean_lateral_slip_mps`     | m/s  | `mean_lateral_slip` (NaN: not measured)             |
+What each key of `summarize_episode` means, and its unit: `mrcap_env.metrics.spec.METRICS`
+(group ``episode``), also rendered in docs/metrics.md.
 """
 
 from __future__ import annotations
@@ -31,6 +18,8 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from mrcap_env.metrics.spec import group_keys
 
 __all__ = [
     "CENTROID_ROTATION_THRESHOLD_RAD",
@@ -61,20 +50,8 @@ SYSTEM_RADIUS_M: float = 0.5
 CENTROID_ROTATION_THRESHOLD_RAD: float = 0.17453
 """The code's `centroid_rotation_threshold` (10°, spec §1.5), rad."""
 
-SUMMARY_KEYS: tuple[str, ...] = (
-    "success",
-    "distance_to_goal_m",
-    "avg_deviation_m",
-    "max_inter_robot_error_m",
-    "path_length_m",
-    "optimization_time_s",
-    "time_to_goal_s",
-    "collisions",
-    "min_clearance_m",
-    "peak_joint_force_n",
-    "mean_lateral_slip_mps",
-)
-"""Keys of `summarize_episode`, in this order."""
+SUMMARY_KEYS: tuple[str, ...] = group_keys("episode")
+"""Keys of `summarize_episode`, in this order (the ``episode`` group of `spec.METRICS`)."""
 
 # Upper bound on (time steps × pairs) per block in `max_inter_robot_error`: with I = 128
 # (8128 pairs) that is 129 steps, and the largest temporary, (chunk, pairs, 2), is 16 MiB.

@@ -1,4 +1,5 @@
-"""Tests for `mrcap_env.metrics.episode` on hand-made trajectories with hand-computed values."""
+"""Tests for `mrcap_env.metrics`: the metric table, and the episode metrics on hand-made
+trajectories with hand-computed values."""
 
 from __future__ import annotations
 
@@ -16,6 +17,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mrcap_env.metrics import episode as metrics
+from mrcap_env.metrics import spec
+from mrcap_env.metrics.__main__ import with_reference
 from mrcap_env.metrics.episode import (
     SUMMARY_KEYS,
     EpisodeTrace,
@@ -38,18 +41,15 @@ from mrcap_env.metrics.episode import (
 )
 
 
-def test_metrics_module_imports_only_numpy_and_stdlib() -> None:
-    tree = ast.parse(Path(metrics.__file__).read_text(encoding="utf-8"))
-    roots = {
-        alias.name.split(".")[0]
-        for n in ast.walk(tree)
-        if isinstance(n, ast.Import)
-        for alias in n.names
-    }
-    roots |= {
-        n.module.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module
-    }
-    assert roots - {"numpy", "__future__"} <= set(sys.stdlib_module_names)
+@pytest.mark.parametrize(
+    "path", sorted(Path(metrics.__file__).parent.glob("*.py")), ids=lambda p: p.name
+)
+def test_metrics_modules_import_only_numpy_stdlib_and_each_other(path: Path) -> None:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    modules = {alias.name for n in ast.walk(tree) if isinstance(n, ast.Import) for alias in n.names}
+    modules |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
+    outside = {m.split(".")[0] for m in modules if not m.startswith("mrcap_env.metrics")}
+    assert outside - {"numpy", "__future__"} <= set(sys.stdlib_module_names)
 
 
 SQUARE = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.0, 0.0]])
@@ -424,3 +424,108 @@ def test_metrics_invariant_under_rigid_motion(
     before = all_metrics(centroid, reference, robots, start, goal)
     after = all_metrics(move(centroid), move(reference), move(robots), move(start), move(goal))
     assert after == pytest.approx(before, rel=1e-9, abs=1e-9)
+
+
+# --------------------------------------------------------------------------- the metric table
+
+UNIT_SUFFIXES = {"_m": "m", "_s": "s", "_n": "N", "_mps": "m/s", "_ms": "ms"}
+
+
+def test_metric_keys_are_unique_and_found_by_metric() -> None:
+    keys = [m.key for m in spec.METRICS]
+    assert len(keys) == len(set(keys))
+    assert all(spec.metric(k).key == k for k in keys)
+    with pytest.raises(KeyError, match="unknown metric 'no_such_metric'"):
+        spec.metric("no_such_metric")
+
+
+@pytest.mark.parametrize("m", spec.METRICS, ids=lambda m: m.key)
+def test_a_unit_suffix_of_the_key_matches_the_unit(m: spec.MetricSpec) -> None:
+    suffix = next((s for s in UNIT_SUFFIXES if m.key.endswith(s)), None)
+    if suffix is not None:
+        assert m.unit == UNIT_SUFFIXES[suffix]
+    assert m.label == (f"{m.name} [{m.unit}]" if m.unit else m.name)
+    assert m.description.endswith(".") and "\n" not in m.description
+
+
+def test_metrics_are_in_group_order() -> None:
+    order = [spec.GROUPS.index(m.group) for m in spec.METRICS]
+    assert order == sorted(order)
+
+
+def test_summarize_episode_returns_exactly_the_episode_group() -> None:
+    for trace in (
+        _trace(),
+        _trace(reference_xy=None, contacts=np.zeros(21, bool), clearance=np.ones(21)),
+    ):
+        assert tuple(summarize_episode(trace)) == spec.group_keys("episode") == SUMMARY_KEYS
+
+
+def test_summaries_format_with_their_spec() -> None:
+    summary = summarize_episode(_trace())
+    for key, value in summary.items():
+        finite = not (isinstance(value, float) and not math.isfinite(value))
+        assert (spec.metric(key).format(value) != "n/a") == finite
+    assert spec.metric("success").format(0.5) == "50%"
+    assert spec.metric("collision").format(False) == "False"
+    assert spec.metric("time_to_goal_s").format(None, missing="-") == "-"
+
+
+def test_world_keys_and_table_rows_follow_the_table() -> None:
+    for world in spec.WORLDS:
+        keys = spec.world_keys(world)
+        assert keys[: len(SUMMARY_KEYS)] == SUMMARY_KEYS
+        assert keys == tuple(m.key for m in spec.METRICS if world in m.worlds)
+    assert "wall_time_s" not in spec.world_keys("kinematic")
+    assert "collision" not in spec.world_keys("physics")
+    rows = spec.table_rows(["success", "solver_failures", "steps"])
+    assert rows == (
+        ("success", "success", "{:.0%}"),
+        ("solver_failures", "solver failures", "{:.0f}"),
+    )
+    with pytest.raises(ValueError, match="world must be one of"):
+        spec.world_keys("gazebo")
+    with pytest.raises(ValueError, match="groups must be among"):
+        spec.group_keys("episodes")
+
+
+def test_return_metrics_name_every_reward_term() -> None:
+    from mrcap_env.envs.transport import REWARD_TERMS
+
+    returns = [k for k in spec.group_keys("return") if k != "episode_return"]
+    assert returns == [f"return_{t}" for t in REWARD_TERMS]
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [("group", "paper", "group must be one of"), ("better", "up", "better must be"),
+     ("worlds", ("gazebo",), "worlds must be among")],
+)  # fmt: skip
+def test_a_bad_metric_spec_raises_naming_the_key(field: str, value: Any, message: str) -> None:
+    fields = dict(key="k_m", name="k", unit="m", fmt="{}", description="K.", group="episode")
+    with pytest.raises(ValueError, match=f"k_m: {message}"):
+        spec.MetricSpec(**{**fields, field: value})
+
+
+def test_the_markdown_reference_lists_every_metric_once() -> None:
+    lines = spec.markdown_reference().splitlines()
+    assert lines[0].startswith("| key | unit |")
+    assert [line.split("`")[1] for line in lines[2:]] == [m.key for m in spec.METRICS]
+
+
+def test_docs_metrics_md_is_generated_from_the_table() -> None:
+    page = Path(__file__).parents[2] / "docs" / "metrics.md"
+    text = page.read_text(encoding="utf-8")
+    assert with_reference(text) == text, "regenerate: python -m mrcap_env.metrics docs/metrics.md"
+    assert spec.markdown_reference() in text
+
+
+def test_with_reference_replaces_only_the_marked_block() -> None:
+    text = "intro\n<!-- table:metrics -->\nold\n<!-- /table:metrics -->\nend\n"
+    out = with_reference(text)
+    assert out.startswith("intro\n<!-- table:metrics -->\n| key |") and out.endswith(
+        "<!-- /table:metrics -->\nend\n"
+    )
+    assert "old" not in out
+    with pytest.raises(ValueError, match="expected a"):
+        with_reference("no markers\n")

@@ -15,6 +15,7 @@ from tqdm import tqdm
 
 from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.metrics.episode import summarize_many
+from mrcap_env.metrics.spec import group_keys, table_rows
 from mrcap_env.scenario.presets import PRESETS, make_scenario
 from policies.catalog import make_policy, names
 from training.common.atomic import atomic_write
@@ -32,20 +33,8 @@ SUBCOMMAND_MODULES = (
 )
 """Modules that define `add_parser(subparsers)`."""
 
-TABLE_KEYS = (
-    ("success", "success", "{:.0%}"),
-    ("distance_to_goal_m", "dist. to goal [m]", "{:.4f}"),
-    ("avg_deviation_m", "avg deviation [m]", "{:.4f}"),
-    ("max_inter_robot_error_m", "max inter-robot err. [m]", "{:.4f}"),
-    ("path_length_m", "path length [m]", "{:.3f}"),
-    ("optimization_time_s", "optimisation time [s]", "{:.4f}"),
-    ("time_to_goal_s", "time to goal [s]", "{:.1f}"),
-    ("collisions", "collisions", "{:.0f}"),
-    ("min_clearance_m", "min clearance [m]", "{:.3f}"),
-    ("peak_joint_force_n", "peak joint force [N]", "{:.2f}"),
-    ("mean_lateral_slip_mps", "mean lateral slip [m/s]", "{:.2e}"),
-    ("solver_failures", "solver failures", "{:.0f}"),
-)
+TABLE_KEYS = table_rows(group_keys("episode", "run"))
+"""(key, label, fmt) of `mrcap evaluate`'s table: the text-table metrics of a physics rollout."""
 
 
 def _jsonable(value: Any) -> Any:

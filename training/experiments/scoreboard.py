@@ -138,6 +138,36 @@ def _ratio(a: Sequence[float], b: Sequence[float]) -> float:
 MIN_DEVIATION = 0.01
 """Below this mean reference deviation [m] (a straight run) no deviation ratio is given."""
 
+RELATIVE: dict[str, str] = {
+    "relative_time_to_goal": "time_to_goal_s",
+    "relative_path_length": "path_length_m",
+    "relative_deviation": "avg_deviation_m",
+}
+"""Row field -> episode metric given as a ratio to the reference over the seeds both reached."""
+
+MEANS: dict[str, str] = {
+    "deviation_m": "avg_deviation_m",
+    "distance_to_goal_m": "distance_to_goal_m",
+    "contacts_per_episode": "collisions",
+    "peak_joint_force_n": "peak_joint_force_n",
+    "policy_ms_per_step": "policy_ms_per_step",
+}
+"""Row field -> episode metric given as its mean over the episodes where it is finite."""
+
+MARKDOWN_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("time vs ref.", "relative_time_to_goal", "{:.2f}"),
+    ("path vs ref.", "relative_path_length", "{:.2f}"),
+    ("deviation vs ref.", "relative_deviation", "{:.2f}"),
+    ("deviation [m]", "deviation_m", "{:.3f}"),
+    ("both reached (n)", "both_succeeded", "{:d}"),
+    ("dist. to goal [m]", "distance_to_goal_m", "{:.3f}"),
+    ("contacts / ep.", "contacts_per_episode", "{:.2f}"),
+    ("peak force [N]", "peak_joint_force_n", "{:.1f}"),
+    ("ms / step", "policy_ms_per_step", "{:.3f}"),
+    ("max ms / step", "policy_max_ms_per_step", "{:.1f}"),
+)
+"""(header, row field, format) of the Markdown table's columns after success and gap."""
+
 
 def score(
     records: dict[str, list[dict[str, Any]]],
@@ -176,16 +206,13 @@ def score(
                 "gap_to_reference": float(gap.mean()),
                 "gap_ci95": [gap_low, gap_high],
                 "both_succeeded": len(both),
-                "relative_time_to_goal": rel("time_to_goal_s"),
-                "relative_path_length": rel("path_length_m"),
-                "relative_deviation": rel("avg_deviation_m")
-                if ref_deviation >= MIN_DEVIATION
-                else math.nan,
-                "deviation_m": mean("avg_deviation_m"),
-                "distance_to_goal_m": mean("distance_to_goal_m"),
-                "contacts_per_episode": mean("collisions"),
-                "peak_joint_force_n": mean("peak_joint_force_n"),
-                "policy_ms_per_step": mean("policy_ms_per_step"),
+                **{
+                    field: math.nan
+                    if key == "avg_deviation_m" and ref_deviation < MIN_DEVIATION
+                    else rel(key)
+                    for field, key in RELATIVE.items()
+                },
+                **{field: mean(key) for field, key in MEANS.items()},
                 "policy_max_ms_per_step": float(
                     max((r.get("policy_max_ms_per_step", math.nan) for r in recs), default=math.nan)
                 ),
@@ -201,13 +228,17 @@ def markdown(rows: list[dict[str, Any]], reference: str, title: str) -> str:
     def f(value: float, fmt: str) -> str:
         return "–" if value is None or not math.isfinite(value) else fmt.format(value)
 
+    headers = [
+        "policy",
+        "success [95 % CI]",
+        f"gap to {reference} [95 % CI]",
+        *(header for header, _, _ in MARKDOWN_COLUMNS),
+    ]
     lines = [
         f"**{title}**",
         "",
-        f"| policy | success [95 % CI] | gap to {reference} [95 % CI] | time vs ref. | "
-        "path vs ref. | deviation vs ref. | deviation [m] | both reached (n) | dist. to goal [m] | "
-        "contacts / ep. | peak force [N] | ms / step | max ms / step |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| " + " | ".join(headers) + " |",
+        "|" + "---|" * len(headers),
     ]
     for r in rows:
         lo, hi = r["success_ci95"]
@@ -216,16 +247,7 @@ def markdown(rows: list[dict[str, Any]], reference: str, title: str) -> str:
             f"`{r['policy']}`",
             f"{r['success_rate']:.0%} [{lo:.0%}, {hi:.0%}]",
             f"{r['gap_to_reference']:+.0%} [{glo:+.0%}, {ghi:+.0%}]",
-            f(r["relative_time_to_goal"], "{:.2f}"),
-            f(r["relative_path_length"], "{:.2f}"),
-            f(r["relative_deviation"], "{:.2f}"),
-            f(r["deviation_m"], "{:.3f}"),
-            str(r["both_succeeded"]),
-            f(r["distance_to_goal_m"], "{:.3f}"),
-            f(r["contacts_per_episode"], "{:.2f}"),
-            f(r["peak_joint_force_n"], "{:.1f}"),
-            f(r["policy_ms_per_step"], "{:.3f}"),
-            f(r["policy_max_ms_per_step"], "{:.1f}"),
+            *(f(r[field], fmt) for _, field, fmt in MARKDOWN_COLUMNS),
         ]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

@@ -27,6 +27,7 @@ from gymnasium.utils import seeding
 
 from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.metrics import episode as metrics
+from mrcap_env.metrics.spec import table_rows
 from mrcap_env.scenario import formations
 from mrcap_env.scenario.config import Disturbance, RobotFailure, Scenario
 from mrcap_env.scenario.files import StepDisturbance, plan_step_at
@@ -174,13 +175,8 @@ def simulate_command(args: argparse.Namespace) -> dict[str, Any]:
 
 def format_record(record: dict[str, Any]) -> str:
     """A two-column text table of one episode's metrics."""
-    rows = [(k, label, fmt) for k, label, fmt in TABLE_KEYS if k in record]
-    if "collision" in record:
-        rows += [("min_obstacle_distance_m", "min obstacle distance [m]", "{:.3f}"),
-                 ("collision", "collision (0.5 m check)", "{}"),
-                 ("formation_rotations", "formation rotations", "{:d}")]  # fmt: skip
     lines = []
-    for key, label, fmt in rows:
+    for key, label, fmt in table_rows(record):
         value = record[key]
         finite = isinstance(value, bool | int) or (value is not None and np.isfinite(value))
         lines.append(f"  {label:<26} {fmt.format(value) if finite else 'n/a':>12}")

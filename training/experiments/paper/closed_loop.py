@@ -48,7 +48,7 @@ CLOSED_LOOP_KEYS = (
     "solver_failures",
     "solver_plans",
 )
-"""Episode metrics (`summarize_episode`, via `run_episode`) kept per run."""
+"""Metrics of `run_episode`'s record (see `mrcap_env.metrics.spec.METRICS`) kept per run."""
 HARDWARE_SCENARIOS = ("hw-disturbance", "hw-obstacles", "hw-failure")
 PAPER_HARDWARE_GOAL_M = 0.01
 """Fig. 5: the goal is reached within 1 cm in all three hardware trials."""
@@ -110,8 +110,12 @@ def _rows(runs: dict[str, list[Run]], scenario: str, paper: dict[str, dict]) -> 
     return rows
 
 
+CSV_KEYS = (*CLOSED_LOOP_KEYS, "time_ms", "ratio_to_fg")
+"""Columns of table3.csv and hardware.csv after the method (then the paper's values)."""
+
+
 def _csv(rows: list[Run], **extra: Any) -> list[dict[str, Any]]:
-    keys = (*CLOSED_LOOP_KEYS, "time_ms", "ratio_to_fg")
+    keys = CSV_KEYS
     return [
         {
             **extra,
@@ -157,6 +161,13 @@ def draw_table3(out: str | Path, result: dict[str, Any]) -> None:
 
 
 LABELS = {"fg": "FG (ours)", "mpc-c": "MPC-C G", "mpc-p": "MPC-P G"}
+TABLE3_ROWS = {
+    "avg_deviation_m": "average deviation [m]",
+    "max_inter_robot_error_m": "max inter-robot error [m]",
+    "path_length_m": "path length [m]",
+    "distance_to_goal_m": "distance to goal [m]",
+}
+"""Table III's metric rows beside the paper's: metric key -> the paper's wording."""
 
 
 def format_table3(result: dict[str, Any]) -> str:
@@ -166,13 +177,7 @@ def format_table3(result: dict[str, Any]) -> str:
         f"{s['reference']} reference), median time of {s['repeats']} repeats; ours (paper)",
         f"{'':<26}" + "".join(f"{r['label']:>20}" for r in rows) + f"{'HQP [5]':>10}",
     ]
-    labels = {
-        "avg_deviation_m": "average deviation [m]",
-        "max_inter_robot_error_m": "max inter-robot error [m]",
-        "path_length_m": "path length [m]",
-        "distance_to_goal_m": "distance to goal [m]",
-    }
-    for key, label in labels.items():
+    for key, label in TABLE3_ROWS.items():
         cells = "".join(
             f"{r[key]:.4g} ({fmt_num(r['paper'].get(key), '.3f')})".rjust(20) for r in rows
         )

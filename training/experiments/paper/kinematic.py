@@ -40,6 +40,34 @@ from training.experiments.paper.published import (
 
 TABLE1_METHODS = tuple(METHODS)
 FIG4_METHODS = ("fg", "mpc-c-g", "mpc-p-g")
+TABLE1_CSV_KEYS = (
+    "time_ms",
+    "ratio_to_fg",
+    "solve_ms",
+    "avg_deviation_m",
+    "distance_to_goal_m",
+    "path_length_m",
+    "obstacle_free",
+    "min_clearance_m",
+    "solver_iterations",
+    "formation_rotations",
+)
+"""Columns of table1.csv after the method (then the paper's values): the run's metrics
+(`mrcap_env.metrics.spec.METRICS`) and ``ratio_to_fg``, the median ratio of times to FG's."""
+FIG4_CSV_KEYS = (
+    "time_ms",
+    "ratio_to_fg",
+    "fg_time_saving_pct",
+    "solve_ms",
+    "avg_deviation_m",
+    "distance_to_goal_m",
+    "path_length_m",
+    "obstacle_free",
+    "min_clearance_m",
+    "solver_iterations",
+)
+"""Columns of fig4.csv after the sweep point and method; ``fg_time_saving_pct`` is
+100 (1 - median t_FG / t_method)."""
 
 # --------------------------------------------------------------------------- table1
 
@@ -111,18 +139,7 @@ def format_table1(result: dict[str, Any]) -> str:
 
 
 def _table1_csv(rows: list[Run]) -> list[dict[str, Any]]:
-    keys = (
-        "time_ms",
-        "ratio_to_fg",
-        "solve_ms",
-        "avg_deviation_m",
-        "distance_to_goal_m",
-        "path_length_m",
-        "obstacle_free",
-        "min_clearance_m",
-        "solver_iterations",
-        "formation_rotations",
-    )
+    keys = TABLE1_CSV_KEYS
     out = []
     for r in rows:
         line = {"method": r["method"], **{k: r.get(k) for k in keys}}
@@ -331,18 +348,7 @@ def format_fig4(result: dict[str, Any]) -> str:
 
 
 def _fig4_csv(sweeps: dict[str, list[Run]]) -> list[dict[str, Any]]:
-    keys = (
-        "time_ms",
-        "ratio_to_fg",
-        "fg_time_saving_pct",
-        "solve_ms",
-        "avg_deviation_m",
-        "distance_to_goal_m",
-        "path_length_m",
-        "obstacle_free",
-        "min_clearance_m",
-        "solver_iterations",
-    )
+    keys = FIG4_CSV_KEYS
     return [
         {
             "sweep": axis,

@@ -22,6 +22,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from mrcap_env.metrics.spec import METRIC_BY_KEY
 from mrcap_env.scenario.config import Scenario, with_overrides
 from mrcap_env.scenario.files import dump_scenario
 from training.common.atomic import atomic_write
@@ -184,11 +185,11 @@ def plot_tradeoff(path: str | Path, space: SweepSpace, configs: Sequence[ConfigS
     """Scatter of the plot metrics (default time vs distance to goal) per parameter set.
 
     Accepted sets are green, the others grey; the box that the rules on these two metrics
-    allow is shaded, the Pareto front drawn as a line and the best set starred. Times (``_s``)
+    allow is shaded, the Pareto front drawn as a line and the best set starred. Times (unit s)
     are shown in ms; a y range over more than two decades is drawn on a log scale.
     """
     x_key, y_key = space.plot
-    scale = {k: 1e3 if k.endswith("_s") else 1.0 for k in (x_key, y_key)}
+    scale = {k: _axis(k)[0] for k in (x_key, y_key)}
     xs = np.array([c.means.get(x_key, math.nan) for c in configs]) * scale[x_key]
     ys = np.array([c.means.get(y_key, math.nan) for c in configs]) * scale[y_key]
     accepted = np.array([c.accepted for c in configs], dtype=bool)
@@ -242,8 +243,8 @@ def plot_tradeoff(path: str | Path, space: SweepSpace, configs: Sequence[ConfigS
         for value in (y0, y1):
             if math.isfinite(value):
                 ax.axhline(value, color=ACCEPTED, lw=0.8, ls="--")
-    ax.set_xlabel(_label(x_key))
-    ax.set_ylabel(_label(y_key) + (" (log)" if log_y else ""))
+    ax.set_xlabel(_axis(x_key)[1])
+    ax.set_ylabel(_axis(y_key)[1] + (" (log)" if log_y else ""))
     ax.set_title(f"{space.name}: {len(configs)} parameter sets ({space.method}, {space.world})")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
@@ -288,12 +289,14 @@ def _limits(ax: Any, xs: np.ndarray, ys: np.ndarray, bounds: list[list[float]]) 
     return bool(log_y)
 
 
-def _label(key: str) -> str:
-    if key.endswith("_s"):
-        return f"{key.removesuffix('_s').replace('_', ' ')} [ms]"
-    if key.endswith("_m"):
-        return f"{key.removesuffix('_m').replace('_', ' ')} [m]"
-    return key.replace("_", " ")
+def _axis(key: str) -> tuple[float, str]:
+    """Scale and label of a plotted metric: its unit from `METRICS`, seconds shown as ms."""
+    if key not in METRIC_BY_KEY:
+        return 1.0, key.replace("_", " ")
+    spec = METRIC_BY_KEY[key]
+    if spec.unit == "s":
+        return 1e3, f"{spec.name} [ms]"
+    return 1.0, spec.label
 
 
 # --------------------------------------------------------------------------- best file

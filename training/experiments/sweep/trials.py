@@ -32,6 +32,7 @@ from gymnasium.utils import seeding
 
 from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.metrics import episode as metrics
+from mrcap_env.metrics.spec import world_keys
 from mrcap_env.scenario import formations
 from mrcap_env.scenario.config import Disturbance, Scenario, with_overrides
 from mrcap_env.scenario.files import StepDisturbance, plan_step_at, scenario_from_dict
@@ -57,33 +58,11 @@ from training.experiments.sweep.space import SpaceError, SweepSpace, Trial
 PAPER_LAYOUTS: dict[str, KinematicScenario] = {"paper-exp1": EXP1, "paper-exp2": EXP2}
 """The paper's pure-simulation layouts, by scenario entry (with the code's square formation)."""
 
-KINEMATIC_KEYS: tuple[str, ...] = (
-    *metrics.SUMMARY_KEYS,
-    "steps",
-    "sim_time_s",
-    "solver_failures",
-    "solver_plans",
-    "truncated",
-    "min_obstacle_distance_m",
-    "collision",
-    "formation_rotations",
-    "solve_time_s",
-    "solver_iterations",
-)
+KINEMATIC_KEYS: tuple[str, ...] = world_keys("kinematic")
 """Metrics of a kinematic trial: the scalar keys of a `mrcap simulate --world kinematic` record,
 then the planner calls' summed time and iterations."""
 REWARD_TERMS = ("progress", "collision", "joint_stress", "effort", "success")
-PHYSICS_KEYS: tuple[str, ...] = (
-    *metrics.SUMMARY_KEYS,
-    "steps",
-    "sim_time_s",
-    "wall_time_s",
-    "solver_failures",
-    "solver_plans",
-    "truncated",
-    "episode_return",
-    *(f"return_{t}" for t in REWARD_TERMS),
-)
+PHYSICS_KEYS: tuple[str, ...] = world_keys("physics")
 """Metrics of a physics trial: `run_episode`'s, the episode return under the trial's reward
 weights, and each reward term summed unweighted."""
 METRIC_KEYS = {"kinematic": KINEMATIC_KEYS, "physics": PHYSICS_KEYS}
