@@ -17,7 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mrcap_env.metrics import episode as metrics
-from mrcap_env.metrics import spec
+from mrcap_env.metrics import measures, spec
 from mrcap_env.metrics.__main__ import with_reference
 from mrcap_env.metrics.episode import (
     SUMMARY_KEYS,
@@ -141,7 +141,7 @@ def test_inter_robot_error_chunking_matches_brute_force(monkeypatch: pytest.Monk
     xy = np.random.default_rng(0).normal(size=(37, 9, 2))
     expected = _brute_force_inter_robot_error(xy)
     assert max_inter_robot_error(xy) == pytest.approx(expected)
-    monkeypatch.setattr(metrics, "_PAIR_CHUNK_ELEMENTS", 50)  # 36 pairs: one step per chunk
+    monkeypatch.setattr(measures, "_PAIR_CHUNK_ELEMENTS", 50)  # 36 pairs: one step per chunk
     assert max_inter_robot_error(xy) == pytest.approx(expected)
 
 
