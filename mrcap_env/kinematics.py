@@ -8,6 +8,13 @@ from __future__ import annotations
 
 import numpy as np
 
+TRACKING_HEADING_GAIN = 3.0
+"""Heading feedback of `track_point_velocity` [1/s]."""
+TRACKING_MIN_SPEED = 1e-3
+"""Below this target speed `track_point_velocity` stops steering [m/s]."""
+PIVOT_GAIN = 2.0
+"""Heading feedback of `pivot_wheels` [1/s]."""
+
 
 def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
     """Map angles to [-pi, pi)."""
@@ -60,8 +67,8 @@ def track_point_velocity(
     wheel_radius: float,
     track: float,
     max_wheel_speed: float,
-    heading_gain: float = 3.0,
-    min_speed: float = 1e-3,
+    heading_gain: float = TRACKING_HEADING_GAIN,
+    min_speed: float = TRACKING_MIN_SPEED,
 ) -> np.ndarray:
     """Wheel speeds (I, 2) [rad/s] that move each robot's centre at a world velocity (I, 2).
 
@@ -88,7 +95,7 @@ def pivot_wheels(
     wheel_radius: float,
     track: float,
     max_wheel_speed: float,
-    gain: float = 2.0,
+    gain: float = PIVOT_GAIN,
 ) -> np.ndarray:
     """Wheel speeds (I, 2) [rad/s] that turn each robot in place toward a target heading [rad]."""
     omega = gain * wrap_angle(targets - headings)

@@ -26,6 +26,7 @@ from typing import Any, Literal
 import numpy as np
 
 from mrcap_env import kinematics
+from mrcap_env.metrics.episode import ROTATION_THRESHOLD_DEG
 from mrcap_env.observation.layout import ObservationLayout
 from mrcap_env.scenario.config import Scenario
 from mrcap_env.scenario.corridor import grid_path, resample
@@ -35,8 +36,8 @@ from policies.planning.params import FactorGraphParams, factor_graph_overrides
 
 Mode = Literal["paper", "continuous"]
 Reference = Literal["straight", "corridor"]
-ROTATION_THRESHOLD = np.deg2rad(10.0)
-"""Payload heading error above which the formation is rotated first [rad] (spec §1.5)."""
+ROTATION_THRESHOLD = np.deg2rad(ROTATION_THRESHOLD_DEG)
+"""Payload heading error above which the formation is rotated first [rad]."""
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -34,6 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "CENTROID_ROTATION_THRESHOLD_RAD",
+    "ROTATION_THRESHOLD_DEG",
     "SUMMARY_KEYS",
     "SYSTEM_RADIUS_M",
     "EpisodeTrace",
@@ -58,8 +59,13 @@ __all__ = [
 SYSTEM_RADIUS_M: float = 0.5
 """Radius of the paper's collision check (spec §5.6), m. Not the 0.75 m factor radius."""
 
-CENTROID_ROTATION_THRESHOLD_RAD: float = 0.17453
-"""The code's `centroid_rotation_threshold` (10°, spec §1.5), rad."""
+ROTATION_THRESHOLD_DEG: float = 10.0
+"""Payload heading change above which a formation turns before it translates, deg (the
+authors' `centroid_rotation_threshold`). The closed-loop expert uses it exactly."""
+
+CENTROID_ROTATION_THRESHOLD_RAD: float = round(math.radians(ROTATION_THRESHOLD_DEG), 5)
+"""`ROTATION_THRESHOLD_DEG` as the authors' code writes it, to five digits (0.17453), rad: the
+paper's kinematic reproduction and the rotation count use it, so they match the code."""
 
 SUMMARY_KEYS: tuple[str, ...] = (
     "success",

@@ -22,6 +22,7 @@ import numpy as np
 import pymunk
 import pymunk.batch
 
+from mrcap_env import kinematics
 from mrcap_env.scenario.config import Disturbance, RobotFailure, Scenario
 from mrcap_env.state import WorldState
 
@@ -222,8 +223,7 @@ class World:
         """Forward speed v [m/s] and yaw rate omega [rad/s] of every attached robot's wheels."""
         wheels = self.commands[self._live]
         r, track = self.scenario.robot.wheel_radius, self.scenario.robot.track
-        self._v = r * (wheels[:, 0] + wheels[:, 1]) / 2.0
-        self._omega = r * (wheels[:, 1] - wheels[:, 0]) / track
+        self._v, self._omega = kinematics.wheels_to_unicycle(wheels, r, track)
 
     def _read(
         self,

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from mrcap_env.scenario.presets import EXP1_PAPER_GOAL, EXP1_PAPER_OBSTACLES, EXP1_PAPER_START
 from policies.kinematic.staged_motion import (
     DriveParams,
     centroid_from_robots,
@@ -39,9 +40,7 @@ class KinematicScenario:
 
 
 EXP1 = KinematicScenario(
-    start=(-2.0, 0.0, 0.0),
-    goal=(7.0, 0.0),
-    obstacles=((1.0, 0.4), (2.0, -0.4), (3.0, -0.6), (4.0, 0.7), (5.0, 0.4)),
+    start=EXP1_PAPER_START, goal=EXP1_PAPER_GOAL[:2], obstacles=EXP1_PAPER_OBSTACLES
 )
 """The paper's Exp 1 (Table I, Fig. 4)."""
 EXP2 = KinematicScenario(start=(0.0, 0.0, 0.0), goal=(5.0, 3.0))

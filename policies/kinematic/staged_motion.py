@@ -22,6 +22,9 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from mrcap_env.metrics.episode import CENTROID_ROTATION_THRESHOLD_RAD
+from mrcap_env.scenario.config import RobotSpec
+
 FloatArray = NDArray[np.float64]
 
 PHASES = ("pivot_a", "arc_a", "pivot_b", "drive_b")
@@ -30,17 +33,18 @@ PHASES = ("pivot_a", "arc_a", "pivot_b", "drive_b")
 _MODE_TOL = 1e-5  # rad/s; wheel-speed tolerance of the code's translation / pivot tests
 _ORTHO_TOL = 0.005  # rad; the code's "robot is tangent" tolerance
 _STILL_SPEED = 1e-12  # m/s; below it the robots hold still (the code would turn toward φ = 0)
+_ROBOT = RobotSpec()
 
 
 @dataclass(frozen=True, kw_only=True)
 class DriveParams:
     """Robot drive geometry and the payload-rotation threshold."""
 
-    wheel_radius: float = 0.033
+    wheel_radius: float = _ROBOT.wheel_radius
     """Wheel radius r (m); TurtleBot3. The code used 0.0325; the centroid path does not change."""
-    track: float = 0.287
+    track: float = _ROBOT.track
     """Distance L between the wheels (m)."""
-    rotation_threshold: float = 0.17453
+    rotation_threshold: float = CENTROID_ROTATION_THRESHOLD_RAD
     """Payload turns only when |Δ_c| exceeds this (rad; 10°)."""
 
     def __post_init__(self) -> None:

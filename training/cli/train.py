@@ -24,9 +24,9 @@ from typing import Any
 import policies.baselines  # noqa: F401  (registers random, zero)
 import policies.learned.loaders  # noqa: F401  (registers bc:, dagger:, ppo:, sac:, ppo-shared:)
 from mrcap_env.scenario.presets import PRESETS, make_scenario
+from policies.learned.loaders import ALGOS
 from training.common.provenance import provenance, scenario_config
 from training.learning.hyperparams import (
-    ALGOS,
     add_set_option,
     hyperparams,
     parse_overrides,

@@ -2,7 +2,7 @@
 
 * **bc**: the demonstrations are `--demos FOLDER` if given, else collected into the run folder
   (`demos/`): expert episodes (the continuous-mode `fg`, with the `noise_*` exploration of
-  the hyperparameters) from seed `DEMO_SEED + 10_000 * seed` on, until `--timesteps` env
+  the hyperparameters) from `run_seeds(DEMO_SEED, seed)` on, until `--timesteps` env
   steps are gathered. Then `gradient_steps` BC steps, checkpointed every `checkpoint_freq`.
 * **dagger**: round 0 rolls out the expert (full episodes, the `noise_*` exploration) for
   `expert_steps` env steps and trains `expert_gradient_steps`; each of the `rounds` learner
@@ -30,7 +30,7 @@ from policies.learned.view import LearnerView
 from training.common.atomic import atomic_path
 from training.learning.demos import CollectSpec, Demonstrations, Noise, collect
 from training.learning.evaluation import evaluate_on_seeds
-from training.learning.hyperparams import DEMO_SEED, ROLLOUT_SEED
+from training.learning.hyperparams import DEMO_SEED, ROLLOUT_SEED, run_seeds
 from training.learning.imitation import BCTrainer, RolloutSpec, gather, learner_arrays, new_policy
 from training.learning.runs import RunFolder, run_scenario
 
@@ -143,10 +143,9 @@ def bc_demonstrations(run: RunFolder, config: dict[str, Any], progress: bool) ->
         noise=noise,
         overrides=tuple((config.get("overrides") or {}).items()),
     )
-    first = DEMO_SEED + 10_000 * config["seed"]
     demos = collect(
         spec,
-        range(first, first + 10_000),
+        run_seeds(DEMO_SEED, config["seed"]),
         workers=hp["workers"],
         budget_steps=int(config["timesteps"]),
         progress=progress,
@@ -245,7 +244,7 @@ def run_dagger(
         hp["takeover"],
     )
     total = sum(grads_of_round)
-    first_seed = ROLLOUT_SEED + 10_000 * config["seed"]
+    run_range = run_seeds(ROLLOUT_SEED, config["seed"])
     seeds_used = 0
 
     def factory(policy: ActorCriticPolicy) -> BCTrainer:
@@ -268,7 +267,7 @@ def run_dagger(
         policy_file = None
         if r > 0:
             policy_file = str(folder / "model.pt")
-        seeds = range(first_seed + seeds_used, first_seed + 10_000)
+        seeds = run_range[seeds_used:]
         new = gather(
             spec,
             policy_file,

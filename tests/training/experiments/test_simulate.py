@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from mrcap_env import PRESETS, make_scenario
 from mrcap_env.envs.transport import TransportEnv
-from mrcap_env.metrics.episode import SUMMARY_KEYS
+from mrcap_env.metrics.episode import CENTROID_ROTATION_THRESHOLD_RAD, SUMMARY_KEYS
 from mrcap_env.scenario import formations
 from mrcap_env.scenario.config import Scenario
 from mrcap_env.scenario.files import (
@@ -190,7 +190,7 @@ def layouts(draw) -> Scenario:
         events = (StepDisturbance(step=step, time=8.0 * (step + 1), dx=push[0], dy=push[1]),)
     heading = draw(st.floats(-math.pi, math.pi))
     # At exactly the 10 deg rotation threshold, rounding decides whether the formation turns.
-    assume(abs(abs(heading) - 0.17453) > 1e-6)
+    assume(abs(abs(heading) - CENTROID_ROTATION_THRESHOLD_RAD) > 1e-6)
     try:
         return make_scenario(
             "open", n_robots=draw(st.integers(2, 6)), formation=draw(st.sampled_from(

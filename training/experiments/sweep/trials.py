@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 from gymnasium.utils import seeding
 
-from mrcap_env.envs.transport import TransportEnv
+from mrcap_env.envs.transport import REWARD_TERMS, TransportEnv
 from mrcap_env.metrics import episode as metrics
 from mrcap_env.scenario import formations
 from mrcap_env.scenario.config import Disturbance, Scenario, with_overrides
@@ -72,7 +72,6 @@ KINEMATIC_KEYS: tuple[str, ...] = (
 )
 """Metrics of a kinematic trial: the scalar keys of a `mrcap simulate --world kinematic` record,
 then the planner calls' summed time and iterations."""
-REWARD_TERMS = ("progress", "collision", "joint_stress", "effort", "success")
 PHYSICS_KEYS: tuple[str, ...] = (
     *metrics.SUMMARY_KEYS,
     "steps",
