@@ -67,7 +67,7 @@ def planner_params(scenario: Scenario, **overrides: Any) -> FactorGraphParams:
 
     The code's defaults, except: the team's system radius (safety radius half of it, the
     paper's 0.25 / 0.5 ratio) and obstacle gating that does not depend on the direction of
-    travel (spec §7.2); then the scenario's own overrides.
+    travel (docs/design-notes.md, "Obstacle gating"); then the scenario's own overrides.
     """
     system = scenario.planner_system_radius
     values: dict[str, Any] = {
@@ -213,23 +213,17 @@ class FactorGraphExpert:
         return np.clip(wheels / limit, -1.0, 1.0).reshape(-1).astype(np.float32)
 
     def _view(self, obs: np.ndarray) -> dict[str, np.ndarray]:
-        d = self.layout.decode(np.asarray(obs, dtype=np.float64))
-        heading = float(np.arctan2(d["payload_heading"][1], d["payload_heading"][0]))
-        position = -d["payload_to_goal"]
-        obstacles = d["obstacles"]
-        present = obstacles[:, 3] > 0.5
+        obs, layout = np.asarray(obs, dtype=np.float64), self.layout
         return {
-            "position": position,
-            "heading": heading,
-            "twist": d["payload_twist"],
-            "start": -d["start_to_goal"],
-            "robot_offset": d["robot_offset"],
-            "robot_heading": np.arctan2(d["robot_heading"][:, 1], d["robot_heading"][:, 0]),
-            "alive": d["robot_alive"] > 0.5,
-            "obstacles": np.column_stack(
-                [position + obstacles[present, :2], obstacles[present, 2]]
-            ),
-            "time": float((1.0 - d["time_left"][0]) * self.scenario.time_limit),
+            "position": layout.payload_position(obs),
+            "heading": float(layout.heading(obs)),
+            "twist": layout.get(obs, "payload_twist"),
+            "start": layout.start_position(obs),
+            "robot_offset": layout.get(obs, "robot_offset"),
+            "robot_heading": layout.angle(obs, "robot_heading"),
+            "alive": layout.flag(obs, "robot_alive"),
+            "obstacles": layout.obstacle_circles(obs),
+            "time": float(layout.elapsed_time(obs, self.scenario.time_limit)),
         }
 
     def _start_episode(self, view: dict[str, np.ndarray]) -> None:

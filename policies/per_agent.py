@@ -74,6 +74,6 @@ class PerAgentExpert:
         """
         joint = self.expert(state)
         if agents is None:
-            alive = self._layout.get(state, "robot_alive") > 0.5
+            alive = self._layout.flag(state, "robot_alive")
             agents = [a for a, ok in zip(self.agents, alive, strict=True) if ok]
         return split_joint_action(joint, agents)

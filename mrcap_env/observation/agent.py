@@ -7,11 +7,23 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import ClassVar
 
 import numpy as np
 
-from mrcap_env.observation.layout import consecutive_slices
+from mrcap_env.observation.layout import (
+    OBSTACLE_PRESENT,
+    OBSTACLE_RADIUS,
+    OBSTACLE_XY,
+    SliceDecoding,
+    consecutive_slices,
+)
 from mrcap_env.state import WorldState
+
+NEIGHBOUR_XY = slice(0, 2)
+"""Columns of a neighbour row (`get(obs, "neighbours")[..., j, :]`): offset dx, dy [m]."""
+NEIGHBOUR_ALIVE = 2
+"""Column of a neighbour row: 1 if the neighbour is attached and powered."""
 
 AGENT_PREFIX = "robot_"
 """Agent `i` of the multi-agent env is named `f"{AGENT_PREFIX}{i}"`, for robot index `i`."""
@@ -34,7 +46,7 @@ def agent_index(agent: str, n_robots: int) -> int:
 
 
 @dataclass(frozen=True)
-class AgentObservationLayout:
+class AgentObservationLayout(SliceDecoding):
     """Fixed-shape float32 local observation of each of I robots, with K obstacle slots.
 
     Every vector is in the observing robot's own frame (x forward, y to its left); angles are
@@ -64,6 +76,13 @@ class AgentObservationLayout:
     n_robots: int
     n_obstacles: int
 
+    VECTORS: ClassVar[tuple[str, ...]] = ("payload_offset", "payload_heading", "payload_to_goal")
+    FLAGS: ClassVar[dict[str, int | None]] = {
+        "alive": 0,
+        "neighbours": NEIGHBOUR_ALIVE,
+        "obstacles": OBSTACLE_PRESENT,
+    }
+
     @cached_property
     def slices(self) -> dict[str, slice]:
         """Name -> slice of the flat vector."""
@@ -87,8 +106,9 @@ class AgentObservationLayout:
         low[s["payload_heading"]], high[s["payload_heading"]] = -1.0, 1.0
         for name in ("alive", "time_left"):
             low[s[name]], high[s[name]] = 0.0, 1.0
-        flags = np.arange(s["neighbours"].start + 2, s["neighbours"].stop, 3)
-        flags = np.concatenate([flags, np.arange(s["obstacles"].start + 3, s["obstacles"].stop, 4)])
+        flags = np.arange(s["neighbours"].start + NEIGHBOUR_ALIVE, s["neighbours"].stop, 3)
+        obstacle_flags = np.arange(s["obstacles"].start + OBSTACLE_PRESENT, s["obstacles"].stop, 4)
+        flags = np.concatenate([flags, obstacle_flags])
         low[flags], high[flags] = 0.0, 1.0
         return low, high
 
@@ -138,13 +158,13 @@ class AgentObservationLayout:
         obs[:, s["wheels"]] = state.robot_wheels / max_wheel_speed
         obs[:, s["alive"]] = state.robot_alive[:, None]
         neighbours = obs[:, s["neighbours"]].reshape(n, n - 1, 3)
-        neighbours[..., :2] = local[:, 3 : n + 2]
-        neighbours[..., 2] = state.robot_alive[others]
+        neighbours[..., NEIGHBOUR_XY] = local[:, 3 : n + 2]
+        neighbours[..., NEIGHBOUR_ALIVE] = state.robot_alive[others]
         block = obs[:, s["obstacles"]].reshape(n, k, 4)
         if m:
-            block[:, :m, :2] = local[:, n + 2 :]
-            block[:, :m, 2] = obstacles[nearest, 2]
-            block[:, :m, 3] = 1.0
+            block[:, :m, OBSTACLE_XY] = local[:, n + 2 :]
+            block[:, :m, OBSTACLE_RADIUS] = obstacles[nearest, 2]
+            block[:, :m, OBSTACLE_PRESENT] = 1.0
         obs[~attached, : s["time_left"].start] = 0.0
         obs[:, s["time_left"]] = max(0.0, 1.0 - state.time / time_limit)
         return obs.astype(np.float32)

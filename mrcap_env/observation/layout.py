@@ -5,10 +5,21 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
+from typing import ClassVar
 
 import numpy as np
 
 from mrcap_env.state import WorldState
+
+FLAG_THRESHOLD = 0.5
+"""A 0/1 flag entry reads as set above this."""
+
+OBSTACLE_XY = slice(0, 2)
+"""Columns of an obstacle row (`get(obs, "obstacles")[..., j, :]`): offset dx, dy [m]."""
+OBSTACLE_RADIUS = 2
+"""Column of an obstacle row: radius [m]."""
+OBSTACLE_PRESENT = 3
+"""Column of an obstacle row: 1 if the slot holds an obstacle."""
 
 
 def consecutive_slices(sizes: dict[str, int]) -> dict[str, slice]:
@@ -20,8 +31,51 @@ def consecutive_slices(sizes: dict[str, int]) -> dict[str, slice]:
     return out
 
 
+class SliceDecoding:
+    """Decoding shared by the observation layouts; each names its `VECTORS` and `FLAGS`.
+
+    Every helper computes in the dtype of `obs` and broadcasts over leading (batch) axes.
+    """
+
+    VECTORS: ClassVar[tuple[str, ...]] = ()
+    """Slices whose rows are 2-vectors (offsets, or cos/sin pairs), which `angle` reads."""
+    FLAGS: ClassVar[dict[str, int | None]] = {}
+    """Slices holding 0/1 flags, which `flag` reads, and the flag's column in a row (None: the
+    slice is all flags)."""
+
+    def get(self, obs: np.ndarray, name: str) -> np.ndarray:
+        raise NotImplementedError
+
+    def angle(self, obs: np.ndarray, name: str) -> np.ndarray:
+        """Angle [rad] in [-pi, pi] of each 2-vector of a `VECTORS` slice: the heading of a
+        cos/sin pair, the bearing of an offset. (...,), or one per row (..., I)."""
+        if name not in self.VECTORS:
+            raise ValueError(f"angle of {name!r}: not a slice of 2-vectors {self.VECTORS}")
+        part = self.get(obs, name)
+        return np.arctan2(part[..., 1], part[..., 0])
+
+    def flag(self, obs: np.ndarray, name: str) -> np.ndarray:
+        """Boolean flags of a `FLAGS` slice, one per robot or slot (..., n); (...,) for a
+        single flag."""
+        if name not in self.FLAGS:
+            raise ValueError(f"flag of {name!r}: not a flag slice {tuple(self.FLAGS)}")
+        part = self.get(obs, name)
+        column = self.FLAGS[name]
+        if column is not None:
+            part = part[..., column]
+        return part > FLAG_THRESHOLD
+
+    def time_left(self, obs: np.ndarray) -> np.ndarray:
+        """Fraction of the time limit still left, (...,)."""
+        return self.get(obs, "time_left")[..., 0]
+
+    def elapsed_time(self, obs: np.ndarray, time_limit: float) -> np.ndarray:
+        """Sim time since the episode began [s], (...,), given the scenario's time limit [s]."""
+        return (1.0 - self.time_left(obs)) * time_limit
+
+
 @dataclass(frozen=True)
-class ObservationLayout:
+class ObservationLayout(SliceDecoding):
     """Fixed-shape float32 observation for I robots and K obstacle slots.
 
     All positions and velocities are in the world frame's axes (translated, never rotated), so
@@ -44,6 +98,19 @@ class ObservationLayout:
 
     n_robots: int
     n_obstacles: int
+
+    VECTORS: ClassVar[tuple[str, ...]] = (
+        "payload_to_goal",
+        "payload_heading",
+        "start_to_goal",
+        "start_heading",
+        "robot_offset",
+        "robot_heading",
+    )
+    FLAGS: ClassVar[dict[str, int | None]] = {
+        "robot_alive": None,
+        "obstacles": OBSTACLE_PRESENT,
+    }
 
     @cached_property
     def slices(self) -> dict[str, slice]:
@@ -124,9 +191,9 @@ class ObservationLayout:
             gap = np.hypot(rel[:, 0], rel[:, 1]) - obstacles[:, 2]
             nearest = np.argsort(gap, kind="stable")[:k]
             m = len(nearest)
-            block[:m, :2] = rel[nearest]
-            block[:m, 2] = obstacles[nearest, 2]
-            block[:m, 3] = 1.0
+            block[:m, OBSTACLE_XY] = rel[nearest]
+            block[:m, OBSTACLE_RADIUS] = obstacles[nearest, 2]
+            block[:m, OBSTACLE_PRESENT] = 1.0
         obs[s["time_left"]] = max(0.0, 1.0 - state.time / time_limit)
         return obs.astype(np.float32)
 
@@ -142,3 +209,27 @@ class ObservationLayout:
     def decode(self, obs: np.ndarray) -> dict[str, np.ndarray]:
         """Every slice by name (see `get`)."""
         return {name: self.get(obs, name) for name in self.slices}
+
+    def heading(self, obs: np.ndarray) -> np.ndarray:
+        """Payload heading [rad], (...,)."""
+        return self.angle(obs, "payload_heading")
+
+    def payload_position(self, obs: np.ndarray) -> np.ndarray:
+        """Payload centroid (..., 2) [m] in the goal frame (origin at the goal, world axes)."""
+        return -self.get(obs, "payload_to_goal")
+
+    def start_position(self, obs: np.ndarray) -> np.ndarray:
+        """Start of the initial straight path (..., 2) [m] in the goal frame."""
+        return -self.get(obs, "start_to_goal")
+
+    def obstacle_circles(self, obs: np.ndarray) -> np.ndarray:
+        """The observed obstacles of one observation (D,) as rows x, y, radius [m], (M, 3),
+        in the goal frame; empty slots left out."""
+        block = self.get(obs, "obstacles")
+        present = self.flag(obs, "obstacles")
+        return np.column_stack(
+            [
+                self.payload_position(obs) + block[present, OBSTACLE_XY],
+                block[present, OBSTACLE_RADIUS],
+            ]
+        )

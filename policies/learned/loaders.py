@@ -126,7 +126,7 @@ class SharedActor(TorchActor):
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         local = local_observations(obs, self.scenario)
         wheels = self.act(local)
-        wheels[self.layout.get(obs, "robot_alive") <= 0.5] = 0.0
+        wheels[~self.layout.flag(obs, "robot_alive")] = 0.0
         return wheels.reshape(-1)
 
 
@@ -136,32 +136,31 @@ def local_observations(obs: np.ndarray, scenario: Scenario) -> np.ndarray:
     The goal is put at the origin (local observations hold only differences).
     """
     n, k = scenario.n_robots, scenario.n_obstacle_obs
-    d = ObservationLayout(n, k).decode(np.asarray(obs, dtype=np.float64))
-    position = -d["payload_to_goal"]
-    heading = float(np.arctan2(d["payload_heading"][1], d["payload_heading"][0]))
+    layout, obs = ObservationLayout(n, k), np.asarray(obs, dtype=np.float64)
+    position = layout.payload_position(obs)
+    heading = float(layout.heading(obs))
     c, s = np.cos(heading), np.sin(heading)
-    offsets = d["robot_offset"]
-    alive = d["robot_alive"] > 0.5
+    offsets = layout.get(obs, "robot_offset")
+    alive = layout.flag(obs, "robot_alive")
     xy = position + np.column_stack(
         [c * offsets[:, 0] - s * offsets[:, 1], s * offsets[:, 0] + c * offsets[:, 1]]
     )
-    robot_heading = np.arctan2(d["robot_heading"][:, 1], d["robot_heading"][:, 0])
-    poses = np.column_stack([xy, robot_heading])
+    poses = np.column_stack([xy, layout.angle(obs, "robot_heading")])
     poses[~alive] = np.nan  # detached: the global observation zeroes them
-    present = d["obstacles"][:, 3] > 0.5
-    obstacles = np.column_stack(
-        [position + d["obstacles"][present, :2], d["obstacles"][present, 2]]
-    )
     state = SimpleNamespace(
         robot_poses=poses,
         payload_pose=np.array([position[0], position[1], heading]),
-        payload_twist=d["payload_twist"],
-        robot_wheels=d["robot_wheels"] * scenario.robot.max_wheel_speed,
+        payload_twist=layout.get(obs, "payload_twist"),
+        robot_wheels=layout.get(obs, "robot_wheels") * scenario.robot.max_wheel_speed,
         robot_alive=alive,
-        time=(1.0 - float(d["time_left"][0])) * scenario.time_limit,
+        time=float(layout.elapsed_time(obs, scenario.time_limit)),
     )
     return AgentObservationLayout(n, k).build(
-        state, np.zeros(2), obstacles, scenario.robot.max_wheel_speed, scenario.time_limit
+        state,
+        np.zeros(2),
+        layout.obstacle_circles(obs),
+        scenario.robot.max_wheel_speed,
+        scenario.time_limit,
     )
 
 

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from mrcap_env.observation.layout import ObservationLayout
+from mrcap_env.observation.layout import OBSTACLE_RADIUS, OBSTACLE_XY, ObservationLayout
 
 _POINT_SLICES = ("payload_to_goal", "payload_heading", "start_to_goal", "start_heading")
 """Slices that are one world-axes 2-vector (or cos/sin pair) each."""
@@ -25,8 +25,7 @@ _POINT_SLICES = ("payload_to_goal", "payload_heading", "start_to_goal", "start_h
 
 def path_angle(obs: np.ndarray, layout: ObservationLayout) -> np.ndarray:
     """Bearing of the start-to-goal vector [rad], (B,) for observations (B, D)."""
-    d = layout.get(obs, "start_to_goal")
-    return np.arctan2(d[..., 1], d[..., 0])
+    return layout.angle(obs, "start_to_goal")
 
 
 def _rotate(xy: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -55,7 +54,7 @@ def observation_to_path_frame(obs: np.ndarray, layout: ObservationLayout) -> np.
     out[:, sl["robot_heading"]] = _rotate(heading, c, s).reshape(-1, 2 * n)
     if k:
         block = out[:, sl["obstacles"]].reshape(-1, k, 4)
-        block[..., :2] = _rotate(block[..., :2], c, s)
+        block[..., OBSTACLE_XY] = _rotate(block[..., OBSTACLE_XY], c, s)
         out[:, sl["obstacles"]] = block.reshape(-1, 4 * k)
     out = out.astype(np.float32)
     return out[0] if single else out
@@ -174,14 +173,15 @@ class LearnerView:
         out = obs[..., self.indices]
         extra = []
         if self.goal_scales:
-            offset = obs[..., self.layout.slices["payload_to_goal"]]
+            offset = self.layout.get(obs, "payload_to_goal")
             extra += [np.tanh(offset / scale) for scale in self.goal_scales]
         if self.obstacle_features and self.layout.n_obstacles:
             block = self.layout.get(obs, "obstacles")
-            distance = np.hypot(block[..., 0], block[..., 1])
-            present = block[..., 3:4] > 0.5
-            unit = block[..., :2] / np.maximum(distance, 1e-6)[..., None]
-            gap = np.tanh(distance - block[..., 2])[..., None]
+            xy = block[..., OBSTACLE_XY]
+            distance = np.hypot(xy[..., 0], xy[..., 1])
+            present = self.layout.flag(obs, "obstacles")[..., None]
+            unit = xy / np.maximum(distance, 1e-6)[..., None]
+            gap = np.tanh(distance - block[..., OBSTACLE_RADIUS])[..., None]
             features = np.concatenate([gap, unit], axis=-1) * present
             extra.append(features.reshape(*features.shape[:-2], -1))
         if extra:
