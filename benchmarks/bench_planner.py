@@ -2,8 +2,8 @@
 
 For N = 20, 50, 100, 200 steps (Ts = 160 s / N, so the run always lasts 160 s) three cases:
 
-* ``exp1``: the paper's Exp 1 obstacles; the episode is the whole N-step loop (spec §5.4:
-  graph build, LM, command computation, motion).
+* ``exp1``: the paper's Exp 1 obstacles; the episode is the whole N-step loop (the paper's
+  optimisation time: graph build, LM, command computation, motion).
 * ``no obstacles``: the same start and goal without obstacles (every step exits early, E = 0).
 * ``no obstacle factors``: the exp1 sub-problems (same k, current position, previous plan) replayed
   on the same graph without its obstacle factors: the C++-only floor (priors and motion model).

@@ -1,9 +1,10 @@
 """Episode metrics for cooperative transport, defined once for every policy and benchmark.
 
 All functions are pure, take NumPy arrays in SI units (m, s, N, rad) and return Python
-scalars. The paper's metrics follow `mrcap-spec.md` §5 (the authors' `Metrics.h`); the
-inter-robot error is the §5.5 reconstruction; the physics metrics (clearance, contacts,
-joint force, lateral slip) are this toolkit's own.
+scalars. The paper's metrics are computed as the authors' code computes them (its
+`Metrics.h`); the inter-robot error, which that code lacks, is reconstructed from the paper's
+definition (docs/design-notes.md, "Metrics"); the physics metrics (clearance, contacts, joint
+force, lateral slip) are this toolkit's own.
 
 | key of `summarize_episode`  | unit | definition                                          |
 |-----------------------------|------|-----------------------------------------------------|
@@ -57,7 +58,8 @@ __all__ = [
 ]
 
 SYSTEM_RADIUS_M: float = 0.5
-"""Radius of the paper's collision check (spec §5.6), m. Not the 0.75 m factor radius."""
+"""Radius of the paper's collision check (the code's system radius), m. Not the 0.75 m
+factor radius (system plus safety radius)."""
 
 ROTATION_THRESHOLD_DEG: float = 10.0
 """Payload heading change above which a formation turns before it translates, deg (the
@@ -139,7 +141,8 @@ def _obstacle_xy(obstacles: ArrayLike) -> FloatArray:
 
 
 def average_deviation_indexed(centroid_xy: ArrayLike, reference_xy: ArrayLike) -> float:
-    """The paper's average deviation (spec §5.1): mean_k ||r_k − c_k||, index by index.
+    """The paper's average deviation (as the code computes it): mean_k ||r_k − c_k||,
+    index by index.
 
     Includes k = 0. Accumulated in float64; the authors' code used float32, which differs
     by ~1e-7 relative.
@@ -186,7 +189,7 @@ def average_deviation_from_path(
 
 
 def path_length(xy: ArrayLike) -> float:
-    """Polyline length Σ ||p_{k+1} − p_k|| (spec §5.2, float64 here, float32 in the code).
+    """Polyline length Σ ||p_{k+1} − p_k|| (float64 here, float32 in the code).
 
     Args:
         xy: (T, 2) positions, m.
@@ -200,7 +203,7 @@ def path_length(xy: ArrayLike) -> float:
 
 
 def distance_to_goal(final_xy: ArrayLike, goal_xy: ArrayLike) -> float:
-    """Euclidean distance ||c_N − g|| of the final position to the goal (spec §5.3).
+    """Euclidean distance ||c_N − g|| of the final position to the goal.
 
     Args:
         final_xy: (2,) final position, m.
@@ -215,7 +218,7 @@ def distance_to_goal(final_xy: ArrayLike, goal_xy: ArrayLike) -> float:
 
 
 def max_inter_robot_error(robot_xy: ArrayLike, alive: ArrayLike | None = None) -> float:
-    """Largest change of any inter-robot distance from its initial value (spec §5.5).
+    """Largest change of any inter-robot distance from its initial value.
 
     max over t and pairs i < j of | ||p_i(t) − p_j(t)|| − ||p_i(0) − p_j(0)|| |, over pairs
     alive both at t and at 0. A reconstruction: the authors' code does not compute it.
@@ -291,7 +294,7 @@ def collision_flags(
 def paper_collision(
     centroid_xy: ArrayLike, obstacles: ArrayLike, system_radius: float = SYSTEM_RADIUS_M
 ) -> bool:
-    """The paper's collision flag (spec §5.6; Table I "obstacle free" is its negation).
+    """The paper's collision flag (Table I "obstacle free" is its negation).
 
     Only the discrete states are tested, not the segments between them or the footprints.
 

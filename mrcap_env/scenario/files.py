@@ -1,7 +1,8 @@
 """Scenario files: YAML or JSON read into the same validated `Scenario` as the presets.
 
 One schema, in SI units (m, kg, s, rad). A key of the file is a `Scenario` field of the same
-name, except for the few that the issue's example groups or shortens:
+name, except for the few that a hand-written file (`examples/my-slalom.yaml`) groups or
+shortens:
 
 | key | value |
 |---|---|
@@ -468,7 +469,8 @@ def _file_names(message: str) -> str:
 def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     """The scenario as a scenario file's plain data (lists, dicts, numbers, text).
 
-    The keys of the issue's example are always written; every other field only where it
+    The keys a hand-written file always has (name, start, goal, obstacles, robots, planner,
+    as in `examples/my-slalom.yaml`) are always written; every other field only where it
     differs from its default. `scenario_from_dict` of the result equals `scenario` (events
     are written disturbances first, then failures).
     """

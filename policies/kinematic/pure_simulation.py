@@ -1,4 +1,4 @@
-"""The paper's "pure kinematic simulation" (Exp 1 and the scalability runs; spec §1.3-1.7, §5.4).
+"""The paper's "pure kinematic simulation" (Exp 1 and the scalability runs), as the code runs it.
 
 For k = 0..N-1 the planner replans from the real centroid to the fixed goal, the first velocity
 U[k] is executed by every robot through the staged pivot/arc/pivot/drive pipeline, an optional
@@ -172,7 +172,8 @@ def simulate(
 def square_formation(count: int = 4, radius: float = 0.6) -> FloatArray:
     """The code's formation: R_i = radius (m), ψ_i = π/4 + (i mod 4)·π/2 (rad), (count, 2).
 
-    Beyond 4 robots the code stacks robots on the same four spots (spec §3.1).
+    Beyond 4 robots the code stacks robots on the same four spots (docs/design-notes.md,
+    "Formations beyond four robots").
     """
     psi = np.pi / 4.0 + (np.arange(count) % 4) * np.pi / 2.0
     return np.column_stack([np.full(count, radius), psi])

@@ -1,4 +1,5 @@
-"""From a centroid velocity to wheel commands, and the exact kinematic robot motion (spec §1.5-1.6).
+"""From a centroid velocity to wheel commands, and the exact kinematic robot motion, as in the
+authors' code (docs/design-notes.md, "Staged motion and the rotation threshold").
 
 Each step has two phases, each a pivot and a move, every part lasting T seconds:
 
@@ -85,7 +86,7 @@ def shortest_turn(target: ArrayLike, current: ArrayLike) -> FloatArray:
 def advance(
     poses: FloatArray, wheel_speeds: FloatArray, duration: float, drive: DriveParams
 ) -> FloatArray:
-    """Exact motion of every robot under constant wheel speeds (spec §1.6).
+    """Exact motion of every robot under constant wheel speeds: straight, pivot or arc.
 
     Args:
         poses: Robot poses (I, 3), m and rad.
@@ -204,7 +205,8 @@ def formation_offsets(formation: ArrayLike) -> FloatArray:
 
 
 def place_robots(centroid_pose: ArrayLike, offsets: FloatArray) -> FloatArray:
-    """Robot poses (I, 3) at centroid ∘ offset, each with the centroid heading (spec §1.3)."""
+    """Robot poses (I, 3) at centroid ∘ offset, each with the centroid heading, as
+    the code starts them."""
     x, y, theta = np.asarray(centroid_pose, dtype=float)
     c, s = math.cos(theta), math.sin(theta)
     world = offsets @ np.array([[c, s], [-s, c]]) + (x, y)

@@ -1,7 +1,8 @@
 """MR.CAP centroid planner: a shrinking-horizon factor graph solved by GTSAM's Levenberg-Marquardt.
 
 At iteration k the graph spans the centroid positions C_{k+1..N} and world-frame velocities
-U_{k..N-1} (2-vectors, m and m/s); the current position C_k is a constant. Factors (spec §2.3):
+U_{k..N-1} (2-vectors, m and m/s); the current position C_k is a constant. The factors, as the
+code adds them:
 
 | factor | on | residual | σ |
 |---|---|---|---|
@@ -13,10 +14,12 @@ U_{k..N-1} (2-vectors, m and m/s); the current position C_k is a constant. Facto
 
 Priors are ``PriorFactorVector``; the motion model is linear and exact as a
 ``LinearContainerFactor(JacobianFactor)`` linearised at zero, so it runs entirely in C++; each
-obstacle is ONE vectorised ``CustomFactor`` over all the states it is gated on (perf-probe §8).
+obstacle is ONE vectorised ``CustomFactor`` over all the states it is gated on (every call
+crosses into Python; docs/design-notes.md, "One obstacle factor per obstacle").
 
-The code's Pose2 formulation carries headings that no dynamics factor touches (spec §2.2), and its
-hard-coded motion Jacobians are exact only at θ = 0 (spec §7.2). Working in world-frame vector
+The code's Pose2 formulation carries headings that no dynamics factor touches, and its
+hard-coded motion Jacobians are exact only at θ = 0 (docs/design-notes.md, "Headings are inert
+in the planner"). Working in world-frame vector
 space drops the inert headings, so this planner is exact for ANY start heading and reproduces the
 code's θ = 0 runs (LM's damping on the inert θ's has no effect: their gradient is zero).
 """
@@ -48,7 +51,7 @@ def key(variable: Literal["c", "u"], j: int) -> int:
 def straight_reference(
     start_xy: ArrayLike, goal_xy: ArrayLike, N: int, Ts: float
 ) -> tuple[FloatArray, FloatArray]:
-    """Straight-line reference and its velocities (spec §1.1-1.2).
+    """Straight-line reference and its velocities: N + 1 evenly spaced poses, u_ref = Δr / T.
 
     Args:
         start_xy: Start position (2,), m.
@@ -135,7 +138,7 @@ def obstacle_windows(
     obstacles: FloatArray,
     params: FactorGraphParams,
 ) -> list[tuple[int, FloatArray]]:
-    """Which states each obstacle's factor covers at iteration k (spec §2.4 and params).
+    """Which states each obstacle's factor covers at iteration k (`params.obstacle_gating`).
 
     Returns:
         ``(obstacle index, state indices j)`` for every obstacle gated on at least one state.
@@ -183,7 +186,8 @@ class NoiseModels:
 
 
 def lm_params(params: FactorGraphParams) -> gtsam.LevenbergMarquardtParams:
-    """Explicit LM parameters (spec §2.6): GTSAM itself implements the errorTol early exit."""
+    """Explicit LM parameters (docs/design-notes.md, "Levenberg–Marquardt settings"); GTSAM
+    itself implements the errorTol early exit."""
     lm = gtsam.LevenbergMarquardtParams()
     lm.setMaxIterations(params.max_iterations)
     lm.setRelativeErrorTol(params.relative_error_tol)
@@ -227,7 +231,7 @@ class PlanResult:
 
 
 class CentroidPlanner:
-    """MR.CAP centroid planner (spec §2): rebuild the graph at every step, solve with LM."""
+    """MR.CAP centroid planner: rebuild the graph at every step, solve with LM."""
 
     def __init__(self, params: FactorGraphParams | None = None) -> None:
         self.params = params or FactorGraphParams()
@@ -267,7 +271,7 @@ class CentroidPlanner:
         current = np.asarray(current_xy, dtype=float)[:2]
         graph = gtsam.NonlinearFactorGraph()
 
-        # 1a. State priors on C_{k+1..N-1}: the previous plan gives the path a memory (spec §7.1).
+        # 1a. State priors on C_{k+1..N-1}: the previous plan gives the path a memory.
         means = previous_plan_xy if p.obstacle_avoidance else reference_xy
         for j in range(k + 1, N):
             graph.add(gtsam.PriorFactorVector(key("c", j), means[j], noise.state))
@@ -288,7 +292,8 @@ class CentroidPlanner:
         if p.obstacle_avoidance and not no_obstacle:
             self._add_obstacles(graph, k, previous_plan_xy, reference_xy, as_obstacles(obstacles))
 
-        # 2. Initial values: C from the previous plan, U from u_ref (not warm-started; spec §1.4).
+        # 2. Initial values: C from the previous plan, U from u_ref (not warm-started, as in the
+        # code; docs/design-notes.md, "Previous plan as prior, reference as initial controls").
         initial = gtsam.Values()
         for j in range(k + 1, N + 1):
             initial.insert(key("c", j), np.asarray(previous_plan_xy[j], dtype=float))

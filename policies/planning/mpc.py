@@ -284,7 +284,8 @@ class MPCPlanner:
             k: Current step, 0 <= k < N.
             current_xy: Measured centroid position (2,), m.
             previous_plan_xy: Last plan (N+1, 2), m; unused (the initial guess is the
-                reference, spec §4), accepted for the common interface.
+                reference, so each step is solved alone), accepted for the common
+                interface.
             reference_xy: Reference positions r (N+1, 2), m; r_N is the goal.
             u_ref_xy: Reference velocities (N, 2), m/s.
             obstacles: (M, 2) points or (M, 3) discs (x, y, ρ), m; None for none.
@@ -292,7 +293,7 @@ class MPCPlanner:
         """
         start = time.perf_counter()
         p, N = self.params, self.params.N
-        del previous_plan_xy  # the MPC's guess is the reference (spec §4)
+        del previous_plan_xy  # the MPC's guess is the reference (design-notes: MPC baselines)
         reference = _checked(reference_xy, (N + 1, 2), "reference_xy")
         u_ref = _checked(u_ref_xy, (N, 2), "u_ref_xy")
         current = _checked(current_xy, (2,), "current_xy")

@@ -1,4 +1,4 @@
-"""Parameters of the paper's NLopt MPC baselines, MPC-C and MPC-P (a reconstruction, spec §4).
+"""Parameters of the paper's NLopt MPC baselines, MPC-C and MPC-P (a reconstruction).
 
 The authors' repository has no MPC code. The paper fixes: NLopt; G = augmented Lagrangian
 (AUGLAG), GF = COBYLA; MPC-C puts the motion model and the obstacles as constraints, MPC-P as
@@ -67,9 +67,10 @@ class MPCParams:
     with about 2.5x fewer evaluations than LD_MMA and LD_CCSAQ; LD_SLSQP ended one step at
     the evaluation cap in a far, feasible local minimum (|v| ~ 100 m/s, velocities are not
     bounded). AUGLAG's max(0, ·)² inequality penalty is only C¹, which can make LBFGS fail
-    (perf-probe §5): that is a ``"failed"`` step with a safe fallback, not an exception."""
+    (docs/design-notes.md, "MPC baselines are a reconstruction"): that is a ``"failed"`` step
+    with a safe fallback, not an exception."""
     N: int = 20
-    """Number of steps of the run; the same reference as the factor graph (spec §4)."""
+    """Number of steps of the run; the same reference as the factor graph's, so the two compare."""
     Ts: float = 8.0
     """Time step T of the motion model p_{n+1} = p_n + T v_n (s)."""
     horizon: int = 2
@@ -86,16 +87,16 @@ class MPCParams:
     """Obstacle hinge penalty weight w_o (dimensionless); MPC-P only (MPC-C: constraint)."""
     terminal_target: TerminalTarget = "horizon_reference"
     """Target t of the terminal term. Choice made here: the reference at the horizon end
-    r_{k+H} (spec §4). ``"goal"`` (r_N) is the alternative reading; with w_T = 1e3 and
+    r_{k+H}. ``"goal"`` (r_N) is the alternative reading; with w_T = 1e3 and
     unbounded velocities it makes MPC-C leap toward the goal."""
     system_radius: float = 0.5
     """Radius of the transported system (m); as the factor graph's."""
     safety_radius: float = 0.25
     """Extra clearance (m); the obstacle radius is R = system + safety radius = 0.75 m, the same
-    R as the factor graph's hinge (spec §4)."""
+    R as the factor graph's hinge."""
     obstacle_selection: ObstacleSelection = "all"
     """Which obstacles constrain / penalise p_{k+1..k+H}. Choice made here: ``"all"``
-    (every obstacle at every horizon state, as Eq. 6 and spec §4 state); ``"near_reference"``
+    (every obstacle at every horizon state, as the paper's Eq. 6 states); ``"near_reference"``
     keeps an obstacle for p_n only if ‖r_n - o‖ < R_o, like the factor graph's gating."""
     max_evaluations: int = 2000
     """NLopt ``maxeval`` (objective evaluations), the paper's "within 2000 iterations"; also

@@ -1,9 +1,10 @@
 """Parameters of the MR.CAP factor-graph centroid planner.
 
-The defaults are the authors' code at HEAD (``h2jaafar/mr.cap`` 663a73d; spec §2.2, §2.6,
-§3.1-3.2). Every noise value is a standard deviation σ, as the code passes it to
-``noiseModel.Diagonal.Sigmas``; GTSAM's error is ½ Σ ‖residual / σ‖². The paper's Table II is
-available as :meth:`FactorGraphParams.paper_table2`.
+The defaults are the authors' code at HEAD (``h2jaafar/mr.cap`` 663a73d). Every noise value
+is a standard deviation σ, as the code passes it to ``noiseModel.Diagonal.Sigmas``; GTSAM's
+error is ½ Σ ‖residual / σ‖². The paper's Table II is available as
+:meth:`FactorGraphParams.paper_table2` (docs/design-notes.md, "Noise values are standard
+deviations").
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ class FactorGraphParams:
     """Factor graph, noise models and Levenberg-Marquardt settings (SI units).
 
     The θ entries of the σ triples are kept for parity with the code and Table II. The heading is
-    inert in the code (no dynamics factor touches it, spec §2.2), so the planner works on (x, y)
+    inert in the code (no dynamics factor touches it), so the planner works on (x, y)
     only and uses the first two entries.
     """
 
@@ -69,7 +70,8 @@ class FactorGraphParams:
     """Which states get an obstacle factor at iteration k (effective radius R_o = R + ρ_o).
 
     ``"reference"`` (the code): o is active at j = k+1..N-1 iff ‖r_j - o‖ < R_o, and the factor
-    goes on C_{j+1}; depends on the direction of travel (spec §7.2).
+    goes on C_{j+1}; depends on the direction of travel (docs/design-notes.md, "Obstacle
+    gating").
     ``"symmetric"``: the factor goes on C_j, j = k+1..N, iff ‖r_j - o‖ < R_o or
     ‖P_j - o‖ < R_o, with P the previous plan; independent of the direction of travel.
     """
@@ -129,7 +131,7 @@ class FactorGraphParams:
         """The paper's Table II ("Ours"), its covariances read as variances (σ = √value).
 
         State and terminal (1, 1, 0.2)·1e-1, control (1, 1)·1e-1, motion (1, 1)·1e-4 (its θ
-        entry has no residual here), obstacle 0.01, all three tolerances 1e-2 (spec §3.3).
+        entry has no residual here), obstacle 0.01, all three tolerances 1e-2.
         """
         state = tuple(math.sqrt(v * 1e-1) for v in (1.0, 1.0, 0.2))
         values: dict[str, object] = {

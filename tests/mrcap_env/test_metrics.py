@@ -89,7 +89,7 @@ def test_path_deviation_measures_to_segment_ends_not_infinite_line() -> None:
 
 
 def test_exp2_straight_line_length_matches_table3_initial_path() -> None:
-    # Spec §1.1: (0,0)→(5,3) has length √34 = 5.831 m (Table III "initial path").
+    # (0,0)→(5,3) has length √34 = 5.831 m (Table III "initial path").
     xy = np.linspace([0.0, 0.0], [5.0, 3.0], 21)
     assert path_length(xy) == pytest.approx(math.sqrt(34.0))
     assert path_length(xy[:1]) == 0.0
@@ -167,7 +167,7 @@ def test_obstacle_distance_and_paper_collision() -> None:
     assert min_obstacle_distance(centroid, obstacles) == pytest.approx(0.4)
     assert min_obstacle_distance(centroid, obstacles[:, :2]) == pytest.approx(0.4)
     assert paper_collision(centroid, obstacles)
-    # Spec §8: 0.503 m clearance is obstacle-free at the 0.5 m check; exactly 0.5 is not inside.
+    # Exp 1's 0.503 m clearance is obstacle-free at the 0.5 m check; exactly 0.5 is not inside.
     assert not paper_collision(centroid, [[1.0, 0.503]])
     assert not paper_collision(centroid, [[1.0, 0.5]])
     assert paper_collision(centroid, [[1.0, 0.503]], system_radius=0.75)
@@ -193,7 +193,7 @@ def test_formation_rotations_wrap_around_pi() -> None:
 
 
 def test_formation_rotations_exp2_first_step() -> None:
-    # Spec §8: Exp 2 rotates once, by atan2(3, 5) = 30.96°, at k = 0.
+    # Exp 2 rotates once, by atan2(3, 5) = 30.96°, at k = 0 (a re-simulation target).
     heading = np.full(21, math.atan2(3.0, 5.0))
     heading[0] = 0.0
     assert formation_rotations(heading) == 1

@@ -1,4 +1,5 @@
-"""The pure kinematic simulation reproduces the spec §8 re-simulation of the authors' code."""
+"""The pure kinematic simulation reproduces a re-simulation of the authors' code (its numbers:
+docs/design-notes.md, "Re-simulation targets")."""
 
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ from policies.planning.params import FactorGraphParams
 
 DEFAULTS = FactorGraphParams()
 SQUARE = square_formation(4)
-TOL = 1e-3  # spec §8 figures are given to about ±1e-3
+TOL = 1e-3  # the re-simulation's figures are given to about ±1e-3
 
 
 def centroid_xy(result: KinematicResult) -> np.ndarray:

@@ -1,7 +1,8 @@
 """`mrcap bench table1` and `mrcap bench fig4`: the paper's pure kinematic simulation (Exp 1).
 
 Times are the paper's "optimisation time": the wall time of the whole k-loop (plan, robot
-commands, motion; spec §5.4), and, as ``solve_ms``, the planner calls alone.
+commands, motion, as the authors' timer measures it; docs/design-notes.md, "Metrics"), and,
+as ``solve_ms``, the planner calls alone.
 """
 
 from __future__ import annotations

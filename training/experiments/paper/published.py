@@ -1,4 +1,4 @@
-"""The paper's published numbers (spec §6) and the obstacle sets of the scalability sweep.
+"""The paper's published numbers and the obstacle sets of the scalability sweep.
 
 Only numbers printed in the paper are here; where the paper leaves something open (the Fig. 4
 obstacle subsets, the order of its four obstacle configurations) the choice is stated.
@@ -38,7 +38,8 @@ PAPER_TABLE1: dict[str, dict[str, float | bool]] = {
         "obstacle_free": False,
     },
 }
-"""Table I (Exp 1, MPC only; the ✓ of MPC-C G was lost in text extraction, spec §6.1)."""
+"""Table I (Exp 1, MPC only; MPC-C G's "obstacle free" mark is inferred: docs/design-notes.md,
+"Published numbers")."""
 
 OBSTACLE_SETS: dict[int, tuple[tuple[float, float], ...]] = {
     0: (),
@@ -48,9 +49,9 @@ OBSTACLE_SETS: dict[int, tuple[tuple[float, float], ...]] = {
     7: (*EXP1_PAPER_OBSTACLES, (-1.0, 0.5), (1.5, 0.35)),
 }
 """Obstacle subsets of the Fig. 4 sweep (point obstacles, m). The paper names the counts 1, 2
-and 7 but not the subsets. Choice made here: 1 = (2, -0.4) and 2 = (1, 0.4) + (2, -0.4) (the
-spec §8 re-simulation cases), 5 = Exp 1, 7 = Exp 1 + (-1, 0.5) + (1.5, 0.35) (the code's
-commented-out extras, the set of perf-probe §9)."""
+and 7 but not the subsets. Choice made here (docs/design-notes.md, "Published numbers"):
+1 = (2, -0.4) and 2 = (1, 0.4) + (2, -0.4) (cases with re-simulation targets), 5 = Exp 1,
+7 = Exp 1 + (-1, 0.5) + (1.5, 0.35) (extras commented out in the code, timed there too)."""
 
 PAPER_FIG4_COUNTS = (1, 2, 5, 7)
 """Obstacle counts assumed for the paper's four Fig. 4 configurations, in the order of its
@@ -72,7 +73,7 @@ PAPER_FIG4: dict[str, dict[str, tuple[float, ...] | float]] = {
     "time_growth_1_to_2_pct": {"fg": 10.1, "mpc-c-g": 9.2, "mpc-p-g": 3.95},
     "time_growth_2_to_7_pct": {"fg": 5.84, "mpc-c-g": 174.4, "mpc-p-g": 111.5},
 }  # type: ignore[dict-item]
-"""Fig. 4 and the Exp 1 text (spec §6.4): per MPC method, over `PAPER_FIG4_COUNTS`."""
+"""Fig. 4 and the Exp 1 text: per MPC method, over `PAPER_FIG4_COUNTS`."""
 
 PAPER_TABLE3: dict[str, dict[str, float]] = {
     "fg": {

@@ -5,7 +5,7 @@ written by the sweep reproduce its numbers there:
 
 | world | what runs | planner parameters | time metric |
 |---|---|---|---|
-| ``kinematic`` | the paper's pure simulation (`policies.kinematic.pure_simulation.simulate`), obstacle centres only | `training.experiments.simulate.kinematic_params` (the paper's) | the whole k-loop (spec §5.4) |
+| ``kinematic`` | the paper's pure simulation (`policies.kinematic.pure_simulation.simulate`), obstacle centres only | `training.experiments.simulate.kinematic_params` (the paper's) | the whole k-loop (the paper's optimisation time) |
 | ``physics`` | the closed-loop expert on `mrcap/Transport-v0` (`training.experiments.rollout.run_episode`) | `policies.expert.planner_params` | the planner calls |
 
 Scenario entries: ``paper-exp1`` and ``paper-exp2`` are the paper's pure-simulation layouts
