@@ -293,7 +293,9 @@ class MPCPlanner:
         """
         start = time.perf_counter()
         p, N = self.params, self.params.N
-        del previous_plan_xy  # the MPC's guess is the reference (design-notes: MPC baselines)
+        # The MPC's guess is the reference (docs/design-notes.md, "MPC baselines are a
+        # reconstruction").
+        del previous_plan_xy
         reference = _checked(reference_xy, (N + 1, 2), "reference_xy")
         u_ref = _checked(u_ref_xy, (N, 2), "u_ref_xy")
         current = _checked(current_xy, (2,), "current_xy")

@@ -7,6 +7,8 @@ import math
 import numpy as np
 import pytest
 
+from mrcap_env.metrics.episode import CENTROID_ROTATION_THRESHOLD_RAD, ROTATION_THRESHOLD_DEG
+from mrcap_env.scenario.config import RobotSpec
 from policies.kinematic.pure_simulation import square_formation
 from policies.kinematic.staged_motion import (
     PHASES,
@@ -126,3 +128,12 @@ def test_centroid_fit_single_robot_uses_the_fallback_heading():
 def test_drive_params_validation():
     with pytest.raises(ValueError, match="wheel_radius"):
         DriveParams(wheel_radius=0.0)
+
+
+def test_drive_defaults_are_the_robot_model_and_the_codes_threshold() -> None:
+    drive, robot = DriveParams(), RobotSpec()
+    assert (drive.wheel_radius, drive.track) == (robot.wheel_radius, robot.track)
+    assert drive.rotation_threshold == CENTROID_ROTATION_THRESHOLD_RAD
+    # The authors' code writes 10° as 0.17453 rad; the rotation counts depend on that literal.
+    assert CENTROID_ROTATION_THRESHOLD_RAD == 0.17453
+    assert math.radians(ROTATION_THRESHOLD_DEG) != CENTROID_ROTATION_THRESHOLD_RAD
