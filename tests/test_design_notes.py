@@ -12,8 +12,9 @@ CITATION = re.compile(r'docs/design-notes\.md, "([^"]+)"')
 
 def _citations() -> dict[str, list[str]]:
     found: dict[str, list[str]] = {}
-    for package in ("mrcap_env", "policies", "training", "tests", "benchmarks"):
-        for path in sorted((ROOT / package).rglob("*.py")):
+    folders = ("mrcap_env", "policies", "training", "tests", "benchmarks", "examples")
+    for folder in folders:
+        for path in sorted(p for p in (ROOT / folder).rglob("*") if p.suffix in (".py", ".yaml")):
             text = re.sub(r"\n\s*#?\s*", " ", path.read_text(encoding="utf-8"))
             for title in CITATION.findall(text):
                 found.setdefault(title, []).append(str(path.relative_to(ROOT)))

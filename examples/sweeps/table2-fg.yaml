@@ -6,8 +6,9 @@
 # supplementary with the grids is not public) and accepted a set when the distance to goal
 # stayed below 0.06 m and the optimisation time within 80 ms, on Exp 1 in the pure
 # simulation. Table II gives covariances; the planner takes standard deviations, so every
-# value here is σ = √variance: Table II's 1e-1 is σ = 0.316 (spec §3.3). `times` scales the
-# (x, y, θ) shape of a triple, e.g. Table II's state (1 m², 1 m², 0.2 rad²) × 1e-1.
+# value here is σ = √variance: Table II's 1e-1 is σ = 0.316 (docs/design-notes.md, "Noise
+# values are standard deviations"). `times` scales the (x, y, θ) shape of a triple, e.g.
+# Table II's state (1 m², 1 m², 0.2 rad²) × 1e-1.
 #
 # Full grid (6,000 sets, about 3 min on 2 cores): replace each swept entry by its `full:` line.
 name: table2-fg

@@ -3,7 +3,8 @@
 #   mrcap sweep examples/sweeps/table2-mpc-c.yaml --out sweeps/table2-mpc-c
 #
 # Table II's MPC columns are weights (inverse squared units): state 1 m⁻², terminal 1e3 m⁻²,
-# control 1e-3 m⁻²s², tolerances 1e-4; horizon 2 steps, within 2000 evaluations (spec §4).
+# control 1e-3 m⁻²s², tolerances 1e-4; horizon 2 steps, within 2000 evaluations (the rest is
+# a reconstruction: docs/design-notes.md, "MPC baselines are a reconstruction").
 # The acceptance rule is the paper's (distance to goal < 0.06 m, optimisation time <= 80 ms)
 # on Exp 1 in the pure simulation. Any MPCParams field can be swept (not N, Ts or the radii,
 # which follow the factor graph's: set them under `planner`).

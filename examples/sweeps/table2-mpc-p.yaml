@@ -3,7 +3,8 @@
 #   mrcap sweep examples/sweeps/table2-mpc-p.yaml --out sweeps/table2-mpc-p
 #
 # Table II's MPC-P weights: state 1 m⁻², terminal 1 m⁻², control 1 m⁻²s², motion model
-# 0.1 m⁻², obstacle 1; tolerances 1e-2; horizon 2 steps, within 2000 evaluations (spec §4).
+# 0.1 m⁻², obstacle 1; tolerances 1e-2; horizon 2 steps, within 2000 evaluations (the rest is
+# a reconstruction: docs/design-notes.md, "MPC baselines are a reconstruction").
 # The acceptance rule is the paper's, on Exp 1 in the pure simulation.
 #
 # Full grid (6,000 sets, about 3 min on 2 cores): replace each swept entry by its `full:` line.

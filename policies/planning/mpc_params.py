@@ -28,6 +28,8 @@ from typing import Any, Literal
 
 from policies.planning.params import FactorGraphParams
 
+_FG = FactorGraphParams()
+
 Form = Literal["C", "P"]
 Algorithm = Literal["G", "GF"]
 TerminalTarget = Literal["horizon_reference", "goal"]
@@ -69,9 +71,9 @@ class MPCParams:
     bounded). AUGLAG's max(0, ·)² inequality penalty is only C¹, which can make LBFGS fail
     (docs/design-notes.md, "MPC baselines are a reconstruction"): that is a ``"failed"`` step
     with a safe fallback, not an exception."""
-    N: int = 20
+    N: int = _FG.N
     """Number of steps of the run; the same reference as the factor graph's, so the two compare."""
-    Ts: float = 8.0
+    Ts: float = _FG.Ts
     """Time step T of the motion model p_{n+1} = p_n + T v_n (s)."""
     horizon: int = 2
     """Receding horizon H (steps); the paper's 2. Shrinks to N - k at the end of the run."""
@@ -89,9 +91,9 @@ class MPCParams:
     """Target t of the terminal term. Choice made here: the reference at the horizon end
     r_{k+H}. ``"goal"`` (r_N) is the alternative reading; with w_T = 1e3 and
     unbounded velocities it makes MPC-C leap toward the goal."""
-    system_radius: float = 0.5
+    system_radius: float = _FG.system_radius
     """Radius of the transported system (m); as the factor graph's."""
-    safety_radius: float = 0.25
+    safety_radius: float = _FG.safety_radius
     """Extra clearance (m); the obstacle radius is R = system + safety radius = 0.75 m, the same
     R as the factor graph's hinge."""
     obstacle_selection: ObstacleSelection = "all"

@@ -13,6 +13,8 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
+from mrcap_env.metrics.episode import SYSTEM_RADIUS_M
+
 ObstacleGating = Literal["reference", "symmetric"]
 LinearSolver = Literal[
     "MULTIFRONTAL_CHOLESKY", "MULTIFRONTAL_QR", "SEQUENTIAL_CHOLESKY", "SEQUENTIAL_QR"
@@ -59,7 +61,7 @@ class FactorGraphParams:
     """σ of the terminal anchor of C_N at the goal (m, m, rad)."""
     sigma_obstacle: float = 0.1
     """σ of the obstacle hinge max(0, 1 - d/R) (dimensionless)."""
-    system_radius: float = 0.5
+    system_radius: float = SYSTEM_RADIUS_M
     """Radius of the transported system; also the collision-check radius (m)."""
     safety_radius: float = 0.25
     """Extra clearance; the obstacle factor radius is R = system + safety radius (m)."""
