@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from mrcap_env.metrics.checks import FloatArray, as_array, check_shape, nonempty, obstacle_xy
 from mrcap_env.metrics.measures import (
     CENTROID_ROTATION_THRESHOLD_RAD,
+    ROTATION_THRESHOLD_DEG,
     SYSTEM_RADIUS_M,
     average_deviation_from_path,
     average_deviation_indexed,
@@ -39,6 +40,7 @@ from mrcap_env.metrics.spec import group_keys
 
 __all__ = [
     "CENTROID_ROTATION_THRESHOLD_RAD",
+    "ROTATION_THRESHOLD_DEG",
     "SUMMARY_KEYS",
     "SYSTEM_RADIUS_M",
     "average_deviation_from_path",

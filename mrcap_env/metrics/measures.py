@@ -2,9 +2,10 @@
 Python scalars out.
 
 The paper's metrics follow the authors' `Metrics.h`; the inter-robot error is a
-reconstruction (their code does not compute it); the physics metrics (clearance, contacts,
-joint force, lateral slip) are this toolkit's own. `summarize_episode` (in `episode`) applies
-them to a trace; `spec.METRICS` says what each key of its result means.
+reconstruction from the paper's definition (docs/design-notes.md, "Metrics"); the physics
+metrics (clearance, contacts, joint force, lateral slip) are this toolkit's own.
+`summarize_episode` (in `episode`) applies them to a trace; `spec.METRICS` says what each key
+of its result means.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from mrcap_env.metrics.checks import (
 
 __all__ = [
     "CENTROID_ROTATION_THRESHOLD_RAD",
+    "ROTATION_THRESHOLD_DEG",
     "SYSTEM_RADIUS_M",
     "average_deviation_from_path",
     "average_deviation_indexed",
@@ -42,10 +44,16 @@ __all__ = [
 ]
 
 SYSTEM_RADIUS_M: float = 0.5
-"""Radius of the paper's collision check (spec §5.6), m. Not the 0.75 m factor radius."""
+"""Radius of the paper's collision check (the code's system radius), m. Not the 0.75 m
+factor radius (system plus safety radius)."""
 
-CENTROID_ROTATION_THRESHOLD_RAD: float = 0.17453
-"""The code's `centroid_rotation_threshold` (10°, spec §1.5), rad."""
+ROTATION_THRESHOLD_DEG: float = 10.0
+"""Payload heading change above which a formation turns before it translates, deg (the
+authors' `centroid_rotation_threshold`). The closed-loop expert uses it exactly."""
+
+CENTROID_ROTATION_THRESHOLD_RAD: float = round(math.radians(ROTATION_THRESHOLD_DEG), 5)
+"""`ROTATION_THRESHOLD_DEG` as the authors' code writes it, to five digits (0.17453), rad: the
+paper's kinematic reproduction and the rotation count use it, so they match the code."""
 
 # Upper bound on (time steps × pairs) per block in `max_inter_robot_error`: with I = 128
 # (8128 pairs) that is 129 steps, and the largest temporary, (chunk, pairs, 2), is 16 MiB.
@@ -56,7 +64,8 @@ _PAIR_CHUNK_ELEMENTS = 1 << 20
 
 
 def average_deviation_indexed(centroid_xy: ArrayLike, reference_xy: ArrayLike) -> float:
-    """The paper's average deviation (spec §5.1): mean_k ||r_k − c_k||, index by index.
+    """The paper's average deviation (as the code computes it): mean_k ||r_k − c_k||,
+    index by index.
 
     Includes k = 0. Accumulated in float64; the authors' code used float32, which differs
     by ~1e-7 relative.
@@ -103,7 +112,7 @@ def average_deviation_from_path(
 
 
 def path_length(xy: ArrayLike) -> float:
-    """Polyline length Σ ||p_{k+1} − p_k|| (spec §5.2, float64 here, float32 in the code).
+    """Polyline length Σ ||p_{k+1} − p_k|| (float64 here, float32 in the code).
 
     Args:
         xy: (T, 2) positions, m.
@@ -117,7 +126,7 @@ def path_length(xy: ArrayLike) -> float:
 
 
 def distance_to_goal(final_xy: ArrayLike, goal_xy: ArrayLike) -> float:
-    """Euclidean distance ||c_N − g|| of the final position to the goal (spec §5.3).
+    """Euclidean distance ||c_N − g|| of the final position to the goal.
 
     Args:
         final_xy: (2,) final position, m.
@@ -132,7 +141,7 @@ def distance_to_goal(final_xy: ArrayLike, goal_xy: ArrayLike) -> float:
 
 
 def max_inter_robot_error(robot_xy: ArrayLike, alive: ArrayLike | None = None) -> float:
-    """Largest change of any inter-robot distance from its initial value (spec §5.5).
+    """Largest change of any inter-robot distance from its initial value.
 
     max over t and pairs i < j of | ||p_i(t) − p_j(t)|| − ||p_i(0) − p_j(0)|| |, over pairs
     alive both at t and at 0. A reconstruction: the authors' code does not compute it.
@@ -208,7 +217,7 @@ def collision_flags(
 def paper_collision(
     centroid_xy: ArrayLike, obstacles: ArrayLike, system_radius: float = SYSTEM_RADIUS_M
 ) -> bool:
-    """The paper's collision flag (spec §5.6; Table I "obstacle free" is its negation).
+    """The paper's collision flag (Table I "obstacle free" is its negation).
 
     Only the discrete states are tested, not the segments between them or the footprints.
 

@@ -1,4 +1,5 @@
-"""From a centroid velocity to wheel commands, and the exact kinematic robot motion (spec §1.5-1.6).
+"""From a centroid velocity to wheel commands, and the exact kinematic robot motion, as in the
+authors' code (docs/design-notes.md, "Staged motion and the rotation threshold").
 
 Each step has two phases, each a pivot and a move, every part lasting T seconds:
 
@@ -22,6 +23,9 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from mrcap_env.metrics.episode import CENTROID_ROTATION_THRESHOLD_RAD
+from mrcap_env.scenario.config import RobotSpec
+
 FloatArray = NDArray[np.float64]
 
 PHASES = ("pivot_a", "arc_a", "pivot_b", "drive_b")
@@ -30,17 +34,18 @@ PHASES = ("pivot_a", "arc_a", "pivot_b", "drive_b")
 _MODE_TOL = 1e-5  # rad/s; wheel-speed tolerance of the code's translation / pivot tests
 _ORTHO_TOL = 0.005  # rad; the code's "robot is tangent" tolerance
 _STILL_SPEED = 1e-12  # m/s; below it the robots hold still (the code would turn toward φ = 0)
+_ROBOT = RobotSpec()
 
 
 @dataclass(frozen=True, kw_only=True)
 class DriveParams:
     """Robot drive geometry and the payload-rotation threshold."""
 
-    wheel_radius: float = 0.033
+    wheel_radius: float = _ROBOT.wheel_radius
     """Wheel radius r (m); TurtleBot3. The code used 0.0325; the centroid path does not change."""
-    track: float = 0.287
+    track: float = _ROBOT.track
     """Distance L between the wheels (m)."""
-    rotation_threshold: float = 0.17453
+    rotation_threshold: float = CENTROID_ROTATION_THRESHOLD_RAD
     """Payload turns only when |Δ_c| exceeds this (rad; 10°)."""
 
     def __post_init__(self) -> None:
@@ -81,7 +86,7 @@ def shortest_turn(target: ArrayLike, current: ArrayLike) -> FloatArray:
 def advance(
     poses: FloatArray, wheel_speeds: FloatArray, duration: float, drive: DriveParams
 ) -> FloatArray:
-    """Exact motion of every robot under constant wheel speeds (spec §1.6).
+    """Exact motion of every robot under constant wheel speeds: straight, pivot or arc.
 
     Args:
         poses: Robot poses (I, 3), m and rad.
@@ -200,7 +205,8 @@ def formation_offsets(formation: ArrayLike) -> FloatArray:
 
 
 def place_robots(centroid_pose: ArrayLike, offsets: FloatArray) -> FloatArray:
-    """Robot poses (I, 3) at centroid ∘ offset, each with the centroid heading (spec §1.3)."""
+    """Robot poses (I, 3) at centroid ∘ offset, each with the centroid heading, as
+    the code starts them."""
     x, y, theta = np.asarray(centroid_pose, dtype=float)
     c, s = math.cos(theta), math.sin(theta)
     world = offsets @ np.array([[c, s], [-s, c]]) + (x, y)

@@ -5,7 +5,7 @@ written by the sweep reproduce its numbers there:
 
 | world | what runs | planner parameters | time metric |
 |---|---|---|---|
-| ``kinematic`` | the paper's pure simulation (`policies.kinematic.pure_simulation.simulate`), obstacle centres only | `training.experiments.simulate.kinematic_params` (the paper's) | the whole k-loop (spec §5.4) |
+| ``kinematic`` | the paper's pure simulation (`policies.kinematic.pure_simulation.simulate`), obstacle centres only | `training.experiments.simulate.kinematic_params` (the paper's) | the whole k-loop (the paper's optimisation time) |
 | ``physics`` | the closed-loop expert on `mrcap/Transport-v0` (`training.experiments.rollout.run_episode`) | `policies.expert.planner_params` | the planner calls |
 
 Scenario entries: ``paper-exp1`` and ``paper-exp2`` are the paper's pure-simulation layouts
@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 from gymnasium.utils import seeding
 
-from mrcap_env.envs.transport import TransportEnv
+from mrcap_env.envs.transport import REWARD_TERMS, TransportEnv
 from mrcap_env.metrics import episode as metrics
 from mrcap_env.metrics.spec import world_keys
 from mrcap_env.scenario import formations
@@ -61,7 +61,6 @@ PAPER_LAYOUTS: dict[str, KinematicScenario] = {"paper-exp1": EXP1, "paper-exp2":
 KINEMATIC_KEYS: tuple[str, ...] = world_keys("kinematic")
 """Metrics of a kinematic trial: the scalar keys of a `mrcap simulate --world kinematic` record,
 then the planner calls' summed time and iterations."""
-REWARD_TERMS = ("progress", "collision", "joint_stress", "effort", "success")
 PHYSICS_KEYS: tuple[str, ...] = world_keys("physics")
 """Metrics of a physics trial: `run_episode`'s, the episode return under the trial's reward
 weights, and each reward term summed unweighted."""
