@@ -1,0 +1,279 @@
+"""Result tables in README.md and docs/*.md, rendered from the JSON the commands wrote.
+
+A generated table sits between two marker comments::
+
+    <!-- table:NAME -->
+    | ... the rendered Markdown ... |
+    <!-- /table:NAME -->
+
+``python -m training.experiments.docs_tables`` (``make docs``) rewrites every such block from the
+JSON under ``docs/results/``; ``--check`` only reports the blocks that differ and exits 1, which
+is what the test of the committed docs runs. To change a number, rerun the command that writes
+its JSON (each renderer's docstring names it), then ``make docs``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+import sys
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[2]
+RESULTS = ROOT / "docs" / "results"
+BLOCK = re.compile(
+    r"(<!-- table:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /table:(?P=name) -->)", re.S
+)
+
+Renderer = Callable[[Path], str]
+
+
+def _load(results: Path, name: str) -> dict[str, Any]:
+    return json.loads((results / name).read_text(encoding="utf-8"))
+
+
+def _num(value: Any, fmt: str) -> str:
+    """A number in `fmt`; "–" for a missing or non-finite value (JSON null)."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "–"
+    return format(value, fmt)
+
+
+def _exp(value: float) -> str:
+    """A small distance in compact exponent form (3e-11), plain above 1e-3."""
+    if value is None:
+        return "–"
+    return f"{value:.3f}" if abs(value) >= 1e-3 else f"{value:.0e}".replace("e-0", "e-")
+
+
+def _yes(value: Any, yes: str = "✓", no: str = "✗") -> str:
+    return "–" if value is None else (yes if value else no)
+
+
+def _paper(ours: str, paper: Any, fmt: Callable[[Any], str]) -> str:
+    """`ours (paper)`, or `ours` where the paper gives no number."""
+    return ours if paper is None else f"{ours} ({fmt(paper)})"
+
+
+def _table(header: Iterable[str], rows: Iterable[Iterable[str]]) -> str:
+    header = list(header)
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- renderers
+
+
+def table1(results: Path) -> str:
+    """Table I from ``mrcap bench table1 --out docs/results/bench``."""
+    rows = []
+    for r in _load(results, "bench/table1.json")["rows"]:
+        p = r["paper"]
+        rows.append(
+            [
+                r["label"],
+                _paper(_num(r["time_ms"], ".3g"), p.get("time_ms"), lambda v: f"{v:.2f}"),
+                _num(r.get("ratio_to_fg"), ".2f"),
+                _paper(_num(r["avg_deviation_m"], ".3f"), p.get("avg_deviation_m"), str),
+                _paper(_exp(r["distance_to_goal_m"]), p.get("distance_to_goal_m"), str),
+                _paper(_num(r["path_length_m"], ".3f"), p.get("path_length_m"), str),
+                _paper(_yes(r["obstacle_free"]), p.get("obstacle_free"), _yes),
+                _num(r["min_clearance_m"], ".3f"),
+            ]
+        )
+    header = ("method", "time [ms]", "× FG", "deviation [m]", "goal [m]", "length [m]",
+              "obstacle-free", "min clearance [m]")  # fmt: skip
+    return _table(header, rows)
+
+
+def _fig4_by(results: Path, axis: str) -> tuple[dict[str, Any], dict[int, dict[str, Any]]]:
+    fig4 = _load(results, "bench/fig4.json")
+    by: dict[int, dict[str, Any]] = {}
+    for r in fig4["sweeps"][axis]:
+        by.setdefault(r[axis], {})[r["method"]] = r
+    return fig4, by
+
+
+FIG4_LABELS = {"fg": "FG", "mpc-c-g": "MPC-C G", "mpc-p-g": "MPC-P G"}
+
+
+def fig4_obstacles(results: Path) -> str:
+    """Fig. 4, time against obstacle sets, from ``mrcap bench fig4 --out docs/results/bench``."""
+    fig4, by = _fig4_by(results, "obstacles")
+    paper = fig4["paper"]
+    methods = [m for m in FIG4_LABELS if any(m in row for row in by.values())]
+    others = [m for m in methods if m != "fg"]
+    rows = []
+    for count, row in sorted(by.items()):
+        cells = [str(count)] + [_num(row[m]["time_ms"], ".1f") for m in methods]
+        for m in others:
+            ref = paper["fg_time_saving_pct"].get(m)
+            counts = paper["counts"]
+            ref_at = ref[counts.index(count)] if ref and count in counts else None
+            cells.append(_paper(f"{row[m]['fg_time_saving_pct']:+.0f} %", ref_at, str))
+        rows.append(cells)
+    header = ["obstacles"] + [f"{FIG4_LABELS[m]} [ms]" for m in methods]
+    header += [f"FG saves vs {FIG4_LABELS[m]} (paper) [%]" for m in others]
+    return _table(header, rows)
+
+
+def fig4_robots(results: Path) -> str:
+    """Fig. 4, time against robots (5 obstacles), from ``mrcap bench fig4``."""
+    fig4, by = _fig4_by(results, "robots")
+    methods = [m for m in FIG4_LABELS if any(m in row for row in by.values())]
+    rows = [
+        [str(n)] + [_num(row[m]["time_ms"], ".1f") for m in methods]
+        for n, row in sorted(by.items())
+    ]
+    fit = fig4["summary"]["robot_fit"]
+    rows.append(["slope [ms/robot]"] + [_num(fit[m]["slope_ms_per_robot"], ".4f") for m in methods])
+    return _table(["robots"] + [f"{FIG4_LABELS[m]} [ms]" for m in methods], rows)
+
+
+def table3(results: Path) -> str:
+    """Table III from ``mrcap bench table3 --out docs/results/bench``."""
+    keys = (
+        ("avg_deviation_m", "deviation [m]", ".2g"),
+        ("max_inter_robot_error_m", "max inter-robot error [m]", ".2g"),
+        ("path_length_m", "path [m]", ".3f"),
+        ("distance_to_goal_m", "goal [m]", ".3f"),
+    )
+    rows = [
+        [r["label"]]
+        + [_paper(_num(r[k], fmt), r["paper"].get(k), str) for k, _, fmt in keys]
+        + [_yes(r["success"], "yes", "no"), str(r["collisions"])]
+        for r in _load(results, "bench/table3.json")["rows"]
+    ]
+    return _table(["method", *(label for _, label, _ in keys), "success", "contacts"], rows)
+
+
+def hardware(results: Path, name: str = "bench/hardware.json") -> str:
+    """The Fig. 5 trials from ``mrcap bench hardware --out docs/results/bench``."""
+    data = _load(results, name)
+    below = data["paper"]["distance_to_goal_m_below"]
+    rows = [
+        [
+            trial,
+            r["label"],
+            _num(r["distance_to_goal_m"], ".4f"),
+            _yes(r["distance_to_goal_m"] < below),
+            _num(r["max_inter_robot_error_m"], ".4f"),
+            _num(r["avg_deviation_m"], ".3f"),
+            _num(r["path_length_m"], ".3f"),
+            _num(r["min_clearance_m"], ".3f"),
+            str(r["collisions"]),
+            _yes(r["success"], "yes", "no"),
+        ]
+        for trial, trial_rows in data["trials"].items()
+        for r in trial_rows
+    ]
+    header = ("trial", "method", "goal [m]", f"< {below * 100:.0f} cm", "max inter-robot error [m]",
+              "deviation [m]", "path [m]", "min clearance [m]", "contacts", "success")  # fmt: skip
+    return _table(header, rows)
+
+
+def hardware_1cm(results: Path) -> str:
+    """The Fig. 5 trials ending within 8 mm, from ``mrcap bench hardware --goal-tolerance 0.008
+    --out docs/results/bench-goal-0.008``."""
+    return hardware(results, "bench-goal-0.008/hardware.json")
+
+
+CLOSED_LOOP_COLUMNS = (
+    ("success", "success", None),
+    ("distance_to_goal_m", "dist. to goal [m]", ".4f"),
+    ("avg_deviation_m", "avg deviation [m]", ".3f"),
+    ("max_inter_robot_error_m", "max inter-robot err. [m]", ".4f"),
+    ("path_length_m", "path [m]", ".3f"),
+    ("time_to_goal_s", "time to goal [s]", ".1f"),
+    ("collisions", "contacts", "d"),
+    ("min_clearance_m", "min clearance [m]", ".3f"),
+    ("peak_joint_force_n", "peak joint force [N]", ".1f"),
+    ("optimization_time_s", "planner time [s]", ".3f"),
+)
+"""Columns of the closed-loop table: episode metric key, label, format (None: yes/no)."""
+
+CLOSED_LOOP_RUNS = tuple(
+    (scenario, mode)
+    for scenario in ("exp1", "exp2", "hw-disturbance", "hw-obstacles", "hw-failure", "open")
+    for mode in ("paper", "continuous")
+)
+
+
+def closed_loop(results: Path) -> str:
+    """The expert on every fixed preset, from ``mrcap evaluate --policy fg --scenario NAME
+    --mode MODE --seed 0 --json docs/results/closed-loop/NAME-MODE.json``."""
+    rows = []
+    for scenario, mode in CLOSED_LOOP_RUNS:
+        record = _load(results, f"closed-loop/{scenario}-{mode}.json")["episodes"][0]
+        cells = [scenario, mode]
+        for key, _, fmt in CLOSED_LOOP_COLUMNS:
+            value = record.get(key)
+            cells.append(_yes(value, "yes", "no") if fmt is None else _num(value, fmt))
+        rows.append(cells)
+    return _table(["scenario", "mode", *(label for _, label, _ in CLOSED_LOOP_COLUMNS)], rows)
+
+
+TABLES: dict[str, Renderer] = {
+    "table1": table1,
+    "fig4-obstacles": fig4_obstacles,
+    "fig4-robots": fig4_robots,
+    "table3": table3,
+    "hardware": hardware,
+    "hardware-1cm": hardware_1cm,
+    "closed-loop": closed_loop,
+}
+"""Table name (the marker's NAME) -> renderer from the results folder."""
+
+
+# --------------------------------------------------------------------------- blocks
+
+
+def render_blocks(text: str, results: Path, tables: dict[str, Renderer] = TABLES) -> str:
+    """`text` with every marked table block re-rendered; an unknown NAME raises KeyError."""
+
+    def block(match: re.Match[str]) -> str:
+        name = match["name"]
+        if name not in tables:
+            raise KeyError(f"table:{name}: no such table; known: {sorted(tables)}")
+        return f"{match.group(1)}{tables[name](results)}\n{match.group(4)}"
+
+    return BLOCK.sub(block, text)
+
+
+def markdown_files(root: Path = ROOT) -> list[Path]:
+    """README.md and every Markdown page under docs/."""
+    return [root / "README.md", *sorted((root / "docs").rglob("*.md"))]
+
+
+def update(files: Iterable[Path], results: Path = RESULTS, *, write: bool = True) -> list[Path]:
+    """Re-render the marked tables of `files`; return the files whose text changed."""
+    changed = []
+    for path in files:
+        text = path.read_text(encoding="utf-8")
+        new = render_blocks(text, results)
+        if new != text:
+            changed.append(path)
+            if write:
+                path.write_text(new, encoding="utf-8")
+    return changed
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--check", action="store_true", help="only report stale tables; exit 1")
+    parser.add_argument("--results", default=str(RESULTS), help="folder of the JSON results")
+    args = parser.parse_args(argv)
+    changed = update(markdown_files(), Path(args.results), write=not args.check)
+    for path in changed:
+        verb = "is out of date with" if args.check else "rewritten from"
+        print(f"{path.relative_to(ROOT)} {verb} {args.results}")
+    return 1 if (args.check and changed) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
