@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install demo test test-all lint bench clean
+.PHONY: install demo test test-all lint bench docs clean
 
 install: $(STAMP)
 
@@ -32,6 +32,10 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_env.py
 	$(BIN)/python benchmarks/bench_planner.py
+
+# Rewrites the result tables in README.md and docs/ from the JSON under docs/results/.
+docs: $(STAMP)
+	$(BIN)/python -m training.experiments.docs_tables
 
 clean:
 	rm -rf $(VENV) results .pytest_cache
