@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from mrcap_env.scenario.config import Scenario
-from policies.catalog import Policy, register
+from policies.policy import Factory, Policy
 
 
 def action_size(scenario: Scenario, action_mode: str) -> int:
@@ -51,11 +51,13 @@ class ZeroPolicy:
         return self.action.copy()
 
 
-@register("random")
 def _random(scenario: Scenario, action_mode: str, mode: str, arg: str | None, **_: Any) -> Policy:
     return RandomPolicy(action_size(scenario, action_mode))
 
 
-@register("zero")
 def _zero(scenario: Scenario, action_mode: str, mode: str, arg: str | None, **_: Any) -> Policy:
     return ZeroPolicy(action_size(scenario, action_mode))
+
+
+POLICIES: dict[str, Factory] = {"random": _random, "zero": _zero}
+"""`--policy` names of this module (read by `policies.catalog`)."""

@@ -1,52 +1,73 @@
-"""`--policy` names: a small registry from a spec string to a policy object.
+"""`--policy` names: from a spec string ``NAME[:ARG]`` to a policy object (`policies.policy`).
 
-A policy has `reset(seed=None)`, `__call__(obs) -> action` and a `last_info` dict.
-"""
+The names come from one table per providing module, read on first use (torch loads only
+when a learned policy is built):
+
+| module | names |
+|---|---|
+| `policies.catalog` (here) | every centroid planner of `policies.planning.factory.PLANNERS` (``fg``, ``mpc-c``, ``mpc-p``), driven by the closed-loop expert |
+| `policies.baselines` | ``random``, ``zero`` |
+| `policies.learned.loaders` | ``bc:RUN``, ``dagger:RUN``, ``ppo:RUN``, ``sac:RUN``, ``ppo-shared:RUN`` |
+
+A new kind of policy: a ``POLICIES`` table in its module and the module's name in
+:data:`PROVIDERS`; a new planner: an entry in `PLANNERS`.
+"""  # noqa: E501
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import Any, Protocol
-
-import numpy as np
+import importlib
+from typing import Any
 
 from mrcap_env.scenario.config import Scenario
+from policies.planning.factory import PLANNERS
+from policies.policy import Factory, Policy
+
+PROVIDERS: tuple[str, ...] = ("policies.baselines", "policies.learned.loaders")
+"""Modules with a ``POLICIES`` table of more names."""
 
 
-class Policy(Protocol):
-    """What `mrcap evaluate` drives."""
+def _expert(method: str) -> Factory:
+    """The closed-loop expert driving the planner `method` (``NAME:ARG`` picks its variant)."""
 
-    last_info: dict[str, Any]
+    def make(
+        scenario: Scenario,
+        action_mode: str,
+        mode: str,
+        arg: str | None,
+        reference: str = "corridor",
+        **_: Any,
+    ) -> Policy:
+        from policies.expert import FactorGraphExpert, planner_params
+        from policies.planning.factory import scenario_planner
 
-    def reset(self, seed: int | None = None) -> None: ...
+        params = planner_params(scenario)
+        planner = scenario_planner(f"{method}:{arg}" if arg else method, scenario, params)
+        return FactorGraphExpert(scenario, mode=mode, action_mode=action_mode,
+                                 reference=reference, params=params, planner=planner)  # fmt: skip
 
-    def __call__(self, obs: np.ndarray) -> np.ndarray: ...
+    kind = PLANNERS[method]
+    variants = f" (`{method}:{'`, `'.join(kind.variants)}`)" if kind.variants else ""
+    make.__doc__ = f"`{method}`{variants}: the expert with {kind.summary}."
+    return make
 
 
-Factory = Callable[..., Policy]
+_PLANNER_POLICIES: dict[str, Factory] = {name: _expert(name) for name in PLANNERS}
 _REGISTRY: dict[str, Factory] = {}
 
 
-def register(name: str) -> Callable[[Factory], Factory]:
-    """Decorator: make a factory available as `--policy NAME[:ARG]`."""
-
-    def add(factory: Factory) -> Factory:
-        _REGISTRY[name] = factory
-        return factory
-
-    return add
-
-
-def _register_others() -> None:
-    """Import the modules that register more policies (light: torch loads only on use)."""
-    import policies.baselines  # noqa: F401  (random, zero)
-    import policies.learned.loaders  # noqa: F401  (bc:, dagger:, ppo:, sac:, ppo-shared:)
+def _registry() -> dict[str, Factory]:
+    """Every name: the planners' and each provider's ``POLICIES``, read once."""
+    if not _REGISTRY:
+        table = dict(_PLANNER_POLICIES)
+        for module in PROVIDERS:
+            table.update(importlib.import_module(module).POLICIES)
+        _REGISTRY.update(table)
+    return _REGISTRY
 
 
 def names() -> list[str]:
     """Registered policy names."""
-    _register_others()
-    return sorted(_REGISTRY)
+    return sorted(_registry())
 
 
 def make_policy(
@@ -63,70 +84,10 @@ def make_policy(
     (for example the expert's `reference`); it ignores the others.
     """
     name, _, arg = spec.partition(":")
-    _register_others()
-    if name not in _REGISTRY:
+    registry = _registry()
+    if name not in registry:
         raise ValueError(f"unknown policy {name!r}; known: {names()}")
-    return _REGISTRY[name](scenario, action_mode, mode, arg or None, **options)
+    return registry[name](scenario, action_mode, mode, arg or None, **options)
 
 
-@register("fg")
-def _factor_graph(
-    scenario: Scenario,
-    action_mode: str,
-    mode: str,
-    arg: str | None,
-    reference: str = "corridor",
-    **_: Any,
-) -> Policy:
-    from policies.expert import FactorGraphExpert
-
-    return FactorGraphExpert(scenario, mode=mode, action_mode=action_mode, reference=reference)
-
-
-def _mpc(
-    form: str, scenario: Scenario, action_mode: str, mode: str, arg: str | None, reference: str
-) -> Policy:
-    """The closed-loop expert driven by an MPC baseline; `arg` is ``g`` (default) or ``gf``."""
-    from policies.expert import FactorGraphExpert, planner_params
-    from policies.planning.mpc import MPCPlanner
-    from policies.planning.mpc_params import MPCParams
-    from policies.planning.params import MPC_SECTION
-
-    params = planner_params(scenario)
-    overrides = scenario.planner.get(MPC_SECTION, {})
-    mpc = MPCParams.from_spec(f"{form}:{arg or 'g'}", **overrides).matching(params)
-    return FactorGraphExpert(
-        scenario,
-        mode=mode,
-        action_mode=action_mode,
-        reference=reference,
-        params=params,
-        planner=MPCPlanner(mpc),
-    )
-
-
-@register("mpc-c")
-def _mpc_c(
-    scenario: Scenario,
-    action_mode: str,
-    mode: str,
-    arg: str | None,
-    reference: str = "corridor",
-    **_: Any,
-) -> Policy:
-    """MPC-C (motion model and obstacles as constraints): `mpc-c` or `mpc-c:g` (AUGLAG),
-    `mpc-c:gf` (COBYLA)."""
-    return _mpc("C", scenario, action_mode, mode, arg, reference)
-
-
-@register("mpc-p")
-def _mpc_p(
-    scenario: Scenario,
-    action_mode: str,
-    mode: str,
-    arg: str | None,
-    reference: str = "corridor",
-    **_: Any,
-) -> Policy:
-    """MPC-P (both as penalties): `mpc-p`, `mpc-p:g` (AUGLAG) or `mpc-p:gf` (COBYLA)."""
-    return _mpc("P", scenario, action_mode, mode, arg, reference)
+__all__ = ["PROVIDERS", "Factory", "Policy", "make_policy", "names"]

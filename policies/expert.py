@@ -30,8 +30,10 @@ from mrcap_env.observation.layout import ObservationLayout
 from mrcap_env.scenario.config import Scenario
 from mrcap_env.scenario.corridor import grid_path, resample
 from mrcap_env.scenario.presets import make_scenario
-from policies.planning.factor_graph import CentroidPlanner, PlanResult, straight_reference
+from policies.planning.factor_graph import PlanResult, straight_reference
+from policies.planning.factory import make_planner
 from policies.planning.params import FactorGraphParams, factor_graph_overrides
+from policies.planning.protocol import Planner
 
 Mode = Literal["paper", "continuous"]
 Reference = Literal["straight", "corridor"]
@@ -111,9 +113,9 @@ class FactorGraphExpert:
         action_mode: The env's action mode, ``"wheels"`` or ``"twist"`` (continuous only).
         params: Planner parameters; default `planner_params(scenario)`.
         gains: Feedback gains.
-        planner: Another centroid planner with `CentroidPlanner`'s `plan(...)` interface (e.g.
-            `policies.planning.mpc.MPCPlanner`), whose `params.N` and `params.Ts` equal `params`'.
-            Default: `CentroidPlanner(params)`.
+        planner: The centroid planner (a `policies.planning.protocol.Planner`, e.g. from
+            `policies.planning.factory.make_planner`), whose `params.N` and `params.Ts` equal
+            `params`'. Default: the factor graph with `params`.
 
     After each call `last_info` holds the latest solver status, iterations, cost and solve
     time; `stats` counts solver statuses and abandoned phases over the episode.
@@ -128,7 +130,7 @@ class FactorGraphExpert:
         action_mode: str = "wheels",
         params: FactorGraphParams | None = None,
         gains: ControllerGains | None = None,
-        planner: Any = None,
+        planner: Planner | None = None,
     ) -> None:
         self.scenario = make_scenario(scenario) if isinstance(scenario, str) else scenario
         if mode not in ("paper", "continuous"):
@@ -146,7 +148,7 @@ class FactorGraphExpert:
         self.action_mode = action_mode
         self.params = params or planner_params(self.scenario)
         self.gains = gains or ControllerGains()
-        self.planner = CentroidPlanner(self.params) if planner is None else planner
+        self.planner = make_planner("fg", self.params) if planner is None else planner
         horizon = (self.planner.params.N, self.planner.params.Ts)
         if horizon != (self.params.N, self.params.Ts):
             raise ValueError(

@@ -11,7 +11,8 @@ from gymnasium import spaces
 from mrcap_env import kinematics
 from mrcap_env.observation.layout import ObservationLayout
 from mrcap_env.scenario.config import Scenario
-from mrcap_env.scenario.presets import make_scenario, sample_layout
+from mrcap_env.scenario.layout import episode_layout
+from mrcap_env.scenario.presets import make_scenario
 from mrcap_env.state import WorldState
 from mrcap_env.world.physics import World
 
@@ -134,14 +135,7 @@ class TransportEnv(gym.Env):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         sc = self.scenario
-        if sc.layout is not None:
-            start, goal, obstacles = sample_layout(sc, self.np_random)
-        else:
-            start = np.array(sc.start, dtype=float)
-            goal = np.array(sc.goal, dtype=float)
-            obstacles = np.array(sc.obstacles, dtype=float).reshape(-1, 3)
-            if sc.start_jitter > 0:
-                start[:2] += self.np_random.uniform(-sc.start_jitter, sc.start_jitter, 2)
+        start, goal, obstacles = episode_layout(sc, self.np_random)
         self.start, self.goal, self.obstacles = start, goal, obstacles
         self.world = World(sc, start, obstacles)
         self.planned_path = None

@@ -26,8 +26,8 @@ import numpy as np
 from mrcap_env.observation.agent import AgentObservationLayout
 from mrcap_env.observation.layout import ObservationLayout
 from mrcap_env.scenario.config import Scenario
-from policies.catalog import Policy, register
 from policies.learned.view import LearnerView
+from policies.policy import Factory, Policy
 
 IMITATION_ALGOS = ("bc", "dagger")
 SB3_ALGOS = {"ppo": "PPO", "sac": "SAC", "ppo-shared": "PPO"}
@@ -220,7 +220,7 @@ def load_policy(algo: str, run: str | Path, scenario: Scenario, action_mode: str
     return actor
 
 
-def _factory(algo: str):
+def _factory(algo: str) -> Factory:
     def make(scenario: Scenario, action_mode: str, mode: str, arg: str | None, **_: Any) -> Policy:
         if not arg:
             raise ValueError(f"policy {algo!r} needs a run folder: --policy {algo}:runs/NAME")
@@ -230,5 +230,5 @@ def _factory(algo: str):
     return make
 
 
-for _algo in ALGOS:
-    register(_algo)(_factory(_algo))
+POLICIES: dict[str, Factory] = {algo: _factory(algo) for algo in ALGOS}
+"""`--policy` names of this module (read by `policies.catalog`)."""

@@ -33,9 +33,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from policies.planning.params import FactorGraphParams
+from policies.planning.protocol import PlanResult, PlanStatus
 
 FloatArray = NDArray[np.float64]
-PlanStatus = Literal["ok", "early_exit", "not_converged", "failed"]
 
 _MIN_DISTANCE = 1e-12  # m; below it the hinge gradient direction is undefined (d = 0)
 
@@ -199,31 +199,6 @@ def lm_params(params: FactorGraphParams) -> gtsam.LevenbergMarquardtParams:
     lm.setOrderingType(params.ordering)
     lm.setVerbosityLM("SILENT")
     return lm
-
-
-@dataclass(frozen=True)
-class PlanResult:
-    """One replanning step.
-
-    Attributes:
-        poses_xy: Plan (N+1, 2), m: reference below k, the current position at k, optimised after.
-        controls_xy: Velocities (N, 2), m/s: u_ref below k, optimised from k on; ``[k]`` is run.
-        status: ``"ok"``, ``"early_exit"`` (E(x0) <= error_tol: initial values returned),
-            ``"not_converged"`` (iteration cap or λ bound reached) or ``"failed"`` (GTSAM raised or
-            returned non-finite values; the previous plan and u_ref are returned).
-        iterations: Successful LM iterations.
-        initial_error: E(x0) = ½ Σ ‖whitened residual‖² (dimensionless).
-        final_error: E at the returned values.
-        solve_time_s: Wall time of graph build, LM and read-out, s.
-    """
-
-    poses_xy: FloatArray
-    controls_xy: FloatArray
-    status: PlanStatus
-    iterations: int
-    initial_error: float
-    final_error: float
-    solve_time_s: float
 
 
 class CentroidPlanner:

@@ -1,0 +1,146 @@
+"""Every centroid planner by name, from one table: `make_planner("mpc-c:gf", params)`.
+
+| method | planner | variants |
+|---|---|---|
+| ``fg`` | `CentroidPlanner`: the MR.CAP factor graph, GTSAM's Levenberg-Marquardt | none |
+| ``mpc-c`` | `MPCPlanner`, MPC-C (motion model and obstacles as constraints), Table II's column | ``:g`` AUGLAG (default), ``:gf`` COBYLA |
+| ``mpc-p`` | `MPCPlanner`, MPC-P (both as penalties), Table II's column | ``:g`` AUGLAG (default), ``:gf`` COBYLA |
+
+Every planner gets the factor graph's parameters: an MPC takes N, Ts and the radii from them
+(`MPCParams.matching`), so all planners solve the same task. An MPC's own fields come from its
+`options` (a scenario's ``planner.mpc`` section). `mrcap simulate`, `mrcap sweep`, `mrcap bench`
+and the `--policy` names of `policies.catalog` all build their planner here: adding a planner
+is one entry in :data:`PLANNERS`.
+"""  # noqa: E501
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from mrcap_env.scenario.config import Scenario
+from policies.planning.params import MPC_SECTION, FactorGraphParams
+from policies.planning.protocol import Planner
+
+Build = Callable[[FactorGraphParams, str | None, Mapping[str, Any]], Planner]
+"""(factor-graph parameters, variant or None, the planner's own options) -> planner."""
+
+
+@dataclass(frozen=True)
+class PlannerKind:
+    """One entry of :data:`PLANNERS`."""
+
+    name: str
+    """The method name (``--policy``, a sweep's ``method``)."""
+    summary: str
+    """One line for help texts."""
+    build: Build
+    variants: tuple[str, ...] = ()
+    """Allowed ``:VARIANT`` suffixes, the default first; empty: none."""
+
+
+def _factor_graph(params: FactorGraphParams, variant: str | None, options: Mapping) -> Planner:
+    from policies.planning.factor_graph import CentroidPlanner
+
+    return CentroidPlanner(params)
+
+
+def _mpc(form: str) -> Build:
+    def build(params: FactorGraphParams, variant: str | None, options: Mapping) -> Planner:
+        from policies.planning.mpc import MPCPlanner
+        from policies.planning.mpc_params import MPCParams
+
+        algorithm = (variant or "g").upper()
+        own = dict(options)
+        for name, value in (("form", form), ("algorithm", algorithm)):
+            given = own.pop(name, value)  # a written-out MPCParams repeats them
+            if given != value:
+                raise ValueError(f"planner.mpc.{name}={given!r}: the method is MPC-{form} "
+                                 f"{algorithm}")  # fmt: skip
+        mpc = MPCParams.paper(form, algorithm, **own)  # type: ignore[arg-type]
+        return MPCPlanner(mpc.matching(params))
+
+    return build
+
+
+PLANNERS: dict[str, PlannerKind] = {
+    kind.name: kind
+    for kind in (
+        PlannerKind(name="fg", summary="the MR.CAP factor graph", build=_factor_graph),
+        PlannerKind(
+            name="mpc-c",
+            summary="MPC-C (motion model and obstacles as constraints)",
+            build=_mpc("C"),
+            variants=("g", "gf"),
+        ),
+        PlannerKind(
+            name="mpc-p",
+            summary="MPC-P (motion model and obstacles as penalties)",
+            build=_mpc("P"),
+            variants=("g", "gf"),
+        ),
+    )
+}
+"""Every centroid planner, by method name."""
+
+
+def method_choices() -> str:
+    """The methods for an error message: ``fg, mpc-c or mpc-p (the MPCs optionally :g or :gf)``."""
+    names = list(PLANNERS)
+    text = ", ".join(names[:-1]) + f" or {names[-1]}" if len(names) > 1 else names[0]
+    variants = sorted({v for kind in PLANNERS.values() for v in kind.variants})
+    if variants:
+        with_variants = [k.name for k in PLANNERS.values() if k.variants]
+        who = "the MPCs" if all(n.startswith("mpc-") for n in with_variants) else "some"
+        text += f" ({who} optionally {' or '.join(':' + v for v in variants)})"
+    return text
+
+
+def parse_method(method: str) -> tuple[str, str | None]:
+    """``"MPC-C:GF"`` -> ``("mpc-c", "gf")``; ``"mpc-p"`` -> ``("mpc-p", "g")`` (the default).
+
+    Raises:
+        ValueError: Not a method of :data:`PLANNERS`, or a variant it does not have.
+    """
+    name, colon, variant = str(method).lower().partition(":")
+    kind = PLANNERS.get(name)
+    if kind is None or (colon and variant not in kind.variants):
+        raise ValueError(f"unknown planner {method!r}: choose {method_choices()}")
+    return name, (variant or kind.variants[0]) if kind.variants else None
+
+
+def canonical_method(method: str) -> str:
+    """The method with its variant written out: ``"mpc-c"`` -> ``"mpc-c:g"``, ``"fg"``."""
+    name, variant = parse_method(method)
+    return name if variant is None else f"{name}:{variant}"
+
+
+def make_planner(
+    method: str, params: FactorGraphParams, options: Mapping[str, Any] | None = None
+) -> Planner:
+    """The planner of `method` (``fg``, ``mpc-c[:g|:gf]``, ``mpc-p[:g|:gf]``).
+
+    Args:
+        method: A name of :data:`PLANNERS`, optionally with ``:VARIANT``.
+        params: The factor graph's parameters (an MPC matches its N, Ts and radii to them).
+        options: The planner's own parameters (an MPC: `MPCParams` fields); None for none.
+    """
+    name, variant = parse_method(method)
+    return PLANNERS[name].build(params, variant, options or {})
+
+
+def scenario_planner(method: str, scenario: Scenario, params: FactorGraphParams) -> Planner:
+    """The planner of `method` with `params` and the scenario's ``planner.mpc`` section."""
+    return make_planner(method, params, scenario.planner.get(MPC_SECTION, {}))
+
+
+__all__ = [
+    "PLANNERS",
+    "PlannerKind",
+    "canonical_method",
+    "make_planner",
+    "method_choices",
+    "parse_method",
+    "scenario_planner",
+]
