@@ -98,12 +98,15 @@ def method_choices() -> str:
 
 
 def parse_method(method: str) -> tuple[str, str | None]:
-    """``"MPC-C:GF"`` -> ``("mpc-c", "gf")``; ``"mpc-p"`` -> ``("mpc-p", "g")`` (the default).
+    """``"mpc-c:GF"`` -> ``("mpc-c", "gf")``; ``"mpc-p"`` -> ``("mpc-p", "g")`` (the default).
+
+    The name is exact, the variant in any case.
 
     Raises:
         ValueError: Not a method of :data:`PLANNERS`, or a variant it does not have.
     """
-    name, colon, variant = str(method).lower().partition(":")
+    name, colon, variant = method.partition(":")
+    variant = variant.lower()
     kind = PLANNERS.get(name)
     if kind is None or (colon and variant not in kind.variants):
         raise ValueError(f"unknown planner {method!r}: choose {method_choices()}")
