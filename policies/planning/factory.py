@@ -105,10 +105,10 @@ def parse_method(method: str) -> tuple[str, str | None]:
     Raises:
         ValueError: Not a method of :data:`PLANNERS`, or a variant it does not have.
     """
-    name, colon, variant = method.partition(":")
+    name, _, variant = method.partition(":")
     variant = variant.lower()
     kind = PLANNERS.get(name)
-    if kind is None or (colon and variant not in kind.variants):
+    if kind is None or (variant and variant not in kind.variants):
         raise ValueError(f"unknown planner {method!r}: choose {method_choices()}")
     return name, (variant or kind.variants[0]) if kind.variants else None
 

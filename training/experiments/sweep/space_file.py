@@ -6,7 +6,7 @@ naming the file and the key. Parsing is pure: nothing runs here.
 
 ```yaml
 name: table2-fg
-method: fg                      # fg | mpc-c | mpc-p, optionally ":g" or ":gf"
+method: fg                      # fg | mpc-c | mpc-p, the MPCs optionally ":g" or ":gf"
 world: kinematic                # kinematic (the paper's pure simulation) | physics
 scenarios: [paper-exp1]         # presets, paper-exp1 / paper-exp2, or scenario files
 seeds: 1                        # n (seeds 0..n-1) or a list
@@ -45,6 +45,7 @@ import numpy as np
 import yaml
 
 from mrcap_env.scenario.config import RewardWeights, Scenario
+from policies.planning.factory import PLANNERS, canonical_method, method_choices
 from policies.planning.mpc_params import MPCParams
 from policies.planning.params import FactorGraphParams
 from training.experiments.sweep.space import OPS, Domain, Objective, Rule, SpaceError, SweepSpace
@@ -59,7 +60,8 @@ GROUPS: dict[str, type] = {
 MPC_MATCHED = ("N", "Ts", "system_radius", "safety_radius")
 """MPC fields taken from the factor-graph parameters (`MPCParams.matching`): set them in
 ``planner``."""
-METHODS = ("fg", "mpc-c", "mpc-p")
+METHODS = tuple(PLANNERS)
+"""The planners a sweep can tune (`policies.planning.factory.PLANNERS`)."""
 WORLDS = ("kinematic", "physics")
 TOP_KEYS = (
     "name",
@@ -190,12 +192,10 @@ def _kind(value: Any) -> str:
 def _method(where: _Where, value: Any) -> str:
     if not isinstance(value, str):
         raise where.error("method", f"must be a string such as 'fg' or 'mpc-c:g', got {value!r}")
-    name, _, variant = value.lower().partition(":")
-    if name not in METHODS or (variant and (name == "fg" or variant not in ("g", "gf"))):
-        raise where.error(
-            "method", f"must be fg, mpc-c or mpc-p (MPC optionally with :g or :gf), got {value!r}"
-        )
-    return f"{name}:{variant or 'g'}" if name != "fg" else name
+    try:
+        return canonical_method(value.lower())
+    except ValueError:
+        raise where.error("method", f"must be {method_choices()}, got {value!r}") from None
 
 
 def _scenarios(where: _Where, value: Any) -> tuple[str, ...]:

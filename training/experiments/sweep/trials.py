@@ -5,15 +5,17 @@ written by the sweep reproduce its numbers there:
 
 | world | what runs | planner parameters | time metric |
 |---|---|---|---|
-| ``kinematic`` | the paper's pure simulation (`policies.kinematic.pure_simulation.simulate`), obstacle centres only | `training.experiments.simulate.kinematic_params` (the paper's) | the whole k-loop (spec §5.4) |
+| ``kinematic`` | the paper's pure simulation (`policies.kinematic.run.run_scenario`, as `mrcap simulate`), obstacle centres only | `policies.kinematic.run.kinematic_params` (the paper's) | the whole k-loop (the paper's measure) |
 | ``physics`` | the closed-loop expert on `mrcap/Transport-v0` (`training.experiments.rollout.run_episode`) | `policies.expert.planner_params` | the planner calls |
 
 Scenario entries: ``paper-exp1`` and ``paper-exp2`` are the paper's pure-simulation layouts
 (point obstacles, the code's 0.6 m square of four robots), which `mrcap bench` also runs; any
 other entry is a preset name or a scenario file. The trial's planner values go into the
-scenario's planner section, its scenario and reward values into the scenario. An MPC takes
-Table II's column for the method (`MPCParams.paper`), the trial's ``mpc`` values, and N, Ts and
-the radii of the factor graph's parameters. Every metric comes from `mrcap_env.metrics.episode`.
+scenario's planner section, its ``mpc`` values into that section's ``mpc`` mapping, its scenario
+and reward values into the scenario; the planner is then built from the scenario as `mrcap
+simulate` builds it (`policies.planning.factory.scenario_planner`): an MPC takes Table II's
+column for the method, the ``mpc`` values, and N, Ts and the radii of the factor graph's
+parameters. Every metric comes from `mrcap_env.metrics.episode`.
 Building a trial (:func:`prepare`) is cheap and runs in the driver for every parameter set
 before anything is launched, so a bad value is an error at once; running it
 (:func:`run_trial`) happens on a worker.
@@ -23,35 +25,23 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections import Counter
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-from gymnasium.utils import seeding
-
 from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.metrics import episode as metrics
-from mrcap_env.scenario import formations
-from mrcap_env.scenario.config import Disturbance, Scenario, with_overrides
-from mrcap_env.scenario.files import StepDisturbance, plan_step_at, scenario_from_dict
-from mrcap_env.scenario.presets import PRESETS, make_scenario, sample_layout
+from mrcap_env.scenario.config import Scenario, with_overrides
+from mrcap_env.scenario.files import scenario_from_dict
+from mrcap_env.scenario.presets import PRESETS, make_scenario
 from policies.expert import FactorGraphExpert, planner_params
-from policies.kinematic.pure_simulation import (
-    EXP1,
-    EXP2,
-    KinematicScenario,
-    simulate,
-    square_formation,
-)
-from policies.kinematic.staged_motion import DriveParams
-from policies.planning.factor_graph import CentroidPlanner
-from policies.planning.mpc import MPCPlanner
+from policies.kinematic.pure_simulation import EXP1, EXP2, KinematicScenario, square_formation
+from policies.kinematic.run import kinematic_disturbance, kinematic_params, run_scenario
+from policies.planning.factory import scenario_planner
 from policies.planning.mpc_params import MPCParams
-from policies.planning.params import FactorGraphParams
+from policies.planning.params import MPC_SECTION, FactorGraphParams
+from policies.planning.protocol import Planner
 from training.cli.scenario import read_scenario
 from training.experiments.rollout import run_episode
-from training.experiments.simulate import kinematic_params
 from training.experiments.sweep.space import SpaceError, SweepSpace, Trial
 
 PAPER_LAYOUTS: dict[str, KinematicScenario] = {"paper-exp1": EXP1, "paper-exp2": EXP2}
@@ -94,14 +84,18 @@ class Setup:
     """Everything a trial runs with, built from the space and the trial."""
 
     scenario: Scenario
-    """With the trial's scenario and reward values, and its planner values in ``planner``."""
+    """With the trial's scenario and reward values, and its planner and MPC values in
+    ``planner``."""
+    method: str
+    """The planner (`policies.planning.factory.PLANNERS`), e.g. ``fg`` or ``mpc-c:g``."""
     fg: FactorGraphParams
     """The factor graph's parameters (an MPC takes N, Ts and the radii from them)."""
     mpc: MPCParams | None
-    """None for the factor graph."""
+    """The MPC's parameters; None for the factor graph."""
 
-    def planner(self) -> CentroidPlanner | MPCPlanner:
-        return CentroidPlanner(self.fg) if self.mpc is None else MPCPlanner(self.mpc)
+    def planner(self) -> Planner:
+        """A fresh planner of the trial."""
+        return scenario_planner(self.method, self.scenario, self.fg)
 
 
 def paper_layout(entry: str) -> Scenario:
@@ -152,19 +146,19 @@ def prepare(space: SweepSpace, trial: Trial, base: Scenario) -> Setup:
     changes = dict(o.get("scenario", {}))
     if o.get("reward"):
         changes["reward"] = dataclasses.replace(base.reward, **o["reward"])
-    if o.get("planner"):
-        changes["planner"] = {**base.planner, **o["planner"]}
+    if o.get("planner") or o.get("mpc"):
+        changes["planner"] = {**base.planner, **o.get("planner", {})}
+        if o.get("mpc"):
+            changes["planner"][MPC_SECTION] = {**base.planner.get(MPC_SECTION, {}), **o["mpc"]}
     scenario = with_overrides(base, **changes) if changes else base
     if space.world == "kinematic":
         fg = kinematic_params(scenario)
-        _disturbance(scenario, fg)  # raises if the pure simulation cannot apply it
+        kinematic_disturbance(scenario, fg)  # raises if the pure simulation cannot apply it
     else:
         fg = planner_params(scenario)
-    mpc = None
-    if space.method != "fg":
-        form, algorithm = space.method.removeprefix("mpc-").upper().split(":")
-        mpc = MPCParams.paper(form, algorithm, **o.get("mpc", {})).matching(fg)  # type: ignore[arg-type]
-    return Setup(scenario=scenario, fg=fg, mpc=mpc)
+    params = scenario_planner(space.method, scenario, fg).params  # raises on a bad MPC value
+    mpc = params if isinstance(params, MPCParams) else None
+    return Setup(scenario=scenario, method=space.method, fg=fg, mpc=mpc)
 
 
 def validate(space: SweepSpace, trials: list[Trial]) -> None:
@@ -211,78 +205,10 @@ def run_trial(space: SweepSpace, trial: Trial) -> dict[str, Any]:
 
 
 def _kinematic(setup: Setup, seed: int) -> dict[str, Any]:
-    """One pure-simulation run, with the inputs and the record of `mrcap simulate`."""
-    s, fg = setup.scenario, setup.fg
-    if s.layout is not None:
-        rng, _ = seeding.np_random(seed)  # as `TransportEnv.reset(seed=seed)`
-        start, goal, obstacles = sample_layout(s, rng)
-    else:
-        start, goal = np.asarray(s.start, dtype=float), np.asarray(s.goal, dtype=float)
-        obstacles = np.asarray(s.obstacles, dtype=float).reshape(-1, 3)
-    centres = obstacles[:, :2]  # the paper's point obstacles
-    formation = formations.resolve(s.formation, s.n_robots, s.robot.radius)
-    drive = DriveParams(wheel_radius=s.robot.wheel_radius, track=s.robot.track)
-    result = simulate(
-        start,
-        goal,
-        centres,
-        formation,
-        disturbance=_disturbance(s, fg),
-        drive=drive,
-        planner=setup.planner(),
-    )
-    xy, heading = result.centroid_poses[:, :2], result.centroid_poses[:, 2]
-    N = len(result.controls_xy)
-    trace = metrics.EpisodeTrace(
-        times=fg.Ts * np.arange(N + 1),
-        centroid_xy=xy,
-        centroid_heading=heading,
-        robot_xy=result.robot_poses[..., :2],
-        start_xy=start[:2],
-        goal_xy=goal[:2],
-        goal_tolerance=s.goal_tolerance,
-        success=metrics.distance_to_goal(xy[-1], goal[:2]) <= s.goal_tolerance,
-        optimization_time_s=result.loop_time_s,
-        reference_xy=result.reference_xy,
-        obstacles=centres,
-    )
-    return {
-        **metrics.summarize_episode(trace),
-        "steps": N,
-        "sim_time_s": float(trace.times[-1]),
-        "solver_failures": result.statuses.count("failed"),
-        "solver_plans": N,
-        "truncated": False,
-        "min_obstacle_distance_m": metrics.min_obstacle_distance(xy, centres),
-        "collision": metrics.paper_collision(xy, centres),
-        "formation_rotations": metrics.formation_rotations(heading),
-        "solve_time_s": float(np.sum(result.solve_times_s)),
-        "solver_iterations": int(np.sum(result.lm_iterations)),
-        "statuses": dict(sorted(Counter(result.statuses).items())),
-    }
-
-
-def _disturbance(scenario: Scenario, fg: FactorGraphParams) -> tuple[int, float, float] | None:
-    """The scenario's push as (plan step, dx, dy), as `mrcap simulate` applies it.
-
-    A ``step`` is used as given; a ``time`` alone falls in `plan_step_at` (after the last plan
-    step: not applied).
-    """
-    pushes = [e for e in scenario.events if isinstance(e, Disturbance)]
-    if not pushes:
-        return None
-    if len(pushes) > 1:
-        raise ValueError(
-            f"disturbance: the pure simulation applies one disturbance, scenario "
-            f"{scenario.name!r} has {len(pushes)}"
-        )
-    push = pushes[0]
-    if isinstance(push, StepDisturbance):
-        if push.step >= fg.N:
-            raise ValueError(f"disturbance.step={push.step}: must be < planner N={fg.N}")
-        return push.step, push.dx, push.dy
-    step = plan_step_at(push.time, fg.Ts)
-    return (step, push.dx, push.dy) if step < fg.N else None
+    """The run of `mrcap simulate --world kinematic`: its record's :data:`KINEMATIC_KEYS`
+    and the planner statuses."""
+    record = run_scenario(setup.scenario, setup.method, seed=seed, params=setup.fg).record
+    return {**{key: record[key] for key in KINEMATIC_KEYS}, "statuses": record["statuses"]}
 
 
 # --------------------------------------------------------------------------- physics
