@@ -13,7 +13,6 @@ import argparse
 import csv
 import dataclasses
 import io
-from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,11 +23,11 @@ from tqdm import tqdm
 
 from mrcap_env.metrics import episode as metrics
 from mrcap_env.scenario.presets import EXP1_PAPER_GOAL, EXP1_PAPER_START
-from policies.kinematic.pure_simulation import simulate, square_formation
-from policies.planning.factor_graph import CentroidPlanner
-from policies.planning.mpc import MPCPlanner
-from policies.planning.mpc_params import MPCParams
+from policies.kinematic.pure_simulation import square_formation
+from policies.kinematic.run import KinematicTask, run
+from policies.planning.factory import make_planner
 from policies.planning.params import FactorGraphParams
+from policies.planning.protocol import Planner
 from training.common.atomic import atomic_write
 
 Run = dict[str, Any]
@@ -41,27 +40,24 @@ class Method:
 
     key: str
     label: str
-    mpc: MPCParams | None = None
-    """None: the factor graph; else the MPC, whose N, Ts and radii follow the factor graph's."""
+    planner_method: str = "fg"
+    """The planner (`policies.planning.factory.PLANNERS`), e.g. ``fg`` or ``mpc-c:gf``; an MPC
+    takes Table II's column and the factor graph's N, Ts and radii."""
     overrides: tuple[tuple[str, Any], ...] = ()
-    """MPC fields set after matching the factor graph's (e.g. a different safety radius)."""
+    """Factor-graph fields changed for this planner only (e.g. an MPC's safety radius)."""
 
-    def planner(self, params: FactorGraphParams) -> CentroidPlanner | MPCPlanner:
-        if self.mpc is None:
-            return CentroidPlanner(params)
-        return MPCPlanner(dataclasses.replace(self.mpc.matching(params), **dict(self.overrides)))
+    def planner(self, params: FactorGraphParams) -> Planner:
+        return make_planner(
+            self.planner_method, dataclasses.replace(params, **dict(self.overrides))
+        )
 
 
 def _mpc(form: str, algorithm: str, *, collision_radius: bool = False) -> Method:
     key, label = f"mpc-{form.lower()}-{algorithm.lower()}", f"MPC-{form} {algorithm}"
+    method = f"mpc-{form.lower()}:{algorithm.lower()}"
     if not collision_radius:
-        return Method(key, label, MPCParams.paper(form, algorithm))  # type: ignore[arg-type]
-    return Method(
-        f"{key}-r0.5",
-        f"{label}, R=0.5",
-        MPCParams.paper(form, algorithm),  # type: ignore[arg-type]
-        overrides=(("safety_radius", 0.0),),
-    )
+        return Method(key, label, method)
+    return Method(f"{key}-r0.5", f"{label}, R=0.5", method, overrides=(("safety_radius", 0.0),))
 
 
 FG = Method("fg", "FG (ours)")
@@ -83,31 +79,37 @@ collision radius instead of the factor graph's R = 0.75 m (a sensitivity check: 
 
 
 def kinematic_run(method: Method, obstacles: Sequence, robots: int) -> Run:
-    """One Exp 1 pure-simulation run of a method, and its metrics."""
+    """One Exp 1 pure-simulation run of a method (`policies.kinematic.run.run`), and its
+    metrics: the paper's, against the reference index by index."""
     params = FactorGraphParams()
-    result = simulate(
-        EXP1_PAPER_START,
-        EXP1_PAPER_GOAL[:2],
-        obstacles or None,
-        square_formation(robots),
-        params,
-        planner=method.planner(params),
+    task = KinematicTask(
+        start=np.asarray(EXP1_PAPER_START, dtype=float),
+        goal=np.asarray(EXP1_PAPER_GOAL, dtype=float),
+        obstacles=_points(obstacles),
+        formation=square_formation(robots),
     )
+    out = run(task, method.planner(params), params)
+    result, record = out.result, out.record
     xy, ref = result.centroid_poses[:, :2], result.reference_xy
-    obstacle_xy = np.asarray(obstacles, dtype=float).reshape(-1, 2)
     return {
         "time_ms": 1e3 * result.loop_time_s,
-        "solve_ms": 1e3 * float(np.sum(result.solve_times_s)),
+        "solve_ms": 1e3 * record["solve_time_s"],
         "avg_deviation_m": metrics.average_deviation_indexed(xy, ref),
         "distance_to_goal_m": metrics.distance_to_goal(xy[-1], ref[-1]),
         "path_length_m": metrics.path_length(xy),
-        "obstacle_free": not metrics.paper_collision(xy, obstacle_xy),
-        "min_clearance_m": metrics.min_obstacle_distance(xy, obstacle_xy),
+        "obstacle_free": not record["collision"],
+        "min_clearance_m": record["min_obstacle_distance_m"],
         "formation_rotations": result.formation_rotations,
-        "solver_iterations": int(np.sum(result.lm_iterations)),
-        "statuses": dict(sorted(Counter(result.statuses).items())),
-        "centroid_xy": xy.tolist(),
+        "solver_iterations": record["solver_iterations"],
+        "statuses": record["statuses"],
+        "centroid_xy": record["centroid_xy"],
     }
+
+
+def _points(obstacles: Sequence) -> np.ndarray:
+    """Point obstacles (x, y) [m] as (M, 3) rows of radius 0."""
+    xy = np.asarray(obstacles, dtype=float).reshape(-1, 2)
+    return np.column_stack([xy, np.zeros(len(xy))])
 
 
 def interleave(
