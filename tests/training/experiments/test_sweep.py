@@ -4,20 +4,24 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import json
 import math
 import os
 import re
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import yaml
 
+from mrcap_env.scenario.files import dump_scenario
+from policies.catalog import make_policy
 from training.cli.main import main
 from training.cli.scenario import read_scenario
 from training.experiments.simulate import run_kinematic
 from training.experiments.sweep import run as sweep_module
-from training.experiments.sweep.report import pareto_front
+from training.experiments.sweep.report import best_scenario, pareto_front
 from training.experiments.sweep.run import RESULTS, run_sweep
 from training.experiments.sweep.space import SpaceError
 from training.experiments.sweep.space_file import load_space, parse_space
@@ -181,6 +185,55 @@ def test_kinematic_trial_is_what_mrcap_simulate_runs(tmp_path) -> None:
     for key in ("distance_to_goal_m", "avg_deviation_m", "path_length_m", "collision",
                 "min_obstacle_distance_m", "formation_rotations", "success"):  # fmt: skip
         assert record[key] == reference[key], key
+
+
+SLALOM = """\
+name: slalom
+start: [-2.0, 0.0, 0.0]
+goal: [7.0, 0.0, 0.0]
+obstacles: [[1.0, 0.4], [2.0, -0.4, 0.1]]
+planner: {N: 8, Ts: 8.0, sigma_obstacle: 0.05, mpc: {w_control: 0.01}}
+disturbance: {step: 2, dx: 0.0, dy: 0.3}
+"""
+WALL_CLOCK = ("optimization_time_s", "solve_time_s")
+
+
+def same(value: object, written: object) -> bool:
+    """`value` as `mrcap simulate --json` writes it (NaN as null)."""
+    if isinstance(value, float) and math.isnan(value):
+        return written is None
+    return value == written
+
+
+@pytest.mark.parametrize("method", ["fg", "mpc-c:gf", "mpc-p"])
+def test_a_kinematic_trial_records_what_mrcap_simulate_records_for_the_file(tmp_path, method):
+    (tmp_path / "slalom.yaml").write_text(SLALOM)
+    data = {"method": method, "scenarios": ["slalom.yaml"], "seeds": 1,
+            "parameters": {"planner": {"N": 8}}}  # fmt: skip
+    space = load_space(write_space(tmp_path / "space.yaml", data), METRIC_KEYS["kinematic"])
+    (trial,) = space.trials()
+    record = run_trial(space, trial)
+    out = tmp_path / "simulated.json"
+    argv = ["simulate", str(tmp_path / "slalom.yaml"), "--policy", method, "--json", str(out)]
+    assert main(argv) == 0
+    simulated = json.loads(out.read_text())
+    assert set(record) == {*METRIC_KEYS["kinematic"], "statuses"} and set(record) <= set(simulated)
+    for key in set(record) - set(WALL_CLOCK):
+        assert same(record[key], simulated[key]), key
+
+
+def test_the_best_file_of_an_mpc_sweep_runs_that_mpc_in_mrcap_simulate(tmp_path) -> None:
+    data = {"method": "mpc-c:gf", "scenarios": ["paper-exp1"], "seeds": 1,
+            "parameters": {"planner": {"N": 6}, "mpc": {"w_control": [0.5]}}}  # fmt: skip
+    space = load_space(write_space(tmp_path / "space.yaml", data), METRIC_KEYS["kinematic"])
+    (trial,) = space.trials()
+    setup = prepare(space, trial, paper_layout("paper-exp1"))
+    best = SimpleNamespace(config_id=trial.config_id, values=trial.values)
+    path = tmp_path / "best.yaml"
+    path.write_text(dump_scenario(best_scenario(space, best, trial.overrides, "paper-exp1")))
+    scenario = read_scenario(str(path))  # its planner.mpc repeats form and algorithm
+    assert run_kinematic(scenario, "mpc-c:gf").planner.params == setup.mpc
+    assert make_policy("mpc-c:gf", scenario).planner.params.w_control == 0.5
 
 
 def test_tiny_sweep_on_ray_writes_results_and_the_best_scenario(tmp_path, ray_local) -> None:
