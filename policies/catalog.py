@@ -16,6 +16,7 @@ A new kind of policy: a ``POLICIES`` table in its module and the module's name i
 from __future__ import annotations
 
 import importlib
+from collections.abc import Callable
 from typing import Any
 
 from mrcap_env.scenario.config import Scenario
@@ -52,17 +53,26 @@ def _expert(method: str) -> Factory:
 
 
 _PLANNER_POLICIES: dict[str, Factory] = {name: _expert(name) for name in PLANNERS}
-_REGISTRY: dict[str, Factory] = {}
+_PROVIDED: dict[str, Factory] = {}
+_ADDED: dict[str, Factory] = {}
+
+
+def register(name: str) -> Callable[[Factory], Factory]:
+    """Decorator: add a factory as `--policy NAME[:ARG]` from code outside the package."""
+
+    def add(factory: Factory) -> Factory:
+        _ADDED[name] = factory
+        return factory
+
+    return add
 
 
 def _registry() -> dict[str, Factory]:
-    """Every name: the planners' and each provider's ``POLICIES``, read once."""
-    if not _REGISTRY:
-        table = dict(_PLANNER_POLICIES)
+    """Every name: the planners', each provider's ``POLICIES`` (read once), then `register`'s."""
+    if not _PROVIDED:
         for module in PROVIDERS:
-            table.update(importlib.import_module(module).POLICIES)
-        _REGISTRY.update(table)
-    return _REGISTRY
+            _PROVIDED.update(importlib.import_module(module).POLICIES)
+    return {**_PLANNER_POLICIES, **_PROVIDED, **_ADDED}
 
 
 def names() -> list[str]:
@@ -90,4 +100,4 @@ def make_policy(
     return registry[name](scenario, action_mode, mode, arg or None, **options)
 
 
-__all__ = ["PROVIDERS", "Factory", "Policy", "make_policy", "names"]
+__all__ = ["PROVIDERS", "Factory", "Policy", "make_policy", "names", "register"]

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -25,6 +24,7 @@ from policies.kinematic.staged_motion import (
 )
 from policies.planning.factor_graph import CentroidPlanner, as_obstacles, straight_reference
 from policies.planning.params import FactorGraphParams
+from policies.planning.protocol import Planner
 
 FloatArray = NDArray[np.float64]
 
@@ -97,7 +97,7 @@ def simulate(
     disturbance: Disturbance | tuple[int, float, float] | None = None,
     *,
     drive: DriveParams | None = None,
-    planner: Any = None,
+    planner: Planner | None = None,
 ) -> KinematicResult:
     """Run the MR.CAP loop in pure kinematic simulation.
 
@@ -109,8 +109,8 @@ def simulate(
         params: Planner parameters (defaults: the authors' code).
         disturbance: (step, dx, dy) applied to all robots after the translation of that step.
         drive: Wheel radius, track and rotation threshold.
-        planner: Another centroid planner with the same ``plan(...)`` interface and a
-            ``params`` with ``N`` and ``Ts`` (e.g. ``policies.planning.mpc.MPCPlanner``); then
+        planner: Any centroid planner (`policies.planning.protocol.Planner`, e.g. from
+            `policies.planning.factory.make_planner`); its ``params`` give N and Ts, and
             ``params`` is not used. Default: ``CentroidPlanner(params)``.
     """
     params = params or FactorGraphParams()

@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 
 from mrcap_env import make_scenario
-from policies.catalog import PROVIDERS, make_policy, names
+from policies.baselines import ZeroPolicy
+from policies.catalog import PROVIDERS, make_policy, names, register
 from policies.planning.factory import PLANNERS
 
 ROOT = Path(__file__).parents[2]
@@ -45,3 +46,12 @@ def test_a_planner_policy_is_the_expert_driving_that_planner(spec) -> None:
 def test_an_unknown_policy_lists_the_names() -> None:
     with pytest.raises(ValueError, match="unknown policy 'nope'; known: "):
         make_policy("nope", make_scenario("open"))
+
+
+def test_code_outside_the_package_can_register_a_name(monkeypatch) -> None:
+    from policies import catalog
+
+    monkeypatch.setattr(catalog, "_ADDED", {})
+    register("still")(lambda scenario, action_mode, mode, arg, **_: ZeroPolicy(2 + len(arg)))
+    assert "still" in names() and "fg" in names()
+    assert make_policy("still:abc", make_scenario("open"))(None).shape == (5,)

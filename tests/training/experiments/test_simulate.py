@@ -28,7 +28,7 @@ from training.cli.main import main
 from training.experiments.simulate import KINEMATIC_KEYS, run_kinematic, run_physics
 
 EXAMPLE = Path(__file__).parents[3] / "examples" / "my-slalom.yaml"
-WALL_CLOCK = ("optimization_time_s", "wall_time_s")
+WALL_CLOCK = ("optimization_time_s", "wall_time_s", "solve_time_s")
 PROPERTY = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
