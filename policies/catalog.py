@@ -20,7 +20,7 @@ from collections.abc import Callable
 from typing import Any
 
 from mrcap_env.scenario.config import Scenario
-from policies.planning.factory import PLANNERS
+from policies.planning.factory import PLANNERS, scenario_planner
 from policies.policy import Factory, Policy
 
 PROVIDERS: tuple[str, ...] = ("policies.baselines", "policies.learned.loaders")
@@ -38,8 +38,7 @@ def _expert(method: str) -> Factory:
         reference: str = "corridor",
         **_: Any,
     ) -> Policy:
-        from policies.expert import FactorGraphExpert, planner_params
-        from policies.planning.factory import scenario_planner
+        from policies.expert import FactorGraphExpert, planner_params  # loads GTSAM
 
         params = planner_params(scenario)
         planner = scenario_planner(f"{method}:{arg}" if arg else method, scenario, params)
