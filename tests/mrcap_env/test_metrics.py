@@ -18,7 +18,6 @@ from hypothesis import strategies as st
 
 from mrcap_env.metrics import episode as metrics
 from mrcap_env.metrics import measures, spec
-from mrcap_env.metrics.__main__ import with_reference
 from mrcap_env.metrics.episode import (
     SUMMARY_KEYS,
     EpisodeTrace,
@@ -513,19 +512,6 @@ def test_the_markdown_reference_lists_every_metric_once() -> None:
     assert [line.split("`")[1] for line in lines[2:]] == [m.key for m in spec.METRICS]
 
 
-def test_docs_metrics_md_is_generated_from_the_table() -> None:
+def test_docs_metrics_md_shows_the_table() -> None:
     page = Path(__file__).parents[2] / "docs" / "metrics.md"
-    text = page.read_text(encoding="utf-8")
-    assert with_reference(text) == text, "regenerate: python -m mrcap_env.metrics docs/metrics.md"
-    assert spec.markdown_reference() in text
-
-
-def test_with_reference_replaces_only_the_marked_block() -> None:
-    text = "intro\n<!-- table:metrics -->\nold\n<!-- /table:metrics -->\nend\n"
-    out = with_reference(text)
-    assert out.startswith("intro\n<!-- table:metrics -->\n| key |") and out.endswith(
-        "<!-- /table:metrics -->\nend\n"
-    )
-    assert "old" not in out
-    with pytest.raises(ValueError, match="expected a"):
-        with_reference("no markers\n")
+    assert spec.markdown_reference() in page.read_text(encoding="utf-8")

@@ -18,8 +18,8 @@ from training.experiments.sweep.trials import METRIC_KEYS
 
 COMPARISONS = {"ratio_to_fg", "fg_time_saving_pct"}
 """Bench columns that compare two methods' runs: not a metric of one run."""
-NOT_SCALARS = {"lm_iterations", "centroid_xy"}
-"""Per-step lists a kinematic record carries beside its metrics."""
+NOT_SCALARS = {"lm_iterations", "centroid_xy", "statuses"}
+"""Per-step lists and the planner-status counts a kinematic record carries beside its metrics."""
 
 SHOWN = {
     "evaluate table": [key for key, _, _ in TABLE_KEYS],

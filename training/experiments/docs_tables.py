@@ -23,6 +23,8 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
+from mrcap_env.metrics.spec import markdown_reference
+
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "docs" / "results"
 BLOCK = re.compile(
@@ -218,7 +220,13 @@ def closed_loop(results: Path) -> str:
     return _table(["scenario", "mode", *(label for _, label, _ in CLOSED_LOOP_COLUMNS)], rows)
 
 
+def metric_reference(results: Path) -> str:
+    """Every episode metric, from its declaration (`mrcap_env.metrics.spec.METRICS`)."""
+    return markdown_reference().rstrip("\n")
+
+
 TABLES: dict[str, Renderer] = {
+    "metrics": metric_reference,
     "table1": table1,
     "fig4-obstacles": fig4_obstacles,
     "fig4-robots": fig4_robots,
