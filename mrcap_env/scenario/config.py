@@ -6,13 +6,13 @@ Every length is in m, mass in kg, time in s, angle in rad, force in N.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 
+from mrcap_env.errors import UsageError, did_you_mean
 from mrcap_env.scenario import formations
 
 FormationSpec = str | tuple[tuple[float, float], ...]
@@ -360,9 +360,8 @@ def with_overrides(base: Scenario, **overrides: Any) -> Scenario:
     robot_overrides = {k: overrides.pop(k) for k in list(overrides) if k in robot_names}
     for key in overrides:
         if key not in names:
-            close = difflib.get_close_matches(key, names + robot_names, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise ValueError(f"unknown scenario field {key!r}{hint}")
+            hint = did_you_mean(key, names + robot_names)
+            raise UsageError(f"unknown scenario field {key!r}{hint}")
     if robot_overrides:
         overrides["robot"] = dataclasses.replace(
             overrides.get("robot", base.robot), **robot_overrides

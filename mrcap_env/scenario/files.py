@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import ast
 import dataclasses
-import difflib
 import functools
 import inspect
 import json
@@ -42,6 +41,7 @@ from typing import Any, Literal
 
 import yaml
 
+from mrcap_env.errors import UsageError, did_you_mean
 from mrcap_env.scenario import config
 from mrcap_env.scenario.config import (
     Disturbance,
@@ -71,7 +71,7 @@ _DISTURBANCE_KEYS = ("step", "time", "dx", "dy", "impulse")
 _FAILURE_KEYS = ("time", "robot", "mode")
 
 
-class ScenarioFileError(ValueError):
+class ScenarioFileError(UsageError):
     """A scenario file that cannot be read or is invalid; the one-line message names the field."""
 
 
@@ -374,8 +374,7 @@ def _mapping(value: Any, where: str, known: tuple[str, ...] | list[str]) -> dict
         raise _expected(where, "a mapping of keys", value)
     for key in value:
         if key not in known:
-            close = difflib.get_close_matches(str(key), known, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else f"; known: {', '.join(known)}"
+            hint = did_you_mean(key, known)
             raise ScenarioFileError(f"{where + '.' if where else ''}{key}: unknown key{hint}")
     return dict(value)
 

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import difflib
 from typing import Any
 
 import numpy as np
 
+from mrcap_env.errors import UsageError, did_you_mean
 from mrcap_env.scenario.config import (
     Disturbance,
     RandomLayout,
@@ -90,9 +90,8 @@ def make_scenario(scenario: str | Scenario = "exp1", **overrides: Any) -> Scenar
     """Return a preset (by name) or a given scenario, with any fields overridden."""
     if isinstance(scenario, str):
         if scenario not in PRESETS:
-            close = difflib.get_close_matches(scenario, PRESETS, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise ValueError(f"unknown scenario {scenario!r}{hint}; known: {sorted(PRESETS)}")
+            hint = did_you_mean(scenario, sorted(PRESETS), list_known=True)
+            raise UsageError(f"unknown scenario {scenario!r}{hint}")
         scenario = PRESETS[scenario]
     elif not isinstance(scenario, Scenario):
         raise TypeError(f"scenario must be a preset name or a Scenario, not {type(scenario)}")

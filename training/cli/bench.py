@@ -21,6 +21,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from mrcap_env.errors import UsageError
+from training.cli import options
+from training.common.atomic import atomic_write
 from training.experiments.paper.closed_loop import (
     TABLE3_POLICIES,
     draw_hardware,
@@ -62,7 +65,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
             help=f"comma-separated subset of {','.join(methods)}",
         )
         parser.add_argument("--out", default="results/bench", help="output folder")
-        parser.add_argument("--quiet", action="store_true", help="no progress bar")
+        options.add_quiet(parser)
 
     t1 = commands.add_parser("table1", help="Table I: Exp 1, pure simulation, every MPC variant")
     common(t1, 5, TABLE1_METHODS)
@@ -84,17 +87,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     hw = commands.add_parser("hardware", help="Fig. 5: the hardware trials on the physics world")
     for parser, func in ((t3, table3), (hw, hardware)):
         common(parser, 5, tuple(TABLE3_POLICIES))
-        parser.add_argument(
-            "--mode",
-            choices=("paper", "continuous"),
-            default="paper",
-            help="robot controller [paper]",
-        )
-        parser.add_argument(
-            "--reference",
-            choices=("straight", "corridor"),
-            default="straight",
-            help="reference path [straight: the paper's]",
+        options.add_mode(parser, help="robot controller [paper]")
+        options.add_reference(
+            parser, default="straight", help="reference path [straight: the paper's]"
         )
         parser.add_argument(
             "--goal-tolerance",
@@ -122,8 +117,6 @@ REPORTS = {
 
 def report(args: argparse.Namespace) -> str:
     """Print the tables of every NAME.json under --out as Markdown; redraw NAME.png."""
-    from training.common.atomic import atomic_write
-
     folder = Path(args.out)
     sections = []
     for name, (format_table, draw) in REPORTS.items():
@@ -134,7 +127,7 @@ def report(args: argparse.Namespace) -> str:
         draw(folder, result)
         sections.append(f"```text\n{format_table(result)}\n```\n\n![{name}]({name}.png)")
     if not sections:
-        raise FileNotFoundError(f"no bench results (table1.json, ...) in {folder}")
+        raise UsageError(f"no bench results (table1.json, ...) in {folder}")
     text = "\n\n".join(sections) + "\n"
     print(text, end="")
     if args.markdown:

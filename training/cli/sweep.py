@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from training.common.backend import BACKENDS
+from training.cli import options
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -25,16 +25,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="continue OUT/results.csv, skipping the trials it holds",
     )
-    sw.add_argument(
-        "--backend",
-        choices=BACKENDS,
+    options.add_backend(
+        sw,
         default="ray",
-        help="ray (default) or local (this process, one trial at a time)",
+        workers=None,
+        workers_help="trials at once: local processes, or Ray tasks (local Ray: its CPUs) "
+        "[ray: every core; local: 1]",
     )
-    sw.add_argument("--address", help="Ray cluster address (default: start a local Ray)")
-    sw.add_argument("--workers", type=int, help="trials at once (local Ray: its CPUs) [every core]")
     sw.add_argument("--limit", type=int, help="run at most this many trials now")
-    sw.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    options.add_quiet(sw, help="no progress bar and no summary")
     sw.set_defaults(func=sweep)
 
 
@@ -42,8 +41,6 @@ def sweep(args: argparse.Namespace) -> None:
     """Run the sweep; Ctrl-C stops it, keeping every finished trial for ``--resume``."""
     from training.experiments.sweep.run import RESULTS, run_sweep
 
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {args.workers}")
     try:
         run_sweep(
             args.space,

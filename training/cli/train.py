@@ -24,10 +24,10 @@ from typing import Any
 import policies.baselines  # noqa: F401  (registers random, zero)
 import policies.learned.loaders  # noqa: F401  (registers bc:, dagger:, ppo:, sac:, ppo-shared:)
 from mrcap_env.scenario.presets import PRESETS, make_scenario
+from training.cli import options
 from training.common.provenance import provenance, scenario_config
 from training.learning.hyperparams import (
     ALGOS,
-    add_set_option,
     hyperparams,
     parse_overrides,
     scenario_overrides,
@@ -133,15 +133,16 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Add `train` to the `mrcap` parser."""
     p = sub.add_parser("train", help="train a learned agent (bc, dagger, ppo, sac, ppo-shared)")
     p.add_argument("--algo", choices=ALGOS, required=True)
     p.add_argument("--scenario", default="random", help=f"one of {sorted(PRESETS)} [random]")
-    p.add_argument("--action-mode", choices=("wheels", "twist"), default="wheels")
+    options.add_action_mode(p)
     p.add_argument("--timesteps", type=int, required=True, help="env-step budget")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="run folder, e.g. runs/NAME")
     p.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
-    add_set_option(p)
+    options.add_set_option(p)
     p.add_argument("--demos", help="bc: train on this demonstrations folder (mrcap collect)")
     p.add_argument(
         "--hp",
@@ -150,5 +151,5 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="hyperparameter override, JSON value, dotted keys (repeatable)",
     )
     p.add_argument("--threads", type=int, default=1, help="torch threads [1]")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    options.add_quiet(p, help="no progress bars")
     p.set_defaults(func=train)

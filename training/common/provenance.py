@@ -11,9 +11,8 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from mrcap_env.scenario.config import Scenario
+from training.common.jsonio import plain
 
 PACKAGES = (
     "mrcap-gym",
@@ -58,7 +57,7 @@ def git_commit() -> dict[str, Any]:
 
 def scenario_config(scenario: Scenario) -> dict[str, Any]:
     """The scenario as plain JSON data (nested dataclasses become dicts, tuples lists)."""
-    return _plain(dataclasses.asdict(scenario))
+    return plain(dataclasses.asdict(scenario))
 
 
 def provenance() -> dict[str, Any]:
@@ -70,13 +69,3 @@ def provenance() -> dict[str, Any]:
         "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "platform": platform.platform(),
     }
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    return value

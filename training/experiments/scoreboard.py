@@ -7,7 +7,7 @@ mrcap scoreboard --scenario random --episodes 50 --seed 0 \\
 
 Each policy runs episodes `seed .. seed + episodes - 1` of the scenario (a learned policy in
 the action mode it was trained in, the others in `--action-mode`). The reference policy
-(`--reference`, default `fg`, run in `--mode`, default continuous) is added if missing. Writes
+(`--reference-policy`, default `fg`, run in `--mode`, default continuous) is added if missing. Writes
 `scoreboard.md` (the table), `scoreboard.png` (the chart), `scoreboard.json` (every episode)
 and, with `--gifs K`, animations of each learned policy's first K failures under `failures/`.
 
@@ -26,13 +26,10 @@ and, with `--gifs K`, animations of each learned policy's first K failures under
 
 from __future__ import annotations
 
-import argparse
 import math
 import re
 import time
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -42,14 +39,15 @@ from tqdm import tqdm
 import policies.baselines  # noqa: F401  (registers random, zero)
 import policies.learned.loaders  # noqa: F401  (registers the learned-policy specs)
 from mrcap_env.envs.transport import TransportEnv
-from mrcap_env.scenario.presets import PRESETS, make_scenario
+from mrcap_env.scenario.presets import make_scenario
 from policies.catalog import Policy, make_policy
 from policies.learned.loaders import ALGOS as LEARNED
 from policies.learned.loaders import spec_action_mode
 from training.common.atomic import atomic_write
+from training.common.backend import Backend, run_tasks
+from training.common.jsonio import write_json
 from training.common.plotting import write_animation
 from training.experiments.rollout import run_episode
-from training.learning.hyperparams import add_set_option, scenario_overrides
 
 
 class TimedPolicy:
@@ -99,7 +97,8 @@ def build(
 _CACHE: dict[str, tuple[TransportEnv, TimedPolicy, str]] = {}
 
 
-def _init() -> None:
+def _init(_: None = None) -> None:
+    """A worker process: one torch thread (a worker per core)."""
     import torch
 
     torch.set_num_threads(1)
@@ -270,17 +269,18 @@ def _slug(spec: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", spec).strip("_")
 
 
-def failure_gifs(spec: str, args: argparse.Namespace, seeds: Sequence[int], out: Path) -> list[str]:
+def failure_gifs(
+    spec: str,
+    scenario: str,
+    action_mode: str,
+    mode: str,
+    overrides: tuple,
+    seeds: Sequence[int],
+    out: Path,
+) -> list[str]:
     """Animations of `spec` on `seeds` (re-run with rendering; episodes are deterministic)."""
     written = []
-    env, policy, _ = build(
-        spec,
-        args.scenario,
-        args.action_mode,
-        args.mode,
-        overrides=tuple(scenario_overrides(args).items()),
-        render=True,
-    )
+    env, policy, _ = build(spec, scenario, action_mode, mode, overrides=overrides, render=True)
     for seed in seeds:
         steps = run_episode(env, policy, seed).metrics["steps"]
         ep = run_episode(env, policy, seed, record=True, frame_every=max(10, steps // 120))
@@ -292,125 +292,87 @@ def failure_gifs(spec: str, args: argparse.Namespace, seeds: Sequence[int], out:
 
 
 def _task(_: None, job: tuple) -> dict[str, Any]:
-    """One scoreboard episode as a Ray task (Ray has no pool initializer)."""
-    _init()
+    """One scoreboard episode as a task of `run_tasks`."""
     return episode(*job)
 
 
-def run_scoreboard(args: argparse.Namespace) -> dict[str, Any]:
-    from training.cli.main import write_json
+def run_scoreboard(
+    *,
+    policies: Sequence[str],
+    scenario: str = "random",
+    episodes: int = 50,
+    seed: int = 0,
+    reference: str = "fg",
+    mode: str = "continuous",
+    action_mode: str = "wheels",
+    overrides: dict[str, Any] | None = None,
+    bootstrap: int = 2000,
+    gifs: int = 0,
+    backend: Backend = "local",
+    workers: int = 1,
+    address: str | None = None,
+    out: str | Path = "results/scoreboard",
+    quiet: bool = False,
+) -> dict[str, Any]:
+    """Score `policies` against `reference` on seeds `seed .. seed + episodes - 1`.
 
-    specs = [s.strip() for s in args.policies.split(",") if s.strip()]
-    if args.reference not in specs:
-        specs.insert(0, args.reference)
-    seeds = list(range(args.seed, args.seed + args.episodes))
-    overrides = tuple(scenario_overrides(args).items())
-    jobs = [
-        (spec, args.scenario, args.action_mode, args.mode, overrides, s)
-        for spec in specs
-        for s in seeds
-    ]
+    Writes `scoreboard.md`, `scoreboard.png` and `scoreboard.json` under `out` (and failure
+    animations of the learned policies, `gifs` each); the results do not depend on `backend`
+    or `workers` (`training.common.backend.run_tasks`).
+    """
+    specs = [s for s in policies if s]
+    if reference not in specs:
+        specs.insert(0, reference)
+    seeds = list(range(seed, seed + episodes))
+    fixed = tuple((overrides or {}).items())
+    jobs = [(spec, scenario, action_mode, mode, fixed, s) for spec in specs for s in seeds]
     for spec in specs:  # fail fast on a bad spec, before any episode runs
-        build(spec, args.scenario, args.action_mode, args.mode, overrides=overrides)
+        build(spec, scenario, action_mode, mode, overrides=fixed)
     started = time.perf_counter()
-    bar = tqdm(total=len(jobs), unit="ep", desc="scoreboard", disable=args.quiet)
-    if args.backend == "ray":
-        from training.common.backend import run_tasks
-
-        results = [None] * len(jobs)
+    results: list[dict[str, Any]] = [{}] * len(jobs)
+    with tqdm(total=len(jobs), unit="ep", desc="scoreboard", disable=quiet) as bar:
         for index, record in run_tasks(
-            _task, None, jobs, backend="ray", address=args.address, workers=args.workers
+            _task,
+            None,
+            jobs,
+            backend=backend,
+            address=address if backend == "ray" else None,
+            workers=workers,
+            initializer=_init,
         ):
             results[index] = record
             bar.update()
-    elif args.workers > 1:
-        with ProcessPoolExecutor(
-            args.workers, mp_context=get_context("spawn"), initializer=_init
-        ) as pool:
-            results = []
-            for record in pool.map(episode, *zip(*jobs, strict=True), chunksize=1):
-                results.append(record)
-                bar.update()
-    else:
-        results = []
-        for job in jobs:
-            results.append(episode(*job))
-            bar.update()
-    bar.close()
     records = {spec: results[i * len(seeds) : (i + 1) * len(seeds)] for i, spec in enumerate(specs)}
-    rows = score(records, args.reference, resamples=args.bootstrap, seed=args.seed)
+    rows = score(records, reference, resamples=bootstrap, seed=seed)
     title = (
-        f"{args.scenario}, seeds {seeds[0]}-{seeds[-1]} ({len(seeds)} episodes), "
-        f"reference {args.reference} ({args.mode})"
+        f"{scenario}, seeds {seeds[0]}-{seeds[-1]} ({len(seeds)} episodes), "
+        f"reference {reference} ({mode})"
     )
-    out = Path(args.out)
-    table = markdown(rows, args.reference, title)
+    out = Path(out)
+    table = markdown(rows, reference, title)
     with atomic_write(out / "scoreboard.md", "w") as f:
         f.write(table)
-    chart(out / "scoreboard.png", rows, f"{args.scenario} ({len(seeds)} seeds)")
-    gifs = {}
-    if args.gifs:
+    chart(out / "scoreboard.png", rows, f"{scenario} ({len(seeds)} seeds)")
+    animations = {}
+    if gifs:
         for row in rows:
             learned = row["policy"].partition(":")[0] in LEARNED
             if learned and row["failed_seeds"]:
-                gifs[row["policy"]] = failure_gifs(
-                    row["policy"], args, row["failed_seeds"][: args.gifs], out
-                )
+                animations[row["policy"]] = failure_gifs(
+                    row["policy"], scenario, action_mode, mode, fixed,
+                    row["failed_seeds"][:gifs], out,
+                )  # fmt: skip
     result = {
-        "scenario": args.scenario,
+        "scenario": scenario,
         "seeds": seeds,
-        "reference": args.reference,
-        "mode": args.mode,
+        "reference": reference,
+        "mode": mode,
         "rows": rows,
         "episodes": records,
-        "gifs": gifs,
+        "gifs": animations,
         "wall_time_s": time.perf_counter() - started,
     }
     write_json(out / "scoreboard.json", result)
     print(table)
     print(f"wrote {out / 'scoreboard.md'}, {out / 'scoreboard.png'}, {out / 'scoreboard.json'}")
     return result
-
-
-def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("scoreboard", help="score policies against the expert on the same seeds")
-    p.add_argument("--policies", required=True, help="comma-separated specs, e.g. fg,bc:runs/X")
-    p.add_argument("--scenario", default="random", help=f"one of {sorted(PRESETS)} [random]")
-    p.add_argument("--episodes", type=int, default=50, help="episodes per policy [50]")
-    p.add_argument("--seed", type=int, default=0, help="first seed [0]")
-    p.add_argument("--reference", default="fg", help="the policy others are compared with [fg]")
-    p.add_argument(
-        "--mode",
-        choices=("paper", "continuous"),
-        default="continuous",
-        help="expert robot controller [continuous]",
-    )
-    p.add_argument(
-        "--action-mode",
-        choices=("wheels", "twist"),
-        default="wheels",
-        help="action mode of the non-learned policies [wheels]",
-    )
-    add_set_option(p)
-    p.add_argument("--bootstrap", type=int, default=2000, help="bootstrap resamples [2000]")
-    p.add_argument("--gifs", type=int, default=0, help="failure animations per policy [0]")
-    p.add_argument(
-        "--workers",
-        type=int,
-        default=1,
-        help="worker processes, or Ray tasks at once with --backend ray [1]",
-    )
-    p.add_argument(
-        "--backend",
-        choices=("local", "ray"),
-        default="local",
-        help="run episodes in local processes or as Ray tasks [local]",
-    )
-    p.add_argument(
-        "--address",
-        default=None,
-        help="with --backend ray: an existing Ray cluster (default: a local Ray)",
-    )
-    p.add_argument("--out", default="results/scoreboard", help="output folder")
-    p.add_argument("--quiet", action="store_true")
-    p.set_defaults(func=run_scoreboard)

@@ -15,9 +15,7 @@ whole k-loop (the paper's measure, as in `mrcap bench`).
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import sys
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -36,9 +34,7 @@ from policies.kinematic import pure_simulation
 from policies.kinematic.pure_simulation import KinematicResult
 from policies.kinematic.staged_motion import DriveParams
 from policies.planning.params import FactorGraphParams, factor_graph_overrides
-from training.cli.main import TABLE_KEYS, write_json
-from training.cli.scenario import check_planner, read_scenario
-from training.common.plotting import plot_trajectory
+from training.common.scenarios import check_planner
 from training.experiments.rollout import Episode, run_episode
 
 WORLDS = ("kinematic", "physics")
@@ -140,82 +136,6 @@ def run_physics(
         env.close()
 
 
-def simulate_command(args: argparse.Namespace) -> dict[str, Any]:
-    """`mrcap simulate`: run, print the metrics, write the JSON record and the plot."""
-    scenario = read_scenario(args.file)
-    head = {"file": args.file, "scenario": scenario.name, "world": args.world,
-            "policy": args.policy, "seed": args.seed}  # fmt: skip
-    if args.world == "kinematic":
-        if args.mode is not None or args.reference is not None:
-            raise ValueError("--mode and --reference apply to the physics world only")
-        run = run_kinematic(scenario, args.policy, seed=args.seed)
-        shift = None if run.disturbance is None else dataclasses.asdict(run.disturbance)
-        record = {**head, "planner": dataclasses.asdict(run.params), "disturbance": shift,
-                  "notes": run.notes, **run.record}  # fmt: skip
-        for note in run.notes:
-            print(f"mrcap: note: {note}", file=sys.stderr)
-    else:
-        mode, reference = args.mode or "paper", args.reference or "corridor"
-        episode, agent = run_physics(scenario, args.policy, seed=args.seed, mode=mode,
-                                     reference=reference)  # fmt: skip
-        record = {**head, "mode": mode, "reference": reference,
-                  "planner": dataclasses.asdict(agent.params), **episode.metrics}  # fmt: skip
-    print(f"{args.policy} on {scenario.name} ({args.world} world), seed {args.seed}:")
-    print(format_record(record))
-    if args.json:
-        write_json(args.json, record)
-    if args.png:
-        _plot(args.png, scenario, record, run if args.world == "kinematic" else episode)
-    for path in (args.json, args.png):
-        if path:
-            print(f"wrote {path}")
-    return record
-
-
-def format_record(record: dict[str, Any]) -> str:
-    """A two-column text table of one episode's metrics."""
-    rows = [(k, label, fmt) for k, label, fmt in TABLE_KEYS if k in record]
-    if "collision" in record:
-        rows += [("min_obstacle_distance_m", "min obstacle distance [m]", "{:.3f}"),
-                 ("collision", "collision (0.5 m check)", "{}"),
-                 ("formation_rotations", "formation rotations", "{:d}")]  # fmt: skip
-    lines = []
-    for key, label, fmt in rows:
-        value = record[key]
-        finite = isinstance(value, bool | int) or (value is not None and np.isfinite(value))
-        lines.append(f"  {label:<26} {fmt.format(value) if finite else 'n/a':>12}")
-    return "\n".join(lines)
-
-
-def add_parser(sub: argparse._SubParsersAction) -> None:
-    """Add `simulate` to the `mrcap` parser."""
-    p = sub.add_parser("simulate", help="run one episode of a scenario file")
-    p.add_argument("file", metavar="FILE", help="scenario file (.yaml, .yml, .json) or preset")
-    p.add_argument(
-        "--world",
-        choices=WORLDS,
-        default="kinematic",
-        help="the paper's pure kinematic simulation or the physics world [kinematic]",
-    )
-    p.add_argument(
-        "--policy", default="fg", help="planner: fg, mpc-c or mpc-p (MPC: also :g or :gf) [fg]"
-    )
-    p.add_argument("--seed", type=int, default=0, help="seed of a random layout [0]")
-    p.add_argument(
-        "--mode",
-        choices=("paper", "continuous"),
-        help="physics world: the expert's robot controller [paper]",
-    )
-    p.add_argument(
-        "--reference",
-        choices=("corridor", "straight"),
-        help="physics world: the expert's reference path [corridor]",
-    )
-    p.add_argument("--json", help="write the episode's record here")
-    p.add_argument("--png", help="write a trajectory plot here")
-    p.set_defaults(func=simulate_command)
-
-
 # --------------------------------------------------------------------------- helpers
 
 
@@ -292,21 +212,3 @@ def _kinematic_record(
         lm_iterations=result.lm_iterations.tolist(), centroid_xy=xy.tolist(),
     )  # fmt: skip
     return record
-
-
-def _plot(path: str, scenario: Scenario, record: dict[str, Any], run: Any) -> None:
-    shown = {label: record[key] for key, label, _ in TABLE_KEYS if key in record}
-    title = f"{record['policy']} on {scenario.name} ({record['world']} world)"
-    if isinstance(run, KinematicRun):
-        plans = [plan[k:] for k, plan in enumerate(run.result.plans_xy)][::4]
-        plot_trajectory(path, obstacles=run.obstacles, start=run.start, goal=run.goal,
-                        centroid_xy=run.result.centroid_poses[:, :2],
-                        robot_xy=run.result.robot_poses[..., :2], planned_paths=plans,
-                        safety_radius=run.params.system_radius, title=title,
-                        metrics=shown)  # fmt: skip
-        return
-    trace = run.trace
-    plot_trajectory(path, obstacles=trace.obstacles, start=trace.start_xy, goal=trace.goal_xy,
-                    centroid_xy=trace.centroid_xy, robot_xy=trace.robot_xy,
-                    safety_radius=scenario.planner_system_radius, title=title,
-                    metrics=shown)  # fmt: skip

@@ -29,16 +29,11 @@ T steps in E episodes, D = observation size, A = action size; episode `e` is the
 
 from __future__ import annotations
 
-import argparse
 import io
 import json
 import time
-from collections import deque
-from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from itertools import islice
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -46,12 +41,12 @@ import numpy as np
 from tqdm import tqdm
 
 from mrcap_env.envs.transport import TransportEnv
-from mrcap_env.scenario.presets import PRESETS, make_scenario
+from mrcap_env.scenario.presets import make_scenario
 from policies.catalog import Policy, make_policy
 from policies.learned.loaders import ALGOS as LEARNED
 from training.common.atomic import atomic_write
+from training.common.backend import run_tasks
 from training.common.provenance import provenance, scenario_config
-from training.learning.hyperparams import add_set_option, scenario_overrides
 
 SCHEMA_VERSION = 1
 STATUS_NAMES = ("none", "ok", "early_exit", "not_converged", "failed")
@@ -266,44 +261,23 @@ class CollectSpec:
         return env, policy
 
 
-_WORKER: tuple[TransportEnv, Policy] | None = None
+_BUILT: tuple[CollectSpec, tuple[TransportEnv, Policy]] | None = None
+"""The env and policy of the last spec this process rolled out (built once per collection)."""
 
 
-def _init_worker(spec: CollectSpec) -> None:
-    global _WORKER
-    if spec.policy.partition(":")[0] in LEARNED:  # one torch thread per worker process
-        import torch
+def _one_torch_thread(_: CollectSpec) -> None:
+    """Each worker process computes on one thread (a worker per core)."""
+    import torch
 
-        torch.set_num_threads(1)
-    _WORKER = spec.build()
+    torch.set_num_threads(1)
 
 
-def _worker_episode(seed: int, noise: Noise) -> Demonstrations:
-    assert _WORKER is not None
-    return record_episode(*_WORKER, seed, noise=noise)
-
-
-def in_order(
-    pool: ProcessPoolExecutor,
-    workers: int,
-    fn: Callable[..., Any],
-    arguments: Iterable[tuple],
-    take: Callable[[Any], bool],
-) -> None:
-    """Run `fn(*args)` in `pool`, `workers` at a time, handing results to `take` in order
-    until it returns True (later results are dropped, so the outcome is independent of
-    timing)."""
-    pending: deque[Future] = deque()
-    queue = iter(arguments)
-    for args in islice(queue, workers):
-        pending.append(pool.submit(fn, *args))
-    while pending:
-        if take(pending.popleft().result()):
-            for future in pending:
-                future.cancel()
-            return
-        for args in islice(queue, 1):
-            pending.append(pool.submit(fn, *args))
+def _episode(spec: CollectSpec, seed: int) -> Demonstrations:
+    """One episode of `spec`, with the env and policy this process built for it."""
+    global _BUILT
+    if _BUILT is None or _BUILT[0] != spec:
+        _BUILT = (spec, spec.build())
+    return record_episode(*_BUILT[1], seed, noise=spec.noise)
 
 
 def collect(
@@ -337,17 +311,19 @@ def collect(
         bar.update(part.n_steps if budget_steps else 1)
         return budget_steps is not None and steps >= budget_steps
 
-    if workers <= 1:
-        env, policy = spec.build()
-        for seed in seeds:
-            if take(record_episode(env, policy, seed, noise=spec.noise)):
-                break
-    else:
-        with ProcessPoolExecutor(
-            workers, mp_context=get_context("spawn"), initializer=_init_worker, initargs=(spec,)
-        ) as pool:
-            in_order(pool, workers, _worker_episode, ((s, spec.noise) for s in seeds), take)
-    bar.close()
+    global _BUILT
+    learned = spec.policy.partition(":")[0] in LEARNED
+    tasks = run_tasks(_episode, spec, seeds, backend="local", workers=max(workers, 1),
+                      initializer=_one_torch_thread if learned else None,
+                      ordered=True)  # fmt: skip
+    try:
+        for _, part in tasks:
+            if take(part):
+                break  # later episodes are dropped: the data does not depend on timing
+    finally:
+        tasks.close()
+        _BUILT = None
+        bar.close()
     if not parts:
         raise ValueError("collect: no seeds given")
     seeds = [int(p.episode_seeds[0]) for p in parts]
@@ -375,71 +351,3 @@ def collect(
     demos.metadata["steps"] = demos.n_steps
     demos.metadata["success_rate"] = float(np.mean(demos.episode_success))
     return demos
-
-
-def run_collect(args: argparse.Namespace) -> Demonstrations:
-    noise = Noise(
-        std=(args.noise_std[0], args.noise_std[-1]), correlation=tuple(args.noise_correlation)
-    )
-    spec = CollectSpec(
-        scenario=args.scenario,
-        policy=args.policy,
-        action_mode=args.action_mode,
-        mode=args.mode,
-        noise=noise,
-        overrides=tuple(scenario_overrides(args).items()),
-    )
-    demos = collect(
-        spec,
-        range(args.seed, args.seed + args.episodes),
-        workers=args.workers,
-        progress=not args.quiet,
-    )
-    path = demos.save(args.out)
-    meta = demos.metadata
-    print(
-        f"{demos.n_episodes} episodes, {demos.n_steps} steps, success "
-        f"{meta['success_rate']:.0%}, {meta['wall_time_s']:.1f} s: wrote {path}"
-    )
-    return demos
-
-
-def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("collect", help="roll out a policy and save demonstrations (NPZ)")
-    p.add_argument("--policy", default="fg", help="policy spec [fg]")
-    p.add_argument("--scenario", default="random", help=f"one of {sorted(PRESETS)} [random]")
-    p.add_argument("--episodes", type=int, default=10, help="number of episodes [10]")
-    p.add_argument(
-        "--seed",
-        type=int,
-        default=1000,
-        help="seed of the first episode; episode i uses seed + i [1000]",
-    )
-    p.add_argument("--action-mode", choices=("wheels", "twist"), default="wheels")
-    p.add_argument(
-        "--mode",
-        choices=("paper", "continuous"),
-        default="continuous",
-        help="expert robot controller [continuous]",
-    )
-    p.add_argument(
-        "--noise-std",
-        type=float,
-        nargs="+",
-        default=[0.0],
-        metavar="STD",
-        help="exploration noise std, or a LOW HIGH range drawn per episode [0]",
-    )
-    p.add_argument(
-        "--noise-correlation",
-        type=float,
-        nargs="+",
-        default=[0.0],
-        metavar="RHO",
-        help="AR(1) correlation of the noise, one drawn per episode [0]",
-    )
-    add_set_option(p)
-    p.add_argument("--workers", type=int, default=1, help="worker processes [1]")
-    p.add_argument("--out", required=True, help="output folder (demos.npz, metadata.json)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=run_collect)

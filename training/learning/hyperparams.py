@@ -43,9 +43,10 @@ from __future__ import annotations
 
 import argparse
 import copy
-import difflib
 import json
 from typing import Any
+
+from mrcap_env.errors import UsageError, did_you_mean
 
 ALGOS = ("bc", "dagger", "ppo", "sac", "ppo-shared")
 FREE_FORM = ("algo_kwargs", "policy_kwargs", "env_kwargs")
@@ -190,16 +191,6 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
     return out
 
 
-def add_set_option(parser: argparse.ArgumentParser) -> None:
-    """The `--set FIELD=VALUE` scenario overrides of `collect`, `train` and `scoreboard`."""
-    parser.add_argument(
-        "--set",
-        action="append",
-        metavar="FIELD=VALUE",
-        help="scenario override, JSON value (e.g. n_robots=2, goal=[1,0,0])",
-    )
-
-
 def scenario_overrides(args: argparse.Namespace) -> dict[str, Any]:
     """The `--set` overrides of parsed arguments, as scenario fields."""
     return parse_overrides(args.set or [])
@@ -208,9 +199,8 @@ def scenario_overrides(args: argparse.Namespace) -> dict[str, Any]:
 def _merge(base: dict[str, Any], changes: dict[str, Any], where: str) -> None:
     for key, value in changes.items():
         if key not in base and where.split(".")[-1] not in FREE_FORM:
-            close = difflib.get_close_matches(key, list(base), n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise ValueError(f"unknown hyperparameter {where}.{key}{hint}")
+            hint = did_you_mean(key, list(base))
+            raise UsageError(f"unknown hyperparameter {where}.{key}{hint}")
         if isinstance(value, dict) and isinstance(base.get(key), dict):
             _merge(base[key], value, f"{where}.{key}")
         else:

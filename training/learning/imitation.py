@@ -21,9 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
-from multiprocessing import get_context
 from typing import Any
 
 import gymnasium as gym
@@ -39,12 +37,12 @@ from policies.expert import FactorGraphExpert
 from policies.learned.loaders import TorchActor
 from policies.learned.networks import imitation_policy, mean_action
 from policies.learned.view import LearnerView
+from training.common.backend import run_tasks
 from training.learning.demos import (
     SCHEMA_VERSION,
     STATUS_NAMES,
     Demonstrations,
     Noise,
-    in_order,
     record_episode,
 )
 
@@ -378,6 +376,10 @@ def _dagger_episode(policy_file: str | None, seed: int, max_steps: int | None) -
     return labelled_rollout(env, actor, _DAGGER["labeler"], seed, max_steps, noise, spec.takeover)
 
 
+def _dagger_task(_: RolloutSpec, arguments: tuple) -> Demonstrations:
+    return _dagger_episode(*arguments)
+
+
 def gather(
     spec: RolloutSpec,
     policy_file: str | None,
@@ -411,21 +413,18 @@ def gather(
         bar.update(part.n_steps)
         return gathered >= steps
 
-    arguments = ((policy_file, s, max_steps) for s in seeds)
     if workers <= 1:
-        _init_dagger_worker(spec)
-        for args in arguments:
-            if take(_dagger_episode(*args)):
-                break
-    else:
-        with ProcessPoolExecutor(
-            workers,
-            mp_context=get_context("spawn"),
-            initializer=_init_dagger_worker,
-            initargs=(spec,),
-        ) as pool:
-            in_order(pool, workers, _dagger_episode, arguments, take)
-    bar.close()
+        _init_dagger_worker(spec)  # this process is the worker
+    arguments = [(policy_file, s, max_steps) for s in seeds]
+    tasks = run_tasks(_dagger_task, spec, arguments, backend="local", workers=max(workers, 1),
+                      initializer=_init_dagger_worker, ordered=True)  # fmt: skip
+    try:
+        for _, part in tasks:
+            if take(part):
+                break  # later episodes are dropped: the result does not depend on timing
+    finally:
+        tasks.close()
+        bar.close()
     if gathered < steps:
         raise ValueError(f"gather: ran out of seeds after {gathered} of {steps} steps")
     metadata = {

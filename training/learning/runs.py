@@ -26,19 +26,13 @@ from typing import Any
 from mrcap_env.scenario.config import Scenario
 from mrcap_env.scenario.presets import make_scenario
 from training.common.atomic import atomic_write
+from training.common.jsonio import write_json
 
 CONFIG = "config.json"
 RESULT = "result.json"
 EVALUATIONS = "evaluations.json"
 LATEST = "latest.json"
 KEEP = 2
-
-
-def write_json(path: str | Path, data: Any) -> None:
-    """Strict JSON (NaN and inf become null), written atomically."""
-    from training.cli.main import write_json as strict
-
-    strict(path, data)
 
 
 def run_scenario(config: dict[str, Any], *, training: bool = False) -> Scenario:

@@ -115,11 +115,11 @@ def test_pareto_front_keeps_the_non_dominated() -> None:
     "change, message",
     [
         ({"scenarios": None}, "scenarios: required"),
-        ({"methd": "fg"}, "methd: unknown key (did you mean 'method'?)"),
+        ({"methd": "fg"}, "methd: unknown key; did you mean 'method'?"),
         ({"method": "mpc-x"}, "method: must be fg, mpc-c or mpc-p"),
         ({"parameters": {"planner": {"sigma_stat": [1.0]}}},
-         "parameters.planner.sigma_stat: FactorGraphParams has no field 'sigma_stat' "
-         "(did you mean 'sigma_state'?)"),
+         "parameters.planner.sigma_stat: FactorGraphParams has no field 'sigma_stat'; "
+         "did you mean 'sigma_state'?"),
         ({"parameters": {"planr": {"N": 5}}}, "parameters.planr: unknown key"),
         ({"parameters": {"planner": {"N": {"uniform": [5, 9]}}}},
          "uniform is for random sampling"),
@@ -130,7 +130,7 @@ def test_pareto_front_keeps_the_non_dominated() -> None:
         ({"method": "mpc-c", "parameters": {"mpc": {"N": [5]}}}, "set planner.N"),
         ({"accept": {"distance_to_goal_m": "about 0.06"}}, "must be a comparison"),
         ({"accept": {"distance_to_gaol_m": "< 0.06"}},
-         "unknown metric 'distance_to_gaol_m' (did you mean 'distance_to_goal_m'?)"),
+         "unknown metric 'distance_to_gaol_m'; did you mean 'distance_to_goal_m'?"),
         ({"objective": {"metric": "avg_deviation_m", "mode": "best"}}, "objective.mode"),
         ({"seeds": 0}, "seeds: a count must be >= 1"),
         ({"sampler": {"kind": "random"}}, "random sampling needs a count"),

@@ -30,6 +30,7 @@ from policies.planning.mpc import MPCPlanner
 from policies.planning.mpc_params import MPCParams
 from policies.planning.params import FactorGraphParams
 from training.common.atomic import atomic_write
+from training.common.jsonio import write_json
 
 Run = dict[str, Any]
 """One measured run: metric name -> value (JSON-ready)."""
@@ -171,8 +172,6 @@ def setting(args: argparse.Namespace, **extra: Any) -> dict[str, Any]:
 def write_outputs(
     out: str, name: str, result: dict[str, Any], csv_rows: list[dict[str, Any]]
 ) -> None:
-    from training.cli.main import write_json  # training.cli.main imports this module
-
     folder = Path(out)
     write_json(folder / f"{name}.json", result)
     buffer = io.StringIO()

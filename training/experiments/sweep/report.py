@@ -25,6 +25,7 @@ from matplotlib.figure import Figure
 from mrcap_env.scenario.config import Scenario, with_overrides
 from mrcap_env.scenario.files import dump_scenario
 from training.common.atomic import atomic_write
+from training.common.jsonio import plain
 from training.experiments.sweep.space import SweepSpace, Trial
 from training.experiments.sweep.space_file import MPC_MATCHED
 from training.experiments.sweep.trials import base_scenario, prepare
@@ -316,10 +317,10 @@ def best_scenario(
     """
     trial = Trial("", best.config_id, best.values, dict(overrides), entry, 0)
     setup = prepare(space, trial, base_scenario(space, entry))
-    planner = _plain(dataclasses.asdict(setup.fg))
+    planner = plain(dataclasses.asdict(setup.fg))
     if setup.mpc is not None:
         mpc = dataclasses.asdict(setup.mpc)
-        planner["mpc"] = _plain({k: v for k, v in mpc.items() if k not in MPC_MATCHED})
+        planner["mpc"] = plain({k: v for k, v in mpc.items() if k not in MPC_MATCHED})
     return with_overrides(setup.scenario, planner=planner)
 
 
@@ -346,17 +347,6 @@ def write_best(
     with atomic_write(path, "w") as f:
         f.write("\n".join(header) + "\n" + dump_scenario(scenario))
     return Path(path)
-
-
-def _plain(value: Any) -> Any:
-    """Tuples to lists, NumPy scalars to Python, recursively (for YAML)."""
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
 
 
 __all__ = [

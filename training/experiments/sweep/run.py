@@ -39,6 +39,7 @@ from tqdm import tqdm
 
 from training.common.atomic import atomic_write
 from training.common.backend import Backend, ray_session, run_tasks
+from training.common.jsonio import write_json
 from training.experiments.sweep.report import (
     ConfigSummary,
     aggregate,
@@ -161,7 +162,10 @@ def run_sweep(
         ran=len(todo),
         complete=len(rows) == len(trials),
     )
-    count = 1 if backend == "local" else workers or (None if address else os.cpu_count())
+    if backend == "local":
+        count = workers or 1
+    else:
+        count = workers or (None if address else os.cpu_count())
     where = f"{count or 'all'} worker(s) ({'Ray' if backend == 'ray' else 'local'}"
     where += f" at {address})" if address else ")"
     _write_outputs(result, len(trials), wall, where, count != 1, quiet)
@@ -345,8 +349,6 @@ def _write_outputs(
             "means": result.best.means,
         },
     }
-    from training.cli.main import write_json
-
     write_json(out / "summary.json", summary)
     if configs:
         plot_tradeoff(out / "tradeoff.png", space, configs)

@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from mrcap_env.errors import UsageError
+
 OPS: dict[str, Callable[[Any, Any], bool]] = {
     "<=": operator.le,
     ">=": operator.ge,
@@ -31,7 +33,7 @@ OPS: dict[str, Callable[[Any, Any], bool]] = {
 }
 
 
-class SpaceError(ValueError):
+class SpaceError(UsageError):
     """A space file that cannot be used; the message names the file and the key."""
 
 

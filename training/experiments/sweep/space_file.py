@@ -33,7 +33,6 @@ scalar by a vector (for σ triples), ``fields`` sets several fields to one value
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import json
 import math
 import re
@@ -44,6 +43,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from mrcap_env.errors import did_you_mean
 from mrcap_env.scenario.config import RewardWeights, Scenario
 from policies.planning.mpc_params import MPCParams
 from policies.planning.params import FactorGraphParams
@@ -172,10 +172,9 @@ class _Where:
     def known(self, key: str, data: Mapping[str, Any], allowed: Sequence[str]) -> None:
         for name in data:
             if name not in allowed:
-                close = difflib.get_close_matches(str(name), allowed, n=1)
-                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                hint = did_you_mean(name, allowed, list_known=True)
                 where = f"{key}.{name}" if key else str(name)
-                raise self.error(where, f"unknown key{hint}; known: {', '.join(allowed)}")
+                raise self.error(where, f"unknown key{hint}")
 
     def choice(self, key: str, value: Any, allowed: Sequence[str]) -> str:
         if value not in allowed:
@@ -274,8 +273,7 @@ def _check_field(where: _Where, key: str, group: str, field: str, allowed: Seque
     if group == "mpc" and field in ("form", "algorithm"):
         raise where.error(key, "the MPC form and algorithm come from `method`")
     if field not in allowed:
-        close = difflib.get_close_matches(field, allowed, n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        hint = did_you_mean(field, allowed)
         raise where.error(key, f"{GROUPS[group].__name__} has no field {field!r}{hint}")
 
 
@@ -414,9 +412,8 @@ def _plot(where: _Where, data: Any, keys: tuple[str, ...] | None) -> tuple[str, 
 
 def _check_metric(where: _Where, key: str, metric: Any, keys: tuple[str, ...] | None) -> None:
     if keys is not None and metric not in keys:
-        close = difflib.get_close_matches(str(metric), keys, n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise where.error(key, f"unknown metric {metric!r}{hint}; known: {', '.join(keys)}")
+        hint = did_you_mean(metric, keys, list_known=True)
+        raise where.error(key, f"unknown metric {metric!r}{hint}")
 
 
 def _number(text: str) -> float | None:

@@ -49,7 +49,7 @@ from policies.planning.factor_graph import CentroidPlanner
 from policies.planning.mpc import MPCPlanner
 from policies.planning.mpc_params import MPCParams
 from policies.planning.params import FactorGraphParams
-from training.cli.scenario import read_scenario
+from training.common.scenarios import read_scenario
 from training.experiments.rollout import run_episode
 from training.experiments.simulate import kinematic_params
 from training.experiments.sweep.space import SpaceError, SweepSpace, Trial

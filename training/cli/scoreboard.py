@@ -1,0 +1,69 @@
+"""`mrcap scoreboard`: every policy on the same seeds, scored against a reference policy.
+
+The table's columns are defined in `training.experiments.scoreboard`.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from mrcap_env.scenario.presets import PRESETS
+from training.cli import options
+from training.experiments.scoreboard import run_scoreboard
+from training.learning.hyperparams import scenario_overrides
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Add `scoreboard` to the `mrcap` parser."""
+    p = sub.add_parser("scoreboard", help="score policies against the expert on the same seeds")
+    p.add_argument("--policies", required=True, help="comma-separated specs, e.g. fg,bc:runs/X")
+    p.add_argument("--scenario", default="random", help=f"one of {sorted(PRESETS)} [random]")
+    options.add_episodes(p, episodes=50, seed=0)
+    p.add_argument(
+        "--reference-policy",
+        default="fg",
+        metavar="SPEC",
+        help="the policy the others are compared with [fg]",
+    )
+    p.add_argument(
+        "--reference",
+        dest="reference_policy",
+        action=options.DeprecatedAlias,
+        alias_of="--reference-policy",
+    )
+    options.add_mode(p, default="continuous", help="expert robot controller [continuous]")
+    options.add_action_mode(p, help="action mode of the non-learned policies [wheels]")
+    options.add_set_option(p)
+    p.add_argument("--bootstrap", type=int, default=2000, help="bootstrap resamples [2000]")
+    p.add_argument("--gifs", type=int, default=0, help="failure animations per policy [0]")
+    options.add_backend(
+        p,
+        default="local",
+        workers=1,
+        workers_help="worker processes, or Ray tasks at once with --backend ray [1]",
+    )
+    p.add_argument("--out", default="results/scoreboard", help="output folder")
+    options.add_quiet(p)
+    p.set_defaults(func=scoreboard)
+
+
+def scoreboard(args: argparse.Namespace) -> dict[str, Any]:
+    """Run the scoreboard of the parsed arguments."""
+    return run_scoreboard(
+        policies=[s.strip() for s in args.policies.split(",") if s.strip()],
+        scenario=args.scenario,
+        episodes=args.episodes,
+        seed=args.seed,
+        reference=args.reference_policy,
+        mode=args.mode,
+        action_mode=args.action_mode,
+        overrides=scenario_overrides(args),
+        bootstrap=args.bootstrap,
+        gifs=args.gifs,
+        backend=args.backend,
+        workers=args.workers,
+        address=args.address,
+        out=args.out,
+        quiet=args.quiet,
+    )

@@ -1,0 +1,104 @@
+"""Scenario files and presets, read and checked, planner parameters included.
+
+The planner parameters of a file are checked here, by building the planner's parameters
+(`policies.expert.planner_params`), since the env layer that reads the file knows no planner.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import numbers
+from pathlib import Path
+from typing import Any
+
+from mrcap_env.errors import UsageError, did_you_mean
+from mrcap_env.scenario.config import Scenario
+from mrcap_env.scenario.files import SUFFIXES, ScenarioFileError, StepDisturbance, load_scenario
+from mrcap_env.scenario.presets import PRESETS, make_scenario
+from policies.expert import planner_params
+from policies.planning.params import MPC_SECTION, FactorGraphParams
+
+
+def _check_mpc(section: object) -> None:
+    """`planner.mpc` must be a mapping of `MPCParams` fields."""
+    from policies.planning.mpc_params import MPCParams
+
+    if not isinstance(section, dict):
+        raise ValueError(f"planner.mpc: expected a mapping of MPC parameters, got {section!r}")
+    known = [f.name for f in dataclasses.fields(MPCParams)]
+    for key in section:
+        if key not in known:
+            raise UsageError(f"planner.mpc.{key}: unknown MPC parameter{did_you_mean(key, known)}")
+
+
+def check_planner(scenario: Scenario) -> FactorGraphParams:
+    """The planner parameters of `scenario` (`planner_params`), or a ValueError naming the key.
+
+    Unknown keys get the closest parameter suggested; a value of the wrong type is refused
+    before the planner's own validation runs; a disturbance's plan step must be < N.
+    """
+    known = [f.name for f in dataclasses.fields(FactorGraphParams)]
+    defaults = FactorGraphParams()
+    for key, value in scenario.planner.items():
+        if key == MPC_SECTION:
+            _check_mpc(value)
+            continue
+        if key not in known:
+            hint = did_you_mean(key, known)  # case ignored: N and Ts are capitalised
+            raise UsageError(f"planner.{key}: unknown planner parameter{hint}")
+        kind = _wrong_kind(value, getattr(defaults, key))
+        if kind:
+            raise ValueError(f"planner.{key}: expected {kind}, got {value!r}")
+    try:
+        params = planner_params(scenario)
+    except ValueError as error:  # its messages start with the parameter's name
+        raise ValueError(f"planner.{error}") from None
+    for event in scenario.events:
+        if isinstance(event, StepDisturbance) and event.step >= params.N:
+            raise ValueError(f"disturbance.step={event.step}: must be < planner N={params.N}")
+    return params
+
+
+def read_scenario(spec: str) -> Scenario:
+    """A scenario file, planner included, checked; or a preset name if no such file exists.
+
+    Raises:
+        ScenarioFileError: The file is invalid (the message names the file and the field), or
+            `spec` is neither a file nor a preset.
+    """
+    path = Path(spec)
+    if not path.exists() and spec in PRESETS:
+        return make_scenario(spec)
+    if not path.exists() and path.suffix.lower() not in SUFFIXES:
+        raise ScenarioFileError(f"{spec}: no such scenario file or preset (presets: "
+                                f"{', '.join(PRESETS)})")  # fmt: skip
+    scenario = load_scenario(path)
+    try:
+        check_planner(scenario)
+    except ValueError as error:
+        raise ScenarioFileError(f"{path}: {error}") from None
+    return scenario
+
+
+def _wrong_kind(value: Any, default: Any) -> str | None:
+    """What `value` should be, like the default `default`; None if it is of that kind."""
+    if isinstance(default, bool):
+        return None if isinstance(value, bool) else "true or false"
+    if isinstance(default, int):
+        ok = isinstance(value, numbers.Integral) and not isinstance(value, bool)
+        return None if ok else "an integer"
+    if isinstance(default, float):
+        return None if _real(value) else "a number"
+    if isinstance(default, tuple):
+        ok = isinstance(value, tuple) and all(_real(v) for v in value)
+        return None if ok else f"a list of {len(default)} numbers"
+    if isinstance(default, str):
+        return None if isinstance(value, str) else "text"
+    return None
+
+
+def _real(value: Any) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+__all__ = ["check_planner", "read_scenario"]
