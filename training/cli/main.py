@@ -27,6 +27,11 @@ COMMANDS = (
 )
 """Modules that define `add_parser(subparsers)`, in the order of `mrcap --help`."""
 
+DESCRIPTION = (
+    "MR.CAP Gym: evaluate policies, simulate scenario files, reproduce the paper's tables, "
+    "sweep parameters, collect demonstrations, train and score learned agents."
+)
+
 USER_ERRORS: tuple[type[Exception], ...] = (UsageError, ValueError, FileNotFoundError)
 """What a user can fix: `UsageError` (`ScenarioFileError`, `SpaceError`, ...), the `ValueError`
 that every config and argument validation raises, and a file the user named that is missing."""
@@ -34,7 +39,7 @@ that every config and argument validation raises, and a file the user named that
 
 def build_parser() -> argparse.ArgumentParser:
     """The `mrcap` parser with every command of `COMMANDS`."""
-    parser = argparse.ArgumentParser(prog="mrcap", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="mrcap", description=DESCRIPTION)
     parser.add_argument("--debug", action="store_true", help="show tracebacks of user errors too")
     sub = parser.add_subparsers(dest="command", required=True)
     for name in COMMANDS:
