@@ -10,6 +10,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from mrcap_env.errors import UsageError, did_you_mean
 from mrcap_env.scenario.config import Scenario
 
 
@@ -65,7 +66,7 @@ def make_policy(
     name, _, arg = spec.partition(":")
     _register_others()
     if name not in _REGISTRY:
-        raise ValueError(f"unknown policy {name!r}; known: {names()}")
+        raise UsageError(f"unknown policy {name!r}{did_you_mean(name, names(), list_known=True)}")
     return _REGISTRY[name](scenario, action_mode, mode, arg or None, **options)
 
 
