@@ -19,6 +19,7 @@ import importlib
 from collections.abc import Callable
 from typing import Any
 
+from mrcap_env.errors import UsageError, did_you_mean
 from mrcap_env.scenario.config import Scenario
 from policies.planning.factory import PLANNERS, scenario_planner
 from policies.policy import Factory, Policy
@@ -95,7 +96,7 @@ def make_policy(
     name, _, arg = spec.partition(":")
     registry = _registry()
     if name not in registry:
-        raise ValueError(f"unknown policy {name!r}; known: {names()}")
+        raise UsageError(f"unknown policy {name!r}{did_you_mean(name, names(), list_known=True)}")
     return registry[name](scenario, action_mode, mode, arg or None, **options)
 
 

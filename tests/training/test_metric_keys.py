@@ -10,7 +10,7 @@ from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.metrics.spec import METRIC_BY_KEY, WORLDS, group_keys, table_rows, world_keys
 from mrcap_env.scenario.presets import make_scenario
 from policies.catalog import make_policy
-from training.cli.main import TABLE_KEYS
+from training.cli.tables import TABLE_KEYS, format_record
 from training.experiments import scoreboard, simulate
 from training.experiments.paper import closed_loop, kinematic
 from training.experiments.rollout import run_episode
@@ -78,7 +78,7 @@ def test_a_kinematic_record_has_only_declared_metrics() -> None:
     run = simulate.run_kinematic(make_scenario("random", planner={"N": 4}), seed=3)
     assert _scalar_keys(run.record) <= set(METRIC_BY_KEY)
     assert set(world_keys("kinematic")) - {"solve_time_s", "solver_iterations"} <= set(run.record)
-    text = simulate.format_record(run.record)
+    text = format_record(run.record)
     assert all(label in text for _, label, _ in table_rows(run.record))
 
 

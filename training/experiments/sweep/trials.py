@@ -40,7 +40,7 @@ from policies.planning.factory import scenario_planner
 from policies.planning.mpc_params import MPCParams
 from policies.planning.params import MPC_SECTION, FactorGraphParams
 from policies.planning.protocol import Planner
-from training.cli.scenario import read_scenario
+from training.common.scenarios import read_scenario
 from training.experiments.rollout import run_episode
 from training.experiments.sweep.space import SpaceError, SweepSpace, Trial
 
