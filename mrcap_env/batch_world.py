@@ -1,0 +1,642 @@
+"""Many teams in one Pymunk space: the batched counterpart of `mrcap_env.physics.World`.
+
+Each team (payload, robots, control bodies, joints, obstacle field) sits in its own square
+cell of the plane, far enough from every other cell that no team can reach a neighbour within
+its time limit, so the broad phase never pairs shapes of two teams. All measurements are
+returned in each team's own frame (its cell origin subtracted), so team b behaves as the
+single-team `World` does, up to the rounding of its cell offset (about 1e-12 m).
+
+Per physics step the whole batch is read and written with one `pymunk.batch` call each; the
+drive, the event checks, the joint-force peaks and the measurements are NumPy over the batch.
+The only per-object work left in a step is reading the payload pins' impulses (one C call per
+attached robot, about 90 ns each).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pymunk
+import pymunk.batch
+from pymunk._chipmunk_cffi import lib as _chipmunk
+
+from mrcap_env.config import Disturbance, RobotFailure, Scenario
+from mrcap_env.physics import (
+    _HEADING_TWIST,
+    _HEADING_TWIST_COLUMNS,
+    _LEFT_RIGHT,
+    _POSE_TWIST,
+    _POSE_TWIST_COLUMNS,
+    _TEAM_GROUP,
+    _TWIST,
+    _TWIST_COLUMNS,
+    COLLISION_SLOP,
+    CONTACT_DISTANCE,
+    GRAVITY,
+)
+from mrcap_env.state import WorldState
+
+_impulse = _chipmunk.cpConstraintGetImpulse
+
+SHAPE_FIELDS = ("n_robots", "n_obstacle_obs", "dt", "control_period")
+"""Scenario fields that must agree across the teams of one batch."""
+
+
+def check_team_count(num_envs: object) -> int:
+    """Return `num_envs` as an int >= 1, or raise ValueError saying what is wrong."""
+    if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer):
+        raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+    if num_envs < 1:
+        raise ValueError(f"num_envs must be an integer >= 1, got {num_envs}")
+    return int(num_envs)
+
+
+def check_batch_actions(actions: object, shape: tuple[int, ...]) -> np.ndarray:
+    """Return a batch of actions as float64 of `shape` (teams first), or raise ValueError.
+
+    The message names the first team and action index holding NaN or inf.
+    """
+    array = np.asarray(actions)
+    if array.dtype.kind not in "biuf":
+        raise ValueError(f"actions must be a real numeric array, got dtype {array.dtype}")
+    if array.shape != shape:
+        raise ValueError(f"actions must have shape {shape} (teams, ...), got {array.shape}")
+    array = array.astype(np.float64)
+    finite = np.isfinite(array)
+    if not finite.all():
+        team, *index = np.argwhere(~finite)[0].tolist()
+        raise ValueError(
+            f"actions of team {team} contain NaN or inf at index {tuple(index)}: "
+            f"{array[team][tuple(index)]}"
+        )
+    return array
+
+
+def cell_size(scenarios: Sequence[Scenario]) -> float:
+    """Side of each team's cell [m]: twice the farthest reach of any team, as a power of two.
+
+    A team cannot move farther than its rim speed times its time limit, plus its disturbance
+    shifts, from the start; the cell also holds the layout (start, goal, obstacles, random area).
+    """
+    reach = 0.0
+    for sc in scenarios:
+        points = [sc.start[:2], sc.goal[:2], *(o[:2] for o in sc.obstacles)]
+        if sc.layout is not None:
+            x0, y0, x1, y1 = sc.layout.area
+            points += [(x0, y0), (x1, y1)]
+        extent = max(math.hypot(*p) for p in points) + sc.start_jitter
+        shifts = sum(math.hypot(e.dx, e.dy) for e in sc.events if isinstance(e, Disturbance))
+        travel = sc.robot.max_speed * sc.time_limit + shifts
+        reach = max(reach, extent + travel + 2.0 * sc.team_radius + 1.0)
+    return float(2.0 ** math.ceil(math.log2(2.0 * reach)))
+
+
+@dataclass(frozen=True)
+class BatchState:
+    """`WorldState` of every team, stacked (teams first, each team's own frame, SI units)."""
+
+    time: np.ndarray
+    """(B,) sim time [s]."""
+    payload_pose: np.ndarray
+    """(B, 3) payload centroid x, y [m], heading [rad]."""
+    payload_twist: np.ndarray
+    """(B, 3) payload vx, vy [m/s], yaw rate [rad/s]."""
+    robot_poses: np.ndarray
+    """(B, I, 3) robot centre x, y [m] and heading [rad]; NaN when detached."""
+    robot_wheels: np.ndarray
+    """(B, I, 2) measured wheel speeds [rad/s]."""
+    robot_commands: np.ndarray
+    """(B, I, 2) commanded wheel speeds after clipping and rate limits [rad/s]."""
+    robot_alive: np.ndarray
+    """(B, I) True while attached and powered."""
+    lateral_speed: np.ndarray
+    """(B, I) sideways slip speed [m/s]."""
+    joint_force: np.ndarray
+    """(B, I) peak payload-joint force over the last control period [N]."""
+    joint_error: np.ndarray
+    """(B, I) robot centre to attachment point distance [m]."""
+    clearance: np.ndarray
+    """(B,) smallest body-obstacle distance [m] (inf without obstacles)."""
+    contact: np.ndarray
+    """(B,) True where any body touches an obstacle."""
+
+    def team(self, b: int) -> WorldState:
+        """Team b's state as the single-team `WorldState`."""
+        return WorldState(
+            time=float(self.time[b]),
+            payload_pose=self.payload_pose[b].copy(),
+            payload_twist=self.payload_twist[b].copy(),
+            robot_poses=self.robot_poses[b].copy(),
+            robot_wheels=self.robot_wheels[b].copy(),
+            robot_commands=self.robot_commands[b].copy(),
+            robot_alive=self.robot_alive[b].copy(),
+            lateral_speed=self.lateral_speed[b].copy(),
+            joint_force=self.joint_force[b].copy(),
+            joint_error=self.joint_error[b].copy(),
+            clearance=float(self.clearance[b]),
+            contact=bool(self.contact[b]),
+        )
+
+
+class _ConstraintOrder:
+    """Keeps every team's constraints in the order its single-team space would hold them.
+
+    Chipmunk solves constraints in the order of one array and removes an element by moving the
+    array's last element into its slot. Removing a team's joints would thus move another
+    team's joint ahead of its siblings and change that team's Gauss-Seidel order (and its
+    trajectory, by up to 1e-4 m over a few steps). So the array always ends with an inert
+    placeholder joint (between two bodies outside the space) before anything is removed, and
+    placeholders are swept out when they outnumber half the real joints. A mirror of the
+    array makes the sweep linear: it removes the first element, which Chipmunk finds at once.
+    """
+
+    def __init__(self, space: pymunk.Space) -> None:
+        self.space = space
+        self.slots: list[pymunk.Constraint] = []
+        self.where: dict[pymunk.Constraint, int] = {}
+        self._free = (pymunk.Body(1.0, 1.0), pymunk.Body(1.0, 1.0))
+        self.placeholders = 0
+
+    def _append(self, constraint: pymunk.Constraint) -> None:
+        self.where[constraint] = len(self.slots)
+        self.slots.append(constraint)
+        self.space.add(constraint)
+
+    def _delete(self, constraint: pymunk.Constraint) -> None:
+        i = self.where.pop(constraint)
+        last = self.slots.pop()
+        if last is not constraint:
+            self.slots[i] = last
+            self.where[last] = i
+        self.space.remove(constraint)
+
+    def _is_placeholder(self, constraint: pymunk.Constraint) -> bool:
+        return constraint.a is self._free[0]
+
+    def add(self, constraints: Sequence[pymunk.Constraint]) -> None:
+        """Append a team's constraints in the given order."""
+        for constraint in constraints:
+            self._append(constraint)
+
+    def remove(self, constraints: Sequence[pymunk.Constraint]) -> None:
+        """Take constraints out without reordering any other constraint."""
+        for constraint in constraints:
+            if not self._is_placeholder(self.slots[-1]):
+                self._append(pymunk.GearJoint(*self._free, 0.0, 1.0))
+                self.placeholders += 1
+            self._delete(constraint)
+        if self.placeholders > 64 + (len(self.slots) - self.placeholders) // 2:
+            self._sweep()
+
+    def _sweep(self) -> None:
+        """Rebuild the array without placeholders, every real constraint in its current order."""
+        real = [c for c in self.slots if not self._is_placeholder(c)]
+        while self.slots:
+            self._delete(self.slots[0])
+        self.placeholders = 0
+        self.add(real)
+
+
+class _Team:
+    """The Pymunk objects of one team's episode (rebuilt at every reset)."""
+
+    def __init__(
+        self,
+        keeper: _ConstraintOrder,
+        sc: Scenario,
+        start: np.ndarray,
+        obstacles: np.ndarray,
+        origin: np.ndarray,
+    ) -> None:
+        space = keeper.space
+        robot, n = sc.robot, sc.n_robots
+        team = pymunk.ShapeFilter(group=_TEAM_GROUP)
+        ox, oy = float(origin[0]), float(origin[1])
+        length, width = sc.payload_extent
+        payload = pymunk.Body(
+            sc.payload_mass, pymunk.moment_for_box(sc.payload_mass, (length, width))
+        )
+        payload.angle = float(start[2])
+        # Attachment points as the single world computes them, then moved into the cell.
+        payload.position = (float(start[0]), float(start[1]))
+        anchors = [payload.local_to_world(tuple(offset)) for offset in sc.formation_offsets]
+        payload.position = (float(start[0]) + ox, float(start[1]) + oy)
+        payload_shape = pymunk.Poly.create_box(payload, (length, width))
+        payload_shape.filter = team
+        payload_shape.friction = 0.5
+        space.add(payload, payload_shape)
+        self.payload = payload
+        self.objects: list = [payload, payload_shape]
+        self.robots, self.controls, self.pins, self.parts = [], [], [], []
+        load = (robot.mass + sc.payload_mass / n) * GRAVITY * sc.friction
+        for offset, anchor in zip(sc.formation_offsets, anchors, strict=True):
+            body = pymunk.Body(
+                robot.mass, pymunk.moment_for_box(robot.mass, (robot.length, robot.width))
+            )
+            body.angle = float(start[2])
+            body.position = (anchor[0] + ox, anchor[1] + oy)
+            shape = pymunk.Poly.create_box(body, (robot.length, robot.width))
+            shape.filter = team
+            pin = pymunk.PivotJoint(payload, body, tuple(offset), (0.0, 0.0))
+            pin.max_force = sc.joint_max_force
+            pin.collide_bodies = False
+            control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+            control.position = body.position
+            grip = pymunk.PivotJoint(control, body, (0.0, 0.0), (0.0, 0.0))
+            grip.max_bias = 0.0
+            grip.max_force = load
+            turn = pymunk.GearJoint(control, body, 0.0, 1.0)
+            turn.max_bias = 0.0
+            turn.max_force = load * robot.track / 2.0
+            parts = (body, shape, pin, control, grip, turn)
+            space.add(body, shape, control)
+            keeper.add((pin, grip, turn))
+            self.robots.append(body)
+            self.controls.append(control)
+            self.pins.append(pin)
+            self.parts.append(parts)
+        self.obstacle_shapes = []
+        for x, y, r in obstacles:
+            circle = pymunk.Circle(space.static_body, float(r), (float(x) + ox, float(y) + oy))
+            circle.friction = 0.5
+            space.add(circle)
+            self.obstacle_shapes.append(circle)
+        self.pending = sorted(sc.events, key=lambda e: e.time)
+        self.order = [joint for p in self.parts for joint in (p[2], p[4], p[5])]
+        """The team's joints in the order its single-team space holds them."""
+
+    def remove(self, keeper: _ConstraintOrder) -> None:
+        """Take every object of this team out of the space."""
+        keeper.remove(self.order)
+        bodies = [obj for obj in self.objects if obj.space is not None]
+        for body, shape, _, control, _, _ in self.parts:
+            bodies += [obj for obj in (body, shape, control) if obj.space is not None]
+        keeper.space.remove(*bodies, *self.obstacle_shapes)
+
+    def detach(self, keeper: _ConstraintOrder, index: int) -> None:
+        """Remove robot `index` with its joints, the rest keeping the single-team order."""
+        body, shape, pin, control, grip, turn = self.parts[index]
+        order = list(self.order)
+        for joint in (pin, grip, turn):
+            i = order.index(joint)
+            last = order.pop()
+            if last is not joint:
+                order[i] = last
+        keeper.remove(self.order)
+        keeper.space.remove(body, shape, control)
+        keeper.add(order)
+        self.order = order
+
+    def shapes(self) -> list[pymunk.Shape]:
+        """Every shape of the team still in the space."""
+        out = [s for s in self.payload.shapes]
+        for parts in self.parts:
+            if parts[1].space is not None:
+                out.append(parts[1])
+        return out + self.obstacle_shapes
+
+
+class BatchWorld:
+    """B teams' episodes in one Pymunk space, stepped and measured together.
+
+    Args:
+        scenarios: One scenario per team; `SHAPE_FIELDS` must agree across them.
+        cell: Side of each team's cell [m]; None derives it (`cell_size`).
+    """
+
+    def __init__(self, scenarios: Sequence[Scenario], cell: float | None = None) -> None:
+        scenarios = list(scenarios)
+        if not scenarios:
+            raise ValueError("a batch needs at least one team")
+        first = scenarios[0]
+        for b, sc in enumerate(scenarios):
+            for name in SHAPE_FIELDS:
+                if getattr(sc, name) != getattr(first, name):
+                    raise ValueError(
+                        f"team {b}: {name}={getattr(sc, name)!r} differs from team 0's "
+                        f"{getattr(first, name)!r}; it must agree across a batch"
+                    )
+        self.scenarios = scenarios
+        self.n_teams = B = len(scenarios)
+        self.n_robots = n = first.n_robots
+        self.dt = first.dt
+        self.substeps = first.substeps
+        self.cell = float(cell) if cell is not None else cell_size(scenarios)
+        columns = math.ceil(math.sqrt(B))
+        index = np.arange(B)
+        self.origins = self.cell * np.column_stack([index % columns, index // columns]).astype(
+            float
+        )
+
+        space = pymunk.Space()
+        space.gravity = (0.0, 0.0)
+        space.iterations = 20
+        space.collision_slop = COLLISION_SLOP
+        self.space = space
+        self._keeper = _ConstraintOrder(space)
+
+        def per_team(values: list[float]) -> np.ndarray:
+            return np.asarray(values, dtype=float)
+
+        robots = [sc.robot for sc in scenarios]
+        self._limit = per_team([r.max_wheel_speed for r in robots])[:, None, None]
+        self._max_change = per_team(
+            [r.max_wheel_accel * sc.dt for r, sc in zip(robots, scenarios, strict=True)]
+        )[:, None, None]
+        self._radius = per_team([r.wheel_radius for r in robots])[:, None]
+        self._track = per_team([r.track for r in robots])[:, None]
+        self._half_track = self._track / 2
+        self.offsets = np.stack([sc.formation_offsets for sc in scenarios])
+        halves = [
+            np.vstack(
+                [np.asarray(sc.payload_extent) / 2.0, np.tile([r.length / 2, r.width / 2], (n, 1))]
+            )
+            for sc, r in zip(scenarios, robots, strict=True)
+        ]
+        self._box_halves = np.stack(halves)[:, :, None, :]
+        """(B, 1 + I, 1, 2) half sizes of the payload and robot rectangles [m]."""
+
+        self.time = np.zeros(B)
+        self.alive = np.ones((B, n), dtype=bool)
+        self.attached = np.ones((B, n), dtype=bool)
+        self.commands = np.zeros((B, n, 2))
+        self._target = np.zeros((B, n, 2))
+        self._peak = np.zeros((B, n))
+        self._next_event = np.full(B, np.inf)
+        self._teams: list[_Team | None] = [None] * B
+        self._obstacles: list[np.ndarray] = [np.zeros((0, 3))] * B
+        self._buffer = pymunk.batch.Buffer()
+        self._dirty = True
+
+    # Episodes ---------------------------------------------------------------------------------
+
+    def reset_team(self, b: int, start: np.ndarray, obstacles: np.ndarray) -> None:
+        """Start team b's episode afresh: payload at `start` (3,), obstacles (M, 3), at rest."""
+        old = self._teams[b]
+        if old is not None:
+            old.remove(self._keeper)
+        obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
+        self._teams[b] = _Team(self._keeper, self.scenarios[b], start, obstacles, self.origins[b])
+        self._obstacles[b] = obstacles
+        self.time[b] = 0.0
+        self.alive[b] = True
+        self.attached[b] = True
+        self.commands[b] = 0.0
+        self._target[b] = 0.0
+        self._peak[b] = 0.0
+        self._update_next_event(b)
+        self._dirty = True
+
+    def obstacles(self, b: int) -> np.ndarray:
+        """Team b's obstacles (M, 3) x, y, radius [m] in its own frame."""
+        return self._obstacles[b]
+
+    def _update_next_event(self, b: int) -> None:
+        pending = self._teams[b].pending
+        self._next_event[b] = pending[0].time if pending else np.inf
+
+    # Indexing of the batch buffers ------------------------------------------------------------
+
+    def _index(self) -> None:
+        """Map every team's bodies to rows of the batch buffers (after resets or removals)."""
+        if any(team is None for team in self._teams):
+            missing = [b for b, team in enumerate(self._teams) if team is None]
+            raise RuntimeError(f"teams {missing} have not been reset")
+        self._buffer.clear()
+        pymunk.batch.get_space_bodies(self.space, pymunk.batch.BodyFields.BODY_ID, self._buffer)
+        ids = np.frombuffer(self._buffer.int_buf(), dtype=np.uintp).copy()
+        order = np.argsort(ids)
+
+        def rows(wanted: list[int]) -> np.ndarray:
+            wanted = np.asarray(wanted, dtype=np.uintp)
+            return order[np.searchsorted(ids, wanted, sorter=order)]
+
+        self._n_bodies = len(ids)
+        self._payload_rows = rows([team.payload.id for team in self._teams])
+        live = np.flatnonzero(self.attached.ravel())
+        self._live_slots = live
+        teams = [self._teams[s // self.n_robots] for s in live]
+        robots = [team.robots[s % self.n_robots] for team, s in zip(teams, live, strict=True)]
+        controls = [team.controls[s % self.n_robots] for team, s in zip(teams, live, strict=True)]
+        self._robot_rows = rows([body.id for body in robots])
+        self._control_rows = rows([body.id for body in controls])
+        self._pins = [
+            team.pins[s % self.n_robots]._constraint for team, s in zip(teams, live, strict=True)
+        ]
+        self._live_teams = live // self.n_robots
+        self._drive_values = np.zeros((self._n_bodies, 3))
+        self._drive_raw = (
+            self._drive_values if _TWIST_COLUMNS is None else np.zeros((self._n_bodies, 3))
+        )
+        self._drive_buffer = pymunk.batch.Buffer()
+        self._drive_buffer.set_float_buf(self._drive_raw.reshape(-1))
+        self._update_drive_status()
+        obstacles = self._obstacles
+        m = max(len(o) for o in obstacles)
+        self._obstacle_pad = np.zeros((self.n_teams, m, 3))
+        self._obstacle_valid = np.zeros((self.n_teams, m), dtype=bool)
+        for b, o in enumerate(obstacles):
+            self._obstacle_pad[b, : len(o)] = o
+            self._obstacle_valid[b, : len(o)] = True
+        self._dirty = False
+
+    def _update_drive_status(self) -> None:
+        self._unpowered = ~self.alive.ravel()[self._live_slots]
+        self._any_unpowered = bool(self._unpowered.any())
+
+    def _read(
+        self,
+        fields: pymunk.batch.BodyFields = _POSE_TWIST,
+        width: int = 6,
+        columns: np.ndarray | None = _POSE_TWIST_COLUMNS,
+    ) -> np.ndarray:
+        self._buffer.clear()
+        pymunk.batch.get_space_bodies(self.space, fields, self._buffer)
+        rows = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, width)
+        return rows if columns is None else rows[:, columns]
+
+    # Stepping ---------------------------------------------------------------------------------
+
+    def step(self, wheel_commands: np.ndarray) -> None:
+        """Hold wheel commands (B, I, 2) [rad/s] for one control period in every team.
+
+        The same drive as `World.step`, per team: clipping, rate limits at each physics step,
+        zero commands for failed robots, joint-force peaks over the period, events on time.
+        """
+        if np.shape(wheel_commands) != self.commands.shape:
+            raise ValueError(
+                f"wheel_commands must have shape {self.commands.shape}, "
+                f"got {np.shape(wheel_commands)}"
+            )
+        if self._dirty:
+            self._index()
+        limit = self._limit
+        target = np.minimum(np.maximum(wheel_commands, -limit), limit)
+        target[~self.alive] = 0.0
+        self._target = target
+        commands, max_change, dt = self.commands, self._max_change, self.dt
+        peak = np.zeros(self.n_teams * self.n_robots)
+        next_event = self._next_event
+        for _ in range(self.substeps):
+            if (next_event <= self.time + 1e-9).any():
+                self._apply_events()
+                if self._dirty:
+                    self._index()
+            commands += np.minimum(np.maximum(target - commands, -max_change), max_change)
+            self._drive()
+            self.space.step(dt)
+            self.time += dt
+            if self._pins:
+                impulses = np.fromiter(map(_impulse, self._pins), float, len(self._pins))
+                slots = self._live_slots
+                peak[slots] = np.maximum(peak[slots], impulses)
+        self._peak = peak.reshape(self.n_teams, self.n_robots) / dt
+
+    def _drive(self) -> None:
+        """Set every control body's velocity from its robot's heading and wheel commands."""
+        rows = self._read(_HEADING_TWIST, 4, _HEADING_TWIST_COLUMNS)
+        values = self._drive_values
+        values[:] = rows[:, 1:]
+        wheels = self.commands.reshape(-1, 2)[self._live_slots]
+        r = self._radius.ravel()[self._live_teams]
+        track = self._track.ravel()[self._live_teams]
+        v = r * (wheels[:, 0] + wheels[:, 1]) / 2.0
+        omega = r * (wheels[:, 1] - wheels[:, 0]) / track
+        heading = rows[self._robot_rows, 0]
+        cos, sin = np.cos(heading), np.sin(heading)
+        if self._any_unpowered:
+            robot = rows[self._robot_rows]
+            v = np.where(self._unpowered, robot[:, 1] * cos + robot[:, 2] * sin, v)
+            omega = np.where(self._unpowered, robot[:, 3], omega)
+        controls = self._control_rows
+        values[controls, 0] = v * cos
+        values[controls, 1] = v * sin
+        values[controls, 2] = omega
+        if _TWIST_COLUMNS is not None:
+            self._drive_raw[:, _TWIST_COLUMNS] = values
+        pymunk.batch.set_space_bodies(self.space, _TWIST, self._drive_buffer)
+
+    def _apply_events(self) -> None:
+        for b in np.flatnonzero(self._next_event <= self.time + 1e-9):
+            team, sc = self._teams[b], self.scenarios[b]
+            while team.pending and team.pending[0].time <= self.time[b] + 1e-9:
+                event = team.pending.pop(0)
+                if isinstance(event, Disturbance):
+                    for body in [team.payload, *team.robots, *team.controls]:
+                        if body.space is not None:
+                            x, y = body.position
+                            body.position = (x + event.dx, y + event.dy)
+                    self.space.reindex_shapes_for_body(team.payload)
+                    if any(event.impulse):
+                        force = (event.impulse[0] / sc.dt, event.impulse[1] / sc.dt)
+                        team.payload.apply_force_at_world_point(force, team.payload.position)
+                elif isinstance(event, RobotFailure):
+                    self.fail_robot(int(b), event.robot, event.mode)
+            self._update_next_event(int(b))
+
+    def fail_robot(self, b: int, index: int, mode: str) -> None:
+        """Detach and remove robot `index` of team b, or leave it attached and unpowered."""
+        if mode not in ("detach", "unpowered"):
+            raise ValueError(f"fail_robot mode={mode!r}: must be 'detach' or 'unpowered'")
+        if not self.alive[b, index]:
+            return
+        self.alive[b, index] = False
+        self.commands[b, index] = 0.0
+        self._target[b, index] = 0.0
+        if mode == "detach":
+            self.attached[b, index] = False
+            self._teams[b].detach(self._keeper, index)
+            self._dirty = True
+        elif not self._dirty:
+            self._update_drive_status()
+
+    # Measurements -----------------------------------------------------------------------------
+
+    def state(self) -> BatchState:
+        """Measure every team (each in its own frame)."""
+        if self._dirty:
+            self._index()
+        B, n = self.n_teams, self.n_robots
+        rows = self._read()
+        p = rows[self._payload_rows].copy()
+        p[:, :2] -= self.origins
+        payload_pose, payload_twist = p[:, :3], p[:, 3:6]
+        slots = self._live_slots
+        r = rows[self._robot_rows].copy()
+        r[:, :2] -= self.origins[self._live_teams]
+        cos, sin = np.cos(r[:, 2]), np.sin(r[:, 2])
+        vx, vy, omega = r[:, 3], r[:, 4], r[:, 5]
+        forward = vx * cos + vy * sin
+        turn = omega * self._half_track.ravel()[self._live_teams]
+        radius = self._radius.ravel()[self._live_teams]
+        heading = payload_pose[self._live_teams, 2]
+        c, s = np.cos(heading), np.sin(heading)
+        offsets = self.offsets.reshape(-1, 2)[slots]
+        ax = payload_pose[self._live_teams, 0] + (offsets[:, 0] * c - offsets[:, 1] * s)
+        ay = payload_pose[self._live_teams, 1] + (offsets[:, 0] * s + offsets[:, 1] * c)
+
+        def scatter(values: np.ndarray, fill: float = 0.0) -> np.ndarray:
+            out = np.full((B * n, *values.shape[1:]), fill)
+            out[slots] = values
+            return out.reshape(B, n, *values.shape[1:])
+
+        poses = scatter(r[:, :3], np.nan)
+        wheels = scatter((forward[:, None] + turn[:, None] * _LEFT_RIGHT) / radius[:, None])
+        clearance = self._clearance(payload_pose, poses)
+        return BatchState(
+            time=self.time.copy(),
+            payload_pose=payload_pose,
+            payload_twist=payload_twist,
+            robot_poses=poses,
+            robot_wheels=wheels,
+            robot_commands=self.commands.copy(),
+            robot_alive=self.alive.copy(),
+            lateral_speed=scatter(-vx * sin + vy * cos),
+            joint_force=self._peak.copy(),
+            joint_error=scatter(np.sqrt((ax - r[:, 0]) ** 2 + (ay - r[:, 1]) ** 2)),
+            clearance=clearance,
+            contact=clearance <= CONTACT_DISTANCE,
+        )
+
+    def _clearance(self, payload_pose: np.ndarray, robot_poses: np.ndarray) -> np.ndarray:
+        """(B,) smallest distance from any attached body rectangle to any obstacle [m]."""
+        obstacles = self._obstacle_pad
+        if obstacles.shape[1] == 0:
+            return np.full(self.n_teams, np.inf)
+        poses = np.concatenate([payload_pose[:, None, :], robot_poses], axis=1)
+        delta = obstacles[:, None, :, :2] - poses[:, :, None, :2]
+        c, s = np.cos(poses[:, :, 2])[..., None], np.sin(poses[:, :, 2])[..., None]
+        local = np.stack(
+            [c * delta[..., 0] + s * delta[..., 1], -s * delta[..., 0] + c * delta[..., 1]], axis=-1
+        )
+        outside = np.maximum(np.abs(local) - self._box_halves, 0.0)
+        gap = np.sqrt(np.add.reduce(outside * outside, axis=-1)) - obstacles[:, None, :, 2]
+        valid = self._obstacle_valid[:, None, :] & ~np.isnan(gap)
+        return np.where(valid, gap, np.inf).min(axis=(1, 2))
+
+    # Diagnostics ------------------------------------------------------------------------------
+
+    def cross_team_pairs(self, margin: float = 1.0) -> int:
+        """Shapes of other teams inside any team's bounding box grown by `margin` [m].
+
+        Zero means the broad phase cannot pair shapes of two teams.
+        """
+        owner = {}
+        for b, team in enumerate(self._teams):
+            for shape in team.shapes():
+                owner[id(shape)] = b
+        count = 0
+        for b, team in enumerate(self._teams):
+            boxes = [shape.bb for shape in team.shapes()]
+            bb = pymunk.BB(
+                min(x.left for x in boxes) - margin,
+                min(x.bottom for x in boxes) - margin,
+                max(x.right for x in boxes) + margin,
+                max(x.top for x in boxes) + margin,
+            )
+            hits = self.space.bb_query(bb, pymunk.ShapeFilter())
+            count += sum(owner.get(id(shape), b) != b for shape in hits)
+        return count

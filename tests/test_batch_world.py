@@ -1,0 +1,162 @@
+"""The batched world against the single-team world it must reproduce team by team."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from mrcap_env.batch_world import BatchWorld, check_batch_actions, check_team_count
+from mrcap_env.config import Disturbance, RobotFailure
+from mrcap_env.physics import World
+from mrcap_env.presets import PRESETS, make_scenario, sample_layout
+
+TOLERANCE = 1e-6
+"""Largest difference to the single world over 300 steps [m, rad, m/s, N]."""
+FIELDS = (
+    "payload_pose",
+    "payload_twist",
+    "robot_poses",
+    "robot_wheels",
+    "robot_commands",
+    "lateral_speed",
+    "joint_force",
+    "joint_error",
+)
+
+
+def early_events(name: str):
+    """Preset `name` with its events moved to t = 3 s, so 300 steps include them."""
+    sc = make_scenario(name)
+    return dataclasses.replace(
+        sc, events=tuple(dataclasses.replace(e, time=3.0) for e in sc.events)
+    )
+
+
+def layout(sc, seed: int):
+    if sc.layout is not None:
+        start, _, obstacles = sample_layout(sc, np.random.default_rng(seed))
+        return start, obstacles
+    return np.array(sc.start, dtype=float), np.array(sc.obstacles, dtype=float).reshape(-1, 3)
+
+
+def assert_same_state(single, team, step: int) -> None:
+    for field in FIELDS:
+        a, b = getattr(single, field), getattr(team, field)
+        assert np.array_equal(np.isnan(a), np.isnan(b)), f"{field} NaN pattern at step {step}"
+        np.testing.assert_allclose(
+            np.nan_to_num(b), np.nan_to_num(a), rtol=0, atol=TOLERANCE, err_msg=f"step {step}"
+        )
+    assert single.time == team.time
+    assert np.array_equal(single.robot_alive, team.robot_alive)
+    assert single.contact == team.contact
+    assert team.clearance == pytest.approx(single.clearance, abs=TOLERANCE)
+
+
+MIXED_EVENTS = (
+    RobotFailure(time=2.0, robot=1, mode="detach"),
+    Disturbance(time=3.0, dx=0.1, impulse=(2.0, -1.0)),
+    RobotFailure(time=4.0, robot=0, mode="unpowered"),
+)
+"""A middle robot detached, an impulse and an unpowered robot within 300 steps."""
+
+
+@pytest.mark.parametrize("name", ["exp1", "hw-disturbance", "hw-failure", "random", "mixed"])
+def test_each_team_reproduces_the_single_world(name: str) -> None:
+    """Three teams on different layouts and commands each match their own single world."""
+    if name == "mixed":
+        sc = make_scenario("hw-obstacles", events=MIXED_EVENTS)
+    else:
+        sc = early_events(name)
+    n_teams, steps = 3, 300
+    batch = BatchWorld([sc] * n_teams)
+    singles = []
+    for b in range(n_teams):
+        start, obstacles = layout(sc, seed=b)
+        batch.reset_team(b, start, obstacles)
+        singles.append(World(sc, start, obstacles))
+    rng = np.random.default_rng(7)
+    for step in range(steps):
+        wheels = rng.uniform(0.0, 1.0, (n_teams, sc.n_robots, 2)) * sc.robot.max_wheel_speed
+        batch.step(wheels)
+        state = batch.state()
+        for b, world in enumerate(singles):
+            world.step(wheels[b].copy())
+            assert_same_state(world.state(), state.team(b), step)
+    if sc.events:
+        assert any(isinstance(e, RobotFailure | Disturbance) for e in sc.events)
+    assert batch.cross_team_pairs() == 0
+
+
+def test_a_team_resets_while_the_others_go_on() -> None:
+    """Team 1 restarts every 8 steps (enough to sweep the joint placeholders); team 0 goes on."""
+    sc = early_events("hw-failure")
+    batch = BatchWorld([sc] * 2)
+    start, obstacles = layout(sc, 0)
+    for b in range(2):
+        batch.reset_team(b, start, obstacles)
+    first = World(sc, start, obstacles)
+    wheels = np.full((2, sc.n_robots, 2), 0.5 * sc.robot.max_wheel_speed)
+    sweeps = 0
+    for step in range(160):
+        if step % 8 == 0:
+            before = batch._keeper.placeholders
+            batch.reset_team(1, start, obstacles)
+            sweeps += batch._keeper.placeholders < before
+            second = World(sc, start, obstacles)
+        batch.step(wheels)
+        first.step(wheels[0].copy())
+        second.step(wheels[1].copy())
+        state = batch.state()
+        assert_same_state(first.state(), state.team(0), step)
+        assert_same_state(second.state(), state.team(1), step)
+    assert sweeps > 0
+    assert not state.robot_alive[0, 3] and state.robot_alive[1].all()
+
+
+def test_no_team_reaches_another_teams_cell() -> None:
+    """Teams driving flat out for their whole time limit stay out of each other's boxes."""
+    sc = make_scenario("exp1", time_limit=30.0)
+    batch = BatchWorld([sc] * 4)
+    for b in range(4):
+        batch.reset_team(b, *layout(sc, b))
+    wheels = np.full((4, sc.n_robots, 2), sc.robot.max_wheel_speed)
+    for _ in range(300):
+        batch.step(wheels)
+    assert batch.cross_team_pairs(margin=0.25 * batch.cell) == 0
+
+
+@pytest.mark.parametrize("value", [0, -3, 2.0, "4", True, None])
+def test_invalid_team_counts_raise(value) -> None:
+    with pytest.raises(ValueError, match="num_envs"):
+        check_team_count(value)
+
+
+def test_bad_actions_name_the_team_and_index() -> None:
+    actions = np.zeros((4, 8))
+    actions[2, 5] = np.nan
+    with pytest.raises(ValueError, match=r"team 2 .* index \(5,\)"):
+        check_batch_actions(actions, (4, 8))
+    actions[2, 5] = 0.0
+    actions[3, 0] = -np.inf
+    with pytest.raises(ValueError, match=r"team 3 .* index \(0,\)"):
+        check_batch_actions(actions, (4, 8))
+    with pytest.raises(ValueError, match="shape"):
+        check_batch_actions(np.zeros((3, 8)), (4, 8))
+    with pytest.raises(ValueError, match="dtype"):
+        check_batch_actions(np.array([["a"] * 8] * 4), (4, 8))
+
+
+def test_teams_must_share_their_shapes() -> None:
+    with pytest.raises(ValueError, match="team 1: n_robots"):
+        BatchWorld([PRESETS["open"], make_scenario("open", n_robots=3)])
+
+
+def test_wrong_command_shape_raises() -> None:
+    sc = PRESETS["open"]
+    batch = BatchWorld([sc] * 2)
+    for b in range(2):
+        batch.reset_team(b, *layout(sc, b))
+    with pytest.raises(ValueError, match="wheel_commands"):
+        batch.step(np.zeros((1, sc.n_robots, 2)))
