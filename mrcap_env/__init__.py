@@ -12,7 +12,11 @@ from mrcap_env.presets import PRESETS, make_scenario
 ENV_ID = "mrcap/Transport-v0"
 
 if ENV_ID not in registry:
-    register(id=ENV_ID, entry_point="mrcap_env.transport_env:TransportEnv")
+    register(
+        id=ENV_ID,
+        entry_point="mrcap_env.transport_env:TransportEnv",
+        vector_entry_point="mrcap_env.vector_env:TransportVectorEnv",
+    )
 
 from mrcap_env.parallel_env import parallel_env  # noqa: E402  (after registration)
 

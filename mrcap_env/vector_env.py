@@ -1,0 +1,376 @@
+"""`mrcap/Transport-v0` as a native Gymnasium vector env on the batched world."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from mrcap_env.batch_world import BatchState, BatchWorld, check_batch_actions, check_team_count
+from mrcap_env.config import Scenario
+from mrcap_env.observation import ObservationLayout
+from mrcap_env.presets import make_scenario, sample_layout
+from mrcap_env.transport_env import ACTION_MODES, REWARD_TERMS
+
+AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
+
+
+def team_scenarios(
+    scenario: str | Scenario, num_envs: int, per_team: dict[str, Sequence] | None, overrides: dict
+) -> list[Scenario]:
+    """One scenario per team: `scenario` with `overrides`, then team b's `per_team` values."""
+    base = make_scenario(scenario, **overrides)
+    per_team = dict(per_team or {})
+    for key, values in per_team.items():
+        if not isinstance(values, Sequence) or isinstance(values, str):
+            raise ValueError(f"per_team[{key!r}] must be a sequence of {num_envs} values")
+        if len(values) != num_envs:
+            raise ValueError(
+                f"per_team[{key!r}] has {len(values)} values, need one per team ({num_envs})"
+            )
+    out = []
+    for b in range(num_envs):
+        team = {key: values[b] for key, values in per_team.items()}
+        try:
+            out.append(make_scenario(base, **team) if team else base)
+        except ValueError as error:
+            raise ValueError(f"team {b}: {error}") from error
+    return out
+
+
+class TransportVectorEnv(VectorEnv):
+    """B teams of `mrcap/Transport-v0` stepped together in one Pymunk space.
+
+    Team b behaves as `TransportEnv` with seed `seed + b` (or the b-th of a list of seeds):
+    the same observations, rewards, terminations and info values (to 1e-6 where the single env
+    is not chaotic). Spaces are the single env's, batched. Infos are dicts of (B, ...) arrays
+    with `_key` masks; `reward_terms` is a dict of such arrays.
+
+    Autoreset: `AutoresetMode.NEXT_STEP` (Gymnasium's default: the step after a team's episode
+    ends resets that team and ignores its action) or `SAME_STEP` (the ending step returns the
+    reset observation, the final one in `info["final_obs"]`, the final info in
+    `info["final_info"]`).
+
+    Args:
+        num_envs: Number of teams B (an integer >= 1).
+        scenario: Preset name or `Scenario` of every team.
+        render_mode: None or "rgb_array" (frames of team `render_team`).
+        action_mode: "wheels" or "twist", as in the single env.
+        autoreset_mode: See above.
+        per_team: Scenario fields given per team, each a sequence of B values.
+        render_team: The team `render` draws.
+        **overrides: Scenario or robot fields for every team.
+    """
+
+    metadata = {
+        "render_modes": ["rgb_array"],
+        "render_fps": 10,
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        scenario: str | Scenario = "exp1",
+        render_mode: str | None = None,
+        action_mode: str = "wheels",
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        per_team: dict[str, Sequence] | None = None,
+        render_team: int = 0,
+        **overrides: Any,
+    ) -> None:
+        self.num_envs = check_team_count(num_envs)
+        if action_mode not in ACTION_MODES:
+            raise ValueError(f"action_mode={action_mode!r}: must be one of {ACTION_MODES}")
+        if isinstance(autoreset_mode, str) and autoreset_mode.upper() in AutoresetMode.__members__:
+            autoreset_mode = AutoresetMode[autoreset_mode.upper()]
+        if autoreset_mode not in AUTORESET_MODES:
+            raise ValueError(f"autoreset_mode={autoreset_mode}: must be one of {AUTORESET_MODES}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode={render_mode!r}: must be 'rgb_array' or None")
+        if not 0 <= render_team < self.num_envs:
+            raise ValueError(f"render_team={render_team}: must be in [0, {self.num_envs})")
+        self.scenarios = team_scenarios(scenario, self.num_envs, per_team, overrides)
+        self.scenario = sc = self.scenarios[0]
+        self.action_mode, self.render_mode, self.render_team = action_mode, render_mode, render_team
+        self.autoreset_mode = autoreset_mode
+        self.metadata = {
+            **self.metadata,
+            "render_fps": round(1.0 / sc.control_period),
+            "autoreset_mode": autoreset_mode,
+        }
+        n = sc.n_robots
+        self.layout = ObservationLayout(n, sc.n_obstacle_obs)
+        low, high = self.layout.bounds()
+        self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
+        size = 2 * n if action_mode == "wheels" else 3
+        self.single_action_space = spaces.Box(-1.0, 1.0, (size,), np.float32)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+
+        def column(values: list) -> np.ndarray:
+            return np.asarray(values, dtype=float)
+
+        scs = self.scenarios
+        self._weights = np.array([[getattr(s.reward, k) for k in REWARD_TERMS] for s in scs])
+        self._wheel_limit = column([s.robot.max_wheel_speed for s in scs])
+        self._time_limit = column([s.time_limit for s in scs])
+        self._tolerance = column([s.goal_tolerance for s in scs])
+        self._settle = column([s.settle_speed for s in scs])
+        self._twist_scale = np.stack([s.twist_limits for s in scs])
+        self.world = BatchWorld(scs)
+        self.start = np.zeros((self.num_envs, 3))
+        self.goal = np.zeros((self.num_envs, 3))
+        self._rngs: list[np.random.Generator] = [None] * self.num_envs
+        self._needs_reset = np.zeros(self.num_envs, dtype=bool)
+        self._distance = np.zeros(self.num_envs)
+        self._state: BatchState | None = None
+        self._renderer = None
+
+    # Gymnasium API ----------------------------------------------------------------------------
+
+    def reset(
+        self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset every team (or those in `options["reset_mask"]`); `seed` an int or B seeds."""
+        if seed is None or isinstance(seed, int | np.integer):
+            seeds = [None if seed is None else int(seed) + b for b in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(
+                    f"seed has {len(seeds)} values, need one per team ({self.num_envs})"
+                )
+        mask = np.ones(self.num_envs, dtype=bool)
+        if options and "reset_mask" in options:
+            mask = np.asarray(options["reset_mask"], dtype=bool)
+            if mask.shape != (self.num_envs,):
+                raise ValueError(f"reset_mask must have shape ({self.num_envs},), got {mask.shape}")
+        for b in np.flatnonzero(mask):
+            if seeds[b] is not None or self._rngs[b] is None:
+                self._rngs[b], _ = seeding.np_random(seeds[b])
+            self._reset_team(int(b))
+        self._needs_reset[mask] = False
+        self._state = state = self.world.state()
+        self._distance[mask] = self._distances(state)[mask]
+        zeros = np.zeros(self.num_envs)
+        info = self._info(state, dict.fromkeys(REWARD_TERMS, zeros), np.zeros(self.num_envs, int))
+        return self._observe(state), info
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+        if self._state is None:
+            raise RuntimeError("call reset() before step()")
+        actions = check_batch_actions(actions, self.action_space.shape)
+        resetting = self._needs_reset
+        clipped = np.count_nonzero(np.abs(actions) > 1.0, axis=1)
+        wheels = self.wheel_commands(np.clip(actions, -1.0, 1.0))
+        restart = resetting.any()
+        if restart:
+            # Next-step autoreset: these teams' actions are ignored and they only restart.
+            wheels[resetting] = 0.0
+            clipped[resetting] = 0
+        self.world.step(wheels)
+        if restart:
+            for b in np.flatnonzero(resetting):
+                self._reset_team(int(b))
+        state = self.world.state()
+        distance = self._distances(state)
+        speed = np.hypot(state.payload_twist[:, 0], state.payload_twist[:, 1])
+        success = (distance <= self._tolerance) & (speed <= self._settle)
+        alive = state.robot_alive
+        driven = np.where(alive[..., None], wheels, 0.0)
+        terms = {
+            "progress": self._distance - distance,
+            "collision": state.contact.astype(float),
+            "joint_stress": state.joint_force.max(axis=1, initial=0.0),
+            "effort": ((driven / self._wheel_limit[:, None, None]) ** 2).sum(axis=(1, 2)),
+            "success": success.astype(float),
+        }
+        if restart:
+            success[resetting] = False
+            for value in terms.values():
+                value[resetting] = 0.0
+        self._distance = distance
+        rewards = sum(self._weights[:, i] * terms[k] for i, k in enumerate(REWARD_TERMS))
+        terminated = success | ~alive.any(axis=1)
+        truncated = ~terminated & (state.time >= self._time_limit - 1e-9)
+        if restart:
+            terminated[resetting] = False
+            truncated[resetting] = False
+        obs = self._observe(state)
+        self._state = state
+        info = self._info(state, terms, clipped, success)
+        done = terminated | truncated
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            self._needs_reset = done
+        elif done.any():
+            obs, info = self._same_step_reset(done, obs, info)
+        return obs, rewards.astype(np.float64), terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
+            return None
+        if self._renderer is None:
+            from mrcap_env.render import Renderer
+
+            self._renderer = Renderer(
+                self.scenarios[self.render_team], mode="rgb_array", fps=self.metadata["render_fps"]
+            )
+        b = self.render_team
+        return self._renderer.draw(
+            self._state.team(b), self.world.obstacles(b), self.start[b], self.goal[b]
+        )
+
+    def close_extras(self, **kwargs: Any) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # Helpers ----------------------------------------------------------------------------------
+
+    @property
+    def state(self) -> BatchState:
+        """The last measured state of every team."""
+        return self._state
+
+    def _reset_team(self, b: int) -> None:
+        sc, rng = self.scenarios[b], self._rngs[b]
+        if sc.layout is not None:
+            start, goal, obstacles = sample_layout(sc, rng)
+        else:
+            start = np.array(sc.start, dtype=float)
+            goal = np.array(sc.goal, dtype=float)
+            obstacles = np.array(sc.obstacles, dtype=float).reshape(-1, 3)
+            if sc.start_jitter > 0:
+                start[:2] += rng.uniform(-sc.start_jitter, sc.start_jitter, 2)
+        self.start[b], self.goal[b] = start, goal
+        self.world.reset_team(b, start, obstacles)
+
+    def _distances(self, state: BatchState) -> np.ndarray:
+        pose = state.payload_pose
+        return np.hypot(self.goal[:, 0] - pose[:, 0], self.goal[:, 1] - pose[:, 1])
+
+    def wheel_commands(self, actions: np.ndarray) -> np.ndarray:
+        """Wheel speeds (B, I, 2) [rad/s] for normalised actions (B, A) of the action mode."""
+        n = self.scenario.n_robots
+        if self.action_mode == "wheels":
+            return actions.reshape(-1, n, 2) * self._wheel_limit[:, None, None]
+        from mrcap_env import kinematics
+
+        twist = actions * self._twist_scale
+        heading = self._state.payload_pose[:, 2]
+        c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
+        offsets = self.world.offsets
+        arm_x = offsets[..., 0] * c - offsets[..., 1] * s
+        arm_y = offsets[..., 0] * s + offsets[..., 1] * c
+        velocities = np.stack(
+            [twist[:, :1] - twist[:, 2:3] * arm_y, twist[:, 1:2] + twist[:, 2:3] * arm_x], axis=-1
+        )
+        headings = np.nan_to_num(self._state.robot_poses[..., 2])
+        out = np.empty((self.num_envs, n, 2))
+        for b, sc in enumerate(self.scenarios):
+            robot = sc.robot
+            out[b] = kinematics.track_point_velocity(
+                headings[b],
+                velocities[b],
+                twist[b, 2],
+                robot.wheel_radius,
+                robot.track,
+                robot.max_wheel_speed,
+            )
+        return out
+
+    def _observe(self, state: BatchState) -> np.ndarray:
+        """(B, D) float32 observations, as `ObservationLayout.build` makes them per team."""
+        lay = self.layout
+        s, n, k = lay.slices, lay.n_robots, lay.n_obstacles
+        obs = np.empty((self.num_envs, lay.size))
+        pose = state.payload_pose
+        x, y, heading = pose[:, 0], pose[:, 1], pose[:, 2]
+        c, si = np.cos(heading), np.sin(heading)
+        obs[:, s["payload_to_goal"]] = np.column_stack([self.goal[:, 0] - x, self.goal[:, 1] - y])
+        obs[:, s["payload_heading"]] = np.column_stack([c, si])
+        obs[:, s["payload_twist"]] = state.payload_twist
+        obs[:, s["start_to_goal"]] = self.goal[:, :2] - self.start[:, :2]
+        obs[:, s["start_heading"]] = np.column_stack(
+            [np.cos(self.start[:, 2]), np.sin(self.start[:, 2])]
+        )
+        robots = state.robot_poses
+        dx, dy = robots[..., 0] - x[:, None], robots[..., 1] - y[:, None]
+        alive = state.robot_alive
+        local = np.stack(
+            [c[:, None] * dx + si[:, None] * dy, -si[:, None] * dx + c[:, None] * dy], -1
+        )
+        headings = np.stack([np.cos(robots[..., 2]), np.sin(robots[..., 2])], axis=-1)
+        obs[:, s["robot_offset"]] = np.where(alive[..., None], local, 0.0).reshape(-1, 2 * n)
+        obs[:, s["robot_heading"]] = np.where(alive[..., None], headings, 0.0).reshape(-1, 2 * n)
+        obs[:, s["robot_wheels"]] = (
+            state.robot_wheels.reshape(-1, 2 * n) / self._wheel_limit[:, None]
+        )
+        obs[:, s["robot_alive"]] = alive
+        block = np.zeros((self.num_envs, k, 4))
+        obstacles, valid = self.world._obstacle_pad, self.world._obstacle_valid
+        if k and obstacles.shape[1]:
+            rel = obstacles[..., :2] - pose[:, None, :2]
+            gap = np.where(valid, np.hypot(rel[..., 0], rel[..., 1]) - obstacles[..., 2], np.inf)
+            nearest = np.argsort(gap, axis=1, kind="stable")[:, :k]
+            m = nearest.shape[1]
+            present = np.take_along_axis(valid, nearest, axis=1)
+            block[:, :m, :2] = np.take_along_axis(rel, nearest[..., None], axis=1)
+            block[:, :m, 2] = np.take_along_axis(obstacles[..., 2], nearest, axis=1)
+            block[:, :m, 3] = 1.0
+            block[:, :m] *= present[..., None]
+        obs[:, s["obstacles"]] = block.reshape(self.num_envs, 4 * k)
+        obs[:, s["time_left"]] = np.maximum(0.0, 1.0 - state.time / self._time_limit)[:, None]
+        return obs.astype(np.float32)
+
+    def _info(
+        self,
+        state: BatchState,
+        terms: dict[str, np.ndarray],
+        clipped: np.ndarray,
+        success: np.ndarray | None = None,
+    ) -> dict[str, Any]:
+        full = np.ones(self.num_envs, dtype=bool)
+        values = {
+            "reward_terms": {k: np.asarray(v, dtype=float).copy() for k, v in terms.items()},
+            "is_success": np.zeros(self.num_envs, bool) if success is None else success.copy(),
+            "time": state.time.copy(),
+            "distance_to_goal": self._distance.copy(),
+            "clearance": state.clearance.copy(),
+            "contact": state.contact.copy(),
+            "max_joint_force": np.asarray(terms["joint_stress"], dtype=float).copy(),
+            "max_lateral_slip": np.abs(state.lateral_speed).max(axis=1, initial=0.0),
+            "alive": state.robot_alive.copy(),
+            "clipped": np.asarray(clipped, dtype=int).copy(),
+        }
+        info: dict[str, Any] = {}
+        for key, value in values.items():
+            info[key] = value
+            info[f"_{key}"] = full.copy()
+        info["_reward_terms"] = full.copy()
+        return info
+
+    def _same_step_reset(
+        self, done: np.ndarray, obs: np.ndarray, info: dict[str, Any]
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset the finished teams now; keep their final observation and info in `info`."""
+        final_obs = obs.copy()
+        final_info = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in info.items()}
+        for b in np.flatnonzero(done):
+            self._reset_team(int(b))
+        self._state = state = self.world.state()
+        self._distance[done] = self._distances(state)[done]
+        obs = obs.copy()
+        obs[done] = self._observe(state)[done]
+        info = dict(info)
+        info["final_obs"], info["_final_obs"] = final_obs, done.copy()
+        info["final_info"], info["_final_info"] = final_info, done.copy()
+        return obs, info

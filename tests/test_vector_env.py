@@ -1,0 +1,162 @@
+"""The native vector env: Gymnasium conventions and team-by-team parity with the single env."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode, VectorEnv
+
+import mrcap_env
+from mrcap_env.presets import make_scenario
+from mrcap_env.transport_env import ACTION_MODES, REWARD_TERMS
+from mrcap_env.vector_env import TransportVectorEnv
+
+ATOL = 1e-5
+"""Float32 observations and rewards of team b against the single env (positions ~1e1 m)."""
+
+
+def make_vec(num_envs: int = 3, **kwargs) -> VectorEnv:
+    return gym.make_vec(
+        mrcap_env.ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs
+    )
+
+
+def test_make_vec_returns_the_native_vector_env() -> None:
+    env = make_vec(4, scenario="open")
+    assert isinstance(env.unwrapped, TransportVectorEnv)
+    assert env.observation_space.shape == (4, *env.single_observation_space.shape)
+    assert env.action_space.shape == (4, *env.single_action_space.shape)
+    assert env.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    obs, info = env.reset(seed=0)
+    assert obs in env.observation_space
+    assert info["time"].shape == (4,) and info["_time"].all()
+    assert set(info["reward_terms"]) == set(REWARD_TERMS)
+
+
+def _singles(name, mode, seeds, **overrides):
+    envs = [gym.make(mrcap_env.ENV_ID, scenario=name, action_mode=mode, **overrides) for _ in seeds]
+    return envs, [env.reset(seed=s) for env, s in zip(envs, seeds, strict=True)]
+
+
+def _compare(b, single, batch, step) -> None:
+    obs, reward, terminated, truncated, info = single
+    v_obs, v_reward, v_term, v_trunc, v_info = batch
+    np.testing.assert_allclose(v_obs[b], obs, rtol=0, atol=ATOL, err_msg=f"obs, step {step}")
+    assert v_reward[b] == pytest.approx(reward, abs=ATOL), step
+    assert (v_term[b], v_trunc[b]) == (terminated, truncated), step
+    for key in ("is_success", "contact", "clipped"):
+        assert v_info[key][b] == info[key], (key, step)
+    assert np.array_equal(v_info["alive"][b], info["alive"])
+    for key in ("time", "distance_to_goal", "max_joint_force", "max_lateral_slip"):
+        assert v_info[key][b] == pytest.approx(info[key], abs=1e-6), (key, step)
+    for key, value in info["reward_terms"].items():
+        assert v_info["reward_terms"][key][b] == pytest.approx(value, abs=1e-6), (key, step)
+
+
+@pytest.mark.parametrize("mode", ACTION_MODES)
+@pytest.mark.parametrize("name", ["hw-failure", "random"])
+def test_each_team_matches_the_single_env_with_that_seed(name: str, mode: str) -> None:
+    """300 steps; hw-failure's failure moved to 10 s; team 1 restarts after 30 steps."""
+    overrides = {"time_limit": 3.0} if name == "random" else {}
+    sc = make_scenario(name)
+    if sc.events:
+        import dataclasses
+
+        overrides["events"] = tuple(dataclasses.replace(e, time=10.0) for e in sc.events)
+    seeds = [5, 6, 7]
+    env = make_vec(3, scenario=name, action_mode=mode, **overrides)
+    singles, starts = _singles(name, mode, seeds, **overrides)
+    v_obs, _ = env.reset(seed=seeds[0])
+    for b, (obs, _) in enumerate(starts):
+        np.testing.assert_allclose(v_obs[b], obs, atol=ATOL)
+    rng = np.random.default_rng(3)
+    pending = [False] * 3
+    for step in range(300):
+        actions = rng.uniform(-0.2, 1.2, env.action_space.shape).astype(np.float32)
+        batch = env.step(actions)
+        for b, single in enumerate(singles):
+            if pending[b]:
+                obs, info = single.reset()
+                out = (obs, 0.0, False, False, info)
+                pending[b] = False
+            else:
+                out = single.step(actions[b])
+                pending[b] = out[2] or out[3]
+            _compare(b, out, batch, step)
+    assert not batch[4]["alive"].all() or name == "random"
+
+
+def test_seeding_from_one_seed_or_a_list() -> None:
+    env = make_vec(3, scenario="random")
+    first, _ = env.reset(seed=10)
+    listed, _ = env.reset(seed=[10, 11, 12])
+    assert np.array_equal(first, listed)
+    assert not np.array_equal(first[0], first[1])
+    with pytest.raises(ValueError, match="one per team"):
+        env.reset(seed=[1, 2])
+
+
+def test_same_step_autoreset_returns_final_observations() -> None:
+    env = make_vec(2, scenario="open", time_limit=0.5, autoreset_mode="same_step")
+    assert env.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    env.reset(seed=0)
+    action = np.full(env.action_space.shape, 0.5, dtype=np.float32)
+    for _ in range(4):
+        obs, _, terminated, truncated, info = env.step(action)
+        assert "final_obs" not in info
+    obs, _, terminated, truncated, info = env.step(action)
+    assert truncated.all() and not terminated.any()
+    assert info["_final_obs"].all()
+    time_left = env.unwrapped.layout.get(obs, "time_left")
+    assert np.all(time_left == 1.0)
+    assert np.all(env.unwrapped.layout.get(info["final_obs"], "time_left") < 0.01)
+
+
+def test_next_step_autoreset_restarts_the_ended_team() -> None:
+    env = make_vec(2, scenario="open", per_team={"time_limit": [0.5, 10.0]})
+    env.reset(seed=0)
+    action = np.full(env.action_space.shape, 0.5, dtype=np.float32)
+    for _ in range(5):
+        _, _, _, truncated, _ = env.step(action)
+    assert truncated.tolist() == [True, False]
+    obs, reward, terminated, truncated, info = env.step(action)
+    assert info["time"].tolist() == pytest.approx([0.0, 0.6])
+    assert reward[0] == 0.0 and not (terminated[0] or truncated[0])
+
+
+def test_render_draws_the_chosen_team() -> None:
+    env = make_vec(2, scenario="hw-obstacles", render_mode="rgb_array", render_team=1)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+
+
+@pytest.mark.parametrize("value", [0, -1, 2.5])
+def test_invalid_num_envs_raise(value) -> None:
+    with pytest.raises(ValueError, match="num_envs"):
+        make_vec(value, scenario="open")
+
+
+def test_per_team_overrides_of_the_wrong_length_raise() -> None:
+    with pytest.raises(ValueError, match=r"per_team\['friction'\] has 2 values.*\(3\)"):
+        make_vec(3, scenario="open", per_team={"friction": [0.5, 0.6]})
+    with pytest.raises(ValueError, match="team 1"):
+        make_vec(2, scenario="open", per_team={"friction": [0.5, -1.0]})
+
+
+def test_bad_actions_name_the_team() -> None:
+    env = make_vec(3, scenario="open")
+    env.reset(seed=0)
+    actions = np.zeros(env.action_space.shape, dtype=np.float32)
+    actions[1, 3] = np.inf
+    with pytest.raises(ValueError, match=r"team 1 .*index \(3,\)"):
+        env.step(actions)
+    with pytest.raises(ValueError, match="shape"):
+        env.step(actions[:2])
+
+
+def test_step_before_reset_raises() -> None:
+    env = TransportVectorEnv(2, scenario="open")
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(env.action_space.shape))
