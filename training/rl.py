@@ -32,6 +32,7 @@ from tqdm import tqdm
 from mrcap_env.transport_env import TransportEnv
 from policies.learned import SB3_ALGOS, SharedActor, TorchActor
 from training.atomic import atomic_path
+from training.batch_vec_env import BatchVecEnv
 from training.evaluation import evaluate_on_seeds
 from training.runs import RunFolder, run_scenario
 from training.shared_vec_env import make_shared_vec_env
@@ -66,9 +67,12 @@ def make_vec_env(config: dict[str, Any]) -> tuple[VecEnv, TimedVecEnv]:
         raw: VecEnv = make_shared_vec_env(scenario, n_envs=hp["n_envs"])
     else:
         mode = config["action_mode"]
-        raw = DummyVecEnv(
-            [lambda: Monitor(TransportEnv(scenario, action_mode=mode)) for _ in range(hp["n_envs"])]
-        )
+        if hp.get("batched", True):
+            raw = BatchVecEnv(scenario, hp["n_envs"], action_mode=mode)
+        else:
+            raw = DummyVecEnv(
+                [lambda: Monitor(TransportEnv(scenario, action_mode=mode))] * hp["n_envs"]
+            )
     raw.seed(config["seed"])
     timed = TimedVecEnv(raw)
     return timed, timed

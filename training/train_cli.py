@@ -40,7 +40,10 @@ _MATCH = ("algo", "scenario", "overrides", "action_mode", "seed", "demos", "hype
 
 def make_config(args: argparse.Namespace) -> dict[str, Any]:
     """The run's config from the command line (hyperparameters merged)."""
-    hp = hyperparams(args.algo, args.scenario, parse_overrides(args.hp or []))
+    hp_overrides = parse_overrides(args.hp or [])
+    if getattr(args, "n_envs", None) is not None:
+        hp_overrides["n_envs"] = args.n_envs
+    hp = hyperparams(args.algo, args.scenario, hp_overrides)
     overrides = scenario_overrides(args)
     return {
         "algo": args.algo,
@@ -148,6 +151,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         action="append",
         metavar="KEY=VALUE",
         help="hyperparameter override, JSON value, dotted keys (repeatable)",
+    )
+    p.add_argument(
+        "--n-envs",
+        type=int,
+        help="teams in the batched world (PPO/SAC; same as --hp n_envs=N) [the algo's default]",
     )
     p.add_argument("--threads", type=int, default=1, help="torch threads [1]")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
