@@ -12,7 +12,11 @@ from mrcap_env.scenario.presets import PRESETS, make_scenario
 ENV_ID = "mrcap/Transport-v0"
 
 if ENV_ID not in registry:
-    register(id=ENV_ID, entry_point="mrcap_env.envs.transport:TransportEnv")
+    register(
+        id=ENV_ID,
+        entry_point="mrcap_env.envs.transport:TransportEnv",
+        vector_entry_point="mrcap_env.envs.vector:TransportVectorEnv",
+    )
 
 from mrcap_env.envs.parallel import parallel_env  # noqa: E402  (after registration)
 
