@@ -24,6 +24,7 @@ COMMANDS = (
     "training.cli.collect",
     "training.cli.train",
     "training.cli.scoreboard",
+    "training.cli.view",
 )
 """Modules that define `add_parser(subparsers)`, in the order of `mrcap --help`."""
 

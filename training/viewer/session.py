@@ -62,6 +62,8 @@ MAX_OBSTACLES = 200
 MAX_ROBOTS = 256
 REPLAY_STEPS = 100_000
 """Bound on the control periods a replay runs (the episode's own time limit ends it first)."""
+PLOT_KEYS = ("t", "distance", "formation_error", "peak_force", "solve_ms")
+"""Frame keys of a ``frames`` update's `rows`: one row per frame since the last update."""
 _FILE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,120}$")
 
 
@@ -122,6 +124,9 @@ class Session:
         self.reference = reference
         self.playing = False
         self.speed = 1
+        self.episode = 0
+        """Counts the episodes started (each rebuild of the lanes); the page restarts its
+        plots when it changes."""
         self.lanes: list[Any] = []
         self.lanes = self._build(scenario, self.specs, world)
 
@@ -150,6 +155,7 @@ class Session:
         self.lanes = self._build(scenario, specs, world)
         self.scenario, self.specs, self.world = scenario, specs, world
         self.playing = False
+        self.episode += 1
 
     @property
     def done(self) -> bool:
@@ -172,13 +178,18 @@ class Session:
 
     def frames_message(self, index: int | None = None) -> dict[str, Any]:
         """The ``frames`` reply: each lane's frame at `index` (default: its newest), its
-        frame count, and with an `index`, the executed path up to it."""
+        frame count, and with an `index` the executed path up to it, without one the plot
+        rows (`PLOT_KEYS`) of every frame since the previous update."""
         out = []
         for lane in self.lanes:
             i = len(lane.frames) - 1 if index is None else min(index, len(lane.frames) - 1)
             entry = {"frame": lane.frames[i], "count": len(lane.frames), "policy": lane.spec}
             if index is not None:
                 entry["path"] = path_of(lane.frames, i)
+            else:  # the plots' rows of every frame since the last update
+                sent = getattr(lane, "sent", -1)
+                entry["rows"] = [[f[k] for k in PLOT_KEYS] for f in lane.frames[sent + 1 :]]
+                lane.sent = len(lane.frames) - 1
             out.append(entry)
         return {"type": "frames", "lanes": out, "playing": self.playing, "seek": index is not None}
 
@@ -187,7 +198,8 @@ class Session:
         lane = self.lanes[0]
         sc = self.scenario
         return {
-            "type": "scene", "name": sc.name, "world": self.world, "seed": self.seed,
+            "type": "scene", "episode": self.episode, "name": sc.name, "world": self.world,
+            "seed": self.seed,
             "mode": self.mode, "reference": self.reference, "policies": list(self.specs),
             "start": [float(v) for v in lane.start], "goal": [float(v) for v in lane.goal],
             "obstacles": [[float(v) for v in o] for o in lane.obstacles],
