@@ -1,0 +1,99 @@
+"""The viewer's transport: one session per socket, hostile messages answered, sessions freed."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+pytest.importorskip("starlette", reason="the viewer needs its extra: pip install -e '.[viewer]'")
+pytest.importorskip("httpx", reason="the viewer tests need httpx: pip install -e '.[viewer]'")
+
+from starlette.testclient import TestClient  # noqa: E402
+
+from mrcap_env.scenario.presets import make_scenario  # noqa: E402
+from training.cli.main import main  # noqa: E402
+from training.viewer.server import MAX_MESSAGE, create_app, encode  # noqa: E402
+from training.viewer.session import Session  # noqa: E402
+
+
+@pytest.fixture
+def client(tmp_path):
+    scenario = make_scenario("exp2", planner={"N": 6, "Ts": 4.0})
+    app = create_app(lambda: Session(scenario, tmp_path))
+    with TestClient(app) as c:
+        yield c
+
+
+def _until(ws, kind: str, limit: int = 50) -> dict:
+    for _ in range(limit):
+        reply = json.loads(ws.receive_text())
+        if reply["type"] == kind:
+            return reply
+    raise AssertionError(f"no {kind!r} reply in {limit} messages")
+
+
+def test_the_page_and_its_files_are_served(client) -> None:
+    page = client.get("/")
+    assert page.status_code == 200 and "viewer.js" in page.text
+    assert client.get("/static/viewer.js").status_code == 200
+    assert client.get("/static/../session.py").status_code == 404
+
+
+def test_hostile_messages_get_errors_and_the_session_lives_on(client, tmp_path) -> None:
+    with client.websocket_connect("/ws") as ws:
+        ws.send_text(json.dumps({"type": "hello"}))
+        assert _until(ws, "scene")["name"] == "exp2"
+        for text in ("", "null", "{]", '{"type": 5}', "x" * (MAX_MESSAGE + 1),
+                     json.dumps({"type": "replay", "name": "../../etc/passwd"}),
+                     json.dumps({"type": "save", "name": "/tmp/evil.yaml"}),
+                     json.dumps({"type": "edit", "obstacles": [[0, 0, 0.1]] * 1000}),
+                     json.dumps({"type": "step", "count": "all"})):  # fmt: skip
+            ws.send_text(text)
+            reply = _until(ws, "error")
+            assert reply["message"] and "\n" not in reply["message"]
+        ws.send_text(json.dumps({"type": "step", "count": 2}))
+        assert _until(ws, "frames")["lanes"][0]["frame"]["i"] == 2
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_each_page_gets_its_own_session_and_closing_frees_it(client) -> None:
+    with client.websocket_connect("/ws") as a, client.websocket_connect("/ws") as b:
+        a.send_text(json.dumps({"type": "step", "count": 3}))
+        b.send_text(json.dumps({"type": "step", "count": 1}))
+        assert _until(a, "frames")["lanes"][0]["frame"]["i"] == 3
+        assert _until(b, "frames")["lanes"][0]["frame"]["i"] == 1
+        assert client.get("/status").json() == {"sessions": 2}
+    for _ in range(200):  # the server frees a session once it sees the socket close
+        if client.get("/status").json()["sessions"] == 0:
+            break
+    assert client.get("/status").json() == {"sessions": 0}
+
+
+def test_play_streams_updates_until_the_goal(client) -> None:
+    with client.websocket_connect("/ws") as ws:
+        ws.send_text(json.dumps({"type": "speed", "value": 50}))
+        ws.send_text(json.dumps({"type": "play"}))
+        for _ in range(2000):
+            reply = _until(ws, "frames")
+            if not reply["playing"] and reply["lanes"][0]["frame"]["status"] != "running":
+                break
+        assert reply["lanes"][0]["frame"]["status"] == "success"
+
+
+def test_a_page_from_another_site_is_refused(client) -> None:
+    with pytest.raises(Exception):  # noqa: B017  (the handshake is closed with 1008)
+        with client.websocket_connect("/ws", headers={"origin": "http://evil.example"}) as ws:
+            ws.receive_text()
+
+
+def test_replies_are_strict_json() -> None:
+    assert json.loads(encode({"a": float("nan"), "b": [float("inf"), 1.0]})) == {
+        "a": None, "b": [None, 1.0]}  # fmt: skip
+
+
+def test_view_refuses_a_bad_source_in_one_line(capsys) -> None:
+    assert main(["view", "no-such-scenario.yaml", "--port", "0"]) == 2
+    assert "no-such-scenario.yaml" in capsys.readouterr().err
+    assert main(["view", "exp2", "--policy", "nope", "--port", "0"]) == 2
+    assert "unknown policy 'nope'" in capsys.readouterr().err
