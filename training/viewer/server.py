@@ -110,7 +110,10 @@ def create_app(make_session: Callable[[], Session]) -> Starlette:
                         wake.clear()
                         continue
                     replies = await asyncio.to_thread(session.advance)
-                await send(replies)
+                try:
+                    await send(replies)
+                except (WebSocketDisconnect, RuntimeError):
+                    return  # the page is gone; the receiving side frees the session
                 await asyncio.sleep(max(0.0, 1.0 / MAX_RATE - (loop.time() - started)))
 
         player = asyncio.create_task(play())
@@ -130,7 +133,7 @@ def create_app(make_session: Callable[[], Session]) -> Starlette:
             pass
         finally:
             player.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
+            with contextlib.suppress(asyncio.CancelledError, WebSocketDisconnect, RuntimeError):
                 await player
             async with lock:
                 sessions.pop(key, None)

@@ -430,6 +430,15 @@ function handleAt(canvas, px, py) {
   return null;
 }
 
+// The page coordinates of world point (x, y) [m] in lane `lane`'s panel (for scripted use).
+viewer.screenPoint = (lane, x, y) => {
+  const canvas = $(`world${lane}`);
+  const rect = canvas.getBoundingClientRect();
+  const [px, py] = transform(canvas).px(x, y);
+  const ratio = canvas.width / rect.width;
+  return [rect.left + px / ratio, rect.top + py / ratio];
+};
+
 function sendLayout(fields) { send({ type: "edit", ...fields }); }
 
 function attachEditing(canvas) {
