@@ -106,9 +106,9 @@ def test_fg_reaches_the_goal_a_pole_changes_the_plan_a_bad_value_is_shown(
     from PIL import Image
 
     pixels = np.asarray(Image.open(shot).convert("RGB")).reshape(-1, 3).astype(int)
-    plan_orange = np.abs(pixels - [0xE0, 0x8A, 0x00]).sum(axis=1) < 40
+    plan_purple = np.abs(pixels - [0x93, 0x33, 0xEA]).sum(axis=1) < 40
     lane_blue = np.abs(pixels - [0x1F, 0x5F, 0xBF]).sum(axis=1) < 40
-    assert plan_orange.sum() > 50 and lane_blue.sum() > 50
+    assert plan_purple.sum() > 50 and lane_blue.sum() > 50  # the plan and the robots drawn
 
 
 def test_two_policies_run_side_by_side(page) -> None:

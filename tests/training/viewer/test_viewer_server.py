@@ -97,3 +97,35 @@ def test_view_refuses_a_bad_source_in_one_line(capsys) -> None:
     assert "no-such-scenario.yaml" in capsys.readouterr().err
     assert main(["view", "exp2", "--policy", "nope", "--port", "0"]) == 2
     assert "unknown policy 'nope'" in capsys.readouterr().err
+
+
+def test_view_serves_on_loopback_and_prints_its_url(tmp_path) -> None:
+    """`mrcap view` in its own process: the URL it prints answers; other hosts warn."""
+    import subprocess
+    import sys
+    import urllib.request
+    from pathlib import Path
+
+    from training.viewer.server import warn_if_public
+
+    root = Path(__file__).resolve().parents[3]
+    command = [sys.executable, "-m", "training.cli.main", "view", "exp2", "--port", "0",
+               "--folder", str(tmp_path)]  # fmt: skip
+    process = subprocess.Popen(command, cwd=root, stdout=subprocess.PIPE, text=True)
+    try:
+        line = process.stdout.readline()
+        assert line.startswith("mrcap view: http://127.0.0.1:"), line
+        url = line.split()[2]
+        with urllib.request.urlopen(f"{url}status", timeout=30) as response:
+            assert json.loads(response.read()) == {"sessions": 0}
+    finally:
+        process.terminate()
+        process.wait(timeout=30)
+    import io
+    from contextlib import redirect_stderr
+
+    err = io.StringIO()
+    with redirect_stderr(err):
+        warn_if_public("127.0.0.1")
+        warn_if_public("0.0.0.0")
+    assert err.getvalue().count("warning") == 1 and "0.0.0.0" in err.getvalue()

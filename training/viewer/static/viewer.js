@@ -3,6 +3,7 @@
 "use strict";
 
 const COLORS = ["#1f5fbf", "#c2410c"];
+const PLAN = "#9333ea";
 const PLOTS = [
   ["distance", "distance to goal [m]"],
   ["formation_error", "inter-robot error [m]"],
@@ -222,10 +223,16 @@ function fitView() {
   const xs = [s.start[0], s.goal[0]], ys = [s.start[1], s.goal[1]];
   for (const [x, y, r] of s.obstacles) { xs.push(x - r, x + r); ys.push(y - r, y + r); }
   const margin = Math.max(1.0, 0.6 * Math.hypot(s.payload[0], s.payload[1]) + 0.5);
-  viewer.view = {
+  const v = {
     x0: Math.min(...xs) - margin, x1: Math.max(...xs) + margin,
     y0: Math.min(...ys) - margin, y1: Math.max(...ys) + margin,
   };
+  viewer.view = v;
+  // each panel as tall as the world's aspect asks, within bounds
+  for (const canvas of document.querySelectorAll("#panels canvas")) {
+    const height = canvas.clientWidth * (v.y1 - v.y0) / (v.x1 - v.x0);
+    canvas.style.height = `${Math.round(Math.min(560, Math.max(220, height)))}px`;
+  }
 }
 
 function transform(canvas) {
@@ -328,8 +335,8 @@ function drawWorld(canvas, lane) {
   const f = state.frame;
   // the current plan
   if (f.plan) {
-    ctx.strokeStyle = "#e08a00";
-    ctx.fillStyle = "#e08a00";
+    ctx.strokeStyle = PLAN;
+    ctx.fillStyle = PLAN;
     line(ctx, t, f.plan);
     ctx.stroke();
     for (const [x, y] of f.plan) {
