@@ -17,6 +17,7 @@ from typing import Any
 from mrcap_env.errors import UsageError
 from mrcap_env.scenario.presets import PRESETS
 from training.cli import options
+from training.experiments.simulate import WORLDS
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -32,7 +33,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--compare", help="a second policy run side by side on the same layout")
     p.add_argument(
         "--world",
-        choices=("physics", "kinematic"),
+        choices=WORLDS,
         default="physics",
         help="the physics world or the paper's pure kinematic simulation [physics]",
     )
@@ -82,10 +83,13 @@ def view(args: argparse.Namespace) -> None:
         session = Session(scenario, folder, policies=specs, seed=args.seed, world=args.world,
                           mode=args.mode, reference=args.reference)  # fmt: skip
         if replay is not None:
-            session.handle({"type": "replay", "name": replay})
+            for reply in session.handle({"type": "replay", "name": replay}):
+                if reply["type"] == "error":
+                    session.close()
+                    raise UsageError(f"{replay}: {reply['message']}")
         return session
 
-    make_session().close()  # a bad policy or planner value fails here, with its message
+    make_session().close()  # a bad policy, planner value or result fails here, in one line
     warn_if_public(args.host)
     server = ViewerServer(create_app(make_session), host=args.host, port=args.port).start()
     print(f"mrcap view: {server.url} (folder {folder.resolve()}; Ctrl-C stops)", flush=True)

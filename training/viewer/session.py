@@ -127,6 +127,8 @@ class Session:
         self.episode = 0
         """Counts the episodes started (each rebuild of the lanes); the page restarts its
         plots when it changes."""
+        self.last_replay: dict[str, Any] | None = None
+        """The ``replayed`` reply of the latest replay, repeated to a page's `hello`."""
         self.lanes: list[Any] = []
         self.lanes = self._build(scenario, self.specs, world)
 
@@ -255,7 +257,7 @@ class Session:
         return [self.scene_message(), self.frames_message()]
 
     def _hello(self, _: dict[str, Any]) -> list[dict[str, Any]]:
-        return self._both()
+        return self._both() + ([self.last_replay] if self.last_replay else [])
 
     def _step(self, m: dict[str, Any]) -> list[dict[str, Any]]:
         count = _integer(m.get("count", 1), "count", 1, MAX_STEP)
@@ -472,7 +474,8 @@ class Session:
         self.seed, self.mode, self.reference = replay["seed"], replay["mode"], replay["reference"]
         self._rebuild(replay["scenario"], (replay["policy"],), replay["world"])
         self.run_to_end()
-        return [*self._both(), compare_record(self, replay["expected"], path.name)]
+        self.last_replay = compare_record(self, replay["expected"], path.name)
+        return [*self._both(), self.last_replay]
 
     def run_to_end(self, progress: Callable[[int], None] | None = None) -> None:
         """Step every lane until its episode ends (bounded by `REPLAY_STEPS`)."""

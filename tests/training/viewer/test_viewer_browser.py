@@ -124,6 +124,12 @@ def test_two_policies_run_side_by_side(page) -> None:
     names = page.evaluate("window.viewer.lanes.map((l) => l.policy)")
     assert names == ["fg", "mpc-c"]
     assert page.text_content("#status0").startswith("success")
+    # scrub back: the timeline shows an earlier frame of both lanes and its path
+    page.evaluate("(() => { const t = document.querySelector('#timeline'); t.value = 100;"
+                  " t.dispatchEvent(new Event('input')); })()")  # fmt: skip
+    page.wait_for_function("window.viewer.lanes[0].frame.i === 100", timeout=WAIT_MS)
+    assert page.evaluate("window.viewer.lanes[1].frame.i") == 100
+    assert page.text_content("#clock") == "t = 10.0 s"
 
 
 def test_save_then_replay_from_the_page(page, tmp_path) -> None:

@@ -232,6 +232,7 @@ def test_replays_a_simulate_result(tmp_path) -> None:
     assert replayed["same"], replayed
     assert {r["key"] for r in replayed["rows"]} == {"success", "steps", "sim_time_s"}
     assert s.seed == 2 and s.lanes[0].done
+    assert _one(s.handle({"type": "hello"}), "replayed") == replayed  # a page opened later
     s.close()
 
 
@@ -244,3 +245,20 @@ def test_replays_an_evaluate_result(tmp_path) -> None:
     assert replayed["same"], replayed
     assert s.scenario.name == "exp2" and s.seed == 1
     s.close()
+
+
+def test_a_policy_without_a_plan_and_a_world_switch(session) -> None:
+    _one(session.handle({"type": "policies", "specs": ["fg", "zero"]}), "scene")
+    session.handle({"type": "step", "count": 5})
+    assert session.lanes[1].frames[-1]["plan"] is None
+    assert session.lanes[1].frames[-1]["payload"][:2] == [0.0, 0.0]  # zero wheels, no motion
+    refused = _one(session.handle({"type": "world", "value": "kinematic"}), "error")
+    assert "unknown planner 'zero'" in refused["message"]  # the pure simulation needs a planner
+    assert session.world == "physics" and len(session.lanes) == 2
+    session.handle({"type": "policies", "specs": ["mpc-p"]})
+    scene = _one(session.handle({"type": "world", "value": "kinematic"}), "scene")
+    assert scene["world"] == "kinematic" and session.lanes[0].world == "kinematic"
+    assert (
+        "choose one of physics, kinematic"
+        in _one(session.handle({"type": "world", "value": "gazebo"}), "error")["message"]
+    )

@@ -52,6 +52,7 @@ function showError(m) {
   viewer.errors.push(m.message);
   $("error").textContent = m.message;
   $("notice").textContent = "";
+  if (m.request === "edit") send({ type: "hello" });  // undo the refused edit on the page
   if (m.request === "param" && viewer.pendingParam) {
     const row = $(`row-${viewer.pendingParam}`);
     if (row) row.classList.add("bad");
