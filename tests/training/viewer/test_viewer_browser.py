@@ -66,6 +66,13 @@ def _episode(page) -> int:
     return page.evaluate("window.viewer.episode")
 
 
+def _wait_new_episode(page, episode: int) -> None:
+    """Wait until the page has the scene and the first frames of an episode after `episode`."""
+    page.wait_for_function(
+        f"window.viewer.episode > {episode} && window.viewer.lanes.length > 0", timeout=WAIT_MS
+    )
+
+
 def test_fg_reaches_the_goal_a_pole_changes_the_plan_a_bad_value_is_shown(
     page, server, tmp_path
 ) -> None:
@@ -78,13 +85,13 @@ def test_fg_reaches_the_goal_a_pole_changes_the_plan_a_bad_value_is_shown(
 
     episode = _episode(page)
     page.click("#add-pole")
-    page.wait_for_function(f"window.viewer.episode > {episode}", timeout=WAIT_MS)
+    _wait_new_episode(page, episode)
     before = _plan(page)
     pole = page.evaluate("window.viewer.scene.obstacles[0]")
     target = before[len(before) // 2]
     episode = _episode(page)
     _drag(page, (pole[0], pole[1]), (target[0], target[1]))
-    page.wait_for_function(f"window.viewer.episode > {episode}", timeout=WAIT_MS)
+    _wait_new_episode(page, episode)
     moved = page.evaluate("window.viewer.scene.obstacles[0]")
     assert np.hypot(moved[0] - target[0], moved[1] - target[1]) < 0.1
     after = _plan(page)
@@ -115,7 +122,7 @@ def test_two_policies_run_side_by_side(page) -> None:
     page.fill("#policy1", "mpc-c")
     episode = _episode(page)
     page.click("#apply-policies")
-    page.wait_for_function(f"window.viewer.episode > {episode}", timeout=WAIT_MS)
+    _wait_new_episode(page, episode)
     assert page.locator("canvas[id^=world]").count() == 2
     page.select_option("#speed", "50")
     page.click("#play")
