@@ -3,18 +3,21 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
 
 from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.metrics.episode import summarize_many
+from mrcap_env.scenario.files import SUFFIXES
 from mrcap_env.scenario.presets import PRESETS, make_scenario
 from policies.catalog import make_policy, names
 from training.cli import options
 from training.cli.tables import format_table, shown_metrics
 from training.common.jsonio import write_json
 from training.common.plotting import plot_trajectory, write_animation
+from training.common.scenarios import read_scenario
 from training.experiments.rollout import Episode, run_episode
 
 
@@ -22,7 +25,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     """Add `evaluate` to the `mrcap` parser."""
     p = sub.add_parser("evaluate", help="evaluate a policy on seeded episodes")
     p.add_argument("--policy", default="fg", help=f"policy spec, one of {names()} [fg]")
-    p.add_argument("--scenario", default="exp1", help=f"preset name, one of {sorted(PRESETS)}")
+    p.add_argument("--scenario", default="exp1",
+                   help=f"preset name, one of {sorted(PRESETS)}, or a scenario file")  # fmt: skip
     options.add_episodes(p, episodes=1, seed=0)
     options.add_mode(p)
     options.add_reference(p)
@@ -36,7 +40,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     """Roll out a policy for several seeded episodes; print a table and write the files."""
-    scenario = make_scenario(args.scenario)
+    is_file = args.scenario.lower().endswith(SUFFIXES) or Path(args.scenario).is_file()
+    scenario = read_scenario(args.scenario) if is_file else make_scenario(args.scenario)
     render = "rgb_array" if (args.gif or args.png) else None
     env = TransportEnv(scenario, render_mode=render, action_mode=args.action_mode)
     policy = make_policy(

@@ -514,21 +514,13 @@ def replay_plan(record: Any, session: Session, *, episode: Any = 0) -> dict[str,
         expected = episodes[index]
         if not isinstance(expected, dict):
             raise MessageError(f"episodes[{index}]: expected a record")
-        scenario = make_scenario(_text(record.get("scenario"), "scenario"))
+        scenario = _record_scenario(_text(record.get("scenario"), "scenario"), session)
         seed = expected.get("seed", record.get("seed", 0))
         world = "physics"
     else:
         expected = record
-        source = _text(record.get("file", record.get("scenario")), "file")
-        candidate = (session.folder / source).resolve()
-        if candidate.is_file():
-            if session.folder not in candidate.parents:
-                raise MessageError(f"file: {source!r} is outside the folder {session.folder}")
-            scenario = read_scenario(str(candidate))
-        elif source in PRESETS:
-            scenario = make_scenario(source)
-        else:
-            raise MessageError(f"file: {source!r}: not in {session.folder} and not a preset")
+        scenario = _record_scenario(_text(record.get("file", record.get("scenario")), "file"),
+                                    session)  # fmt: skip
         seed = record.get("seed", 0)
         world = record.get("world", "kinematic")
         if world not in LANES:
@@ -538,6 +530,18 @@ def replay_plan(record: Any, session: Session, *, episode: Any = 0) -> dict[str,
     reference = record.get("reference") or "corridor"
     return {"scenario": scenario, "policy": record["policy"], "seed": seed, "world": world,
             "mode": mode, "reference": reference, "expected": expected}  # fmt: skip
+
+
+def _record_scenario(source: str, session: Session) -> Scenario:
+    """The scenario a result names: a file of the session's folder (by its name, or a path
+    that resolves inside the folder), else a preset."""
+    for candidate in ((session.folder / source).resolve(),
+                      (session.folder / Path(source).name).resolve()):  # fmt: skip
+        if candidate.is_file() and session.folder in candidate.parents:
+            return read_scenario(str(candidate))
+    if source in PRESETS:
+        return make_scenario(source)
+    raise MessageError(f"scenario {source!r}: neither a file in {session.folder} nor a preset")
 
 
 COMPARED = ("success", "steps", "sim_time_s")

@@ -179,6 +179,11 @@ def test_a_saved_layout_is_a_scenario_file_simulate_runs(session, tmp_path, caps
     assert [e.dy for e in loaded.events] == [0.2]
     assert main(["simulate", str(path), "--json", str(tmp_path / "run.json")]) == 0
     assert json.loads((tmp_path / "run.json").read_text())["success"] is True
+    evaluated = tmp_path / "evaluated.json"
+    assert main(["evaluate", "--scenario", str(path), "--json", str(evaluated), "--quiet"]) == 0
+    assert json.loads(evaluated.read_text())["summary"]["success"]["rate"] == 1.0
+    replayed = _one(session.handle({"type": "replay", "name": evaluated.name}), "replayed")
+    assert replayed["same"] and session.scenario.obstacles == loaded.obstacles
     session.handle({"type": "save", "name": "edited.json"})
     assert load_scenario(tmp_path / "edited.json") == load_scenario(path)
 
