@@ -120,14 +120,19 @@ def obstacle_hinge_error(
     """CustomFactor error of one obstacle over the m states it is gated on.
 
     Residual (m,), dimensionless: one hinge per state. Jacobian i is (m, 2) with only row i set.
+    An error-only call (``jacobians`` None, LM's trial steps) skips the gradient.
     """
     positions = np.array([values.atVector(k) for k in keys])
+    if jacobians is None:
+        offsets = positions - obstacle_xy
+        distance = np.hypot(offsets[:, 0], offsets[:, 1])
+        return np.where(distance < radius, 1.0 - distance / radius, 0.0)
     residual, gradient = hinge_residuals(positions, obstacle_xy, radius, escape_dir)
-    if jacobians is not None:
-        for i, row in enumerate(gradient):
-            block = np.zeros((len(keys), 2))
-            block[i] = row
-            jacobians[i] = block
+    m = len(keys)
+    blocks = np.zeros((m, m, 2))
+    blocks[np.arange(m), np.arange(m)] = gradient
+    for i in range(m):
+        jacobians[i] = blocks[i]
     return residual
 
 
@@ -137,28 +142,45 @@ def obstacle_windows(
     previous_plan_xy: FloatArray,
     obstacles: FloatArray,
     params: FactorGraphParams,
+    *,
+    near_reference: NDArray[np.bool_] | None = None,
 ) -> list[tuple[int, FloatArray]]:
     """Which states each obstacle's factor covers at iteration k (`params.obstacle_gating`).
+
+    Args:
+        near_reference: Optional precomputed `near_reference(reference_xy, obstacles, params)`.
 
     Returns:
         ``(obstacle index, state indices j)`` for every obstacle gated on at least one state.
     """
     N = params.N
-    windows = []
-    for index, (ox, oy, rho) in enumerate(obstacles):
-        radius = params.factor_radius + rho
-        near_ref = np.hypot(reference_xy[:, 0] - ox, reference_xy[:, 1] - oy) < radius
-        if params.obstacle_gating == "reference":
-            # The code: tested on r_j, j = k+1..N-1, factor placed on C_{j+1}.
-            j = np.arange(k + 1, N)
-            states = j[near_ref[j]] + 1
-        else:
-            near_plan = np.hypot(previous_plan_xy[:, 0] - ox, previous_plan_xy[:, 1] - oy) < radius
-            j = np.arange(k + 1, N + 1)
-            states = j[near_ref[j] | near_plan[j]]
-        if states.size:
-            windows.append((index, states))
-    return windows
+    near_ref = (
+        near_reference_mask(reference_xy, obstacles, params)
+        if near_reference is None
+        else near_reference
+    )
+    if params.obstacle_gating == "reference":
+        # The code: tested on r_j, j = k+1..N-1, factor placed on C_{j+1}.
+        j = np.arange(k + 1, N)
+        active = near_ref[:, k + 1 : N]
+        shift = 1
+    else:
+        radius = params.factor_radius + obstacles[:, 2:3]
+        plan = previous_plan_xy[None, k + 1 :]
+        gaps = np.hypot(plan[..., 0] - obstacles[:, :1], plan[..., 1] - obstacles[:, 1:2])
+        j = np.arange(k + 1, N + 1)
+        active = near_ref[:, k + 1 :] | (gaps < radius)
+        shift = 0
+    return [(index, j[row] + shift) for index, row in enumerate(active) if row.any()]
+
+
+def near_reference_mask(
+    reference_xy: FloatArray, obstacles: FloatArray, params: FactorGraphParams
+) -> NDArray[np.bool_]:
+    """(M, N+1) mask: reference pose r_j lies within obstacle o's factor radius R + ρ_o."""
+    radius = params.factor_radius + obstacles[:, 2:3]
+    ref = reference_xy[None]
+    return np.hypot(ref[..., 0] - obstacles[:, :1], ref[..., 1] - obstacles[:, 1:2]) < radius
 
 
 @dataclass(frozen=True)
@@ -206,29 +228,55 @@ def lm_params(params: FactorGraphParams) -> gtsam.LevenbergMarquardtParams:
 
 
 class CentroidPlanner:
-    """MR.CAP centroid planner: rebuild the graph at every step, solve with LM."""
+    """MR.CAP centroid planner: rebuild the graph at every step, solve with LM.
+
+    What does not change between the steps of an episode (keys, motion factors between free
+    states, control priors, the terminal anchor, obstacle noise models, the reference gating) is
+    built once and reused; the graph of each step is the same as a fresh build.
+    """
 
     def __init__(self, params: FactorGraphParams | None = None) -> None:
         self.params = params or FactorGraphParams()
         self.noise = NoiseModels.from_params(self.params)
         self.lm_params = lm_params(self.params)
         N, T, eye = self.params.N, self.params.Ts, np.eye(2)
+        self._c = [key("c", j) for j in range(N + 1)]
+        self._u = [key("u", j) for j in range(N + 1)]
         # Linearisation point of the linear factors: local coordinates are then plain values.
         self._zeros = gtsam.Values()
         for j in range(N + 1):
-            self._zeros.insert(key("c", j), np.zeros(2))
-            self._zeros.insert(key("u", j), np.zeros(2))
+            self._zeros.insert(self._c[j], np.zeros(2))
+            self._zeros.insert(self._u[j], np.zeros(2))
         # Motion factors between two free states never change: build them once (index j).
         self._motion = [
             gtsam.LinearContainerFactor(
                 gtsam.JacobianFactor(
-                    key("c", j), eye, key("u", j), T * eye, key("c", j + 1), -eye, np.zeros(2),
+                    self._c[j], eye, self._u[j], T * eye, self._c[j + 1], -eye, np.zeros(2),
                     self.noise.motion,
                 ),
                 self._zeros,
             )
             for j in range(N)
         ]  # fmt: skip
+        self._obstacle_noise: dict[int, gtsam.noiseModel.Base] = {}
+        self._controls: tuple[FloatArray, list[gtsam.PriorFactorVector]] | None = None
+        self._anchor: tuple[FloatArray, gtsam.PriorFactorVector] | None = None
+        self._gating: tuple[FloatArray, FloatArray, NDArray[np.bool_], FloatArray] | None = None
+
+    def _control_priors(self, u_ref_xy: FloatArray) -> list[gtsam.PriorFactorVector]:
+        if self._controls is None or not np.array_equal(self._controls[0], u_ref_xy):
+            factors = [
+                gtsam.PriorFactorVector(self._u[j], u_ref_xy[j], self.noise.control)
+                for j in range(self.params.N)
+            ]
+            self._controls = (u_ref_xy.copy(), factors)
+        return self._controls[1]
+
+    def _anchor_prior(self, goal_xy: FloatArray) -> gtsam.PriorFactorVector:
+        if self._anchor is None or not np.array_equal(self._anchor[0], goal_xy):
+            factor = gtsam.PriorFactorVector(self._c[self.params.N], goal_xy, self.noise.anchor)
+            self._anchor = (goal_xy.copy(), factor)
+        return self._anchor[1]
 
     def build_graph(
         self,
@@ -243,26 +291,29 @@ class CentroidPlanner:
     ) -> tuple[gtsam.NonlinearFactorGraph, gtsam.Values]:
         """Factors and initial values of iteration k (arguments as in :meth:`plan`)."""
         p, noise, N, T = self.params, self.noise, self.params.N, self.params.Ts
+        c_keys, u_keys = self._c, self._u
         current = np.asarray(current_xy, dtype=float)[:2]
+        previous_plan_xy = np.asarray(previous_plan_xy, dtype=float)
+        reference_xy = np.asarray(reference_xy, dtype=float)
+        u_ref_xy = np.asarray(u_ref_xy, dtype=float)
         graph = gtsam.NonlinearFactorGraph()
 
         # 1a. State priors on C_{k+1..N-1}: the previous plan gives the path a memory.
         means = previous_plan_xy if p.obstacle_avoidance else reference_xy
         for j in range(k + 1, N):
-            graph.add(gtsam.PriorFactorVector(key("c", j), means[j], noise.state))
+            graph.add(gtsam.PriorFactorVector(c_keys[j], means[j], noise.state))
         # 1b. Control priors on U_{k..N-1}: a weak pull toward the reference velocity.
+        controls = self._control_priors(u_ref_xy)
         for j in range(k, N):
-            graph.add(gtsam.PriorFactorVector(key("u", j), u_ref_xy[j], noise.control))
+            graph.add(controls[j])
         # 1c. Motion model C_j + T U_j - C_{j+1} = 0 (Eq. 3); C_k is a constant, moved into b.
         eye = np.eye(2)
-        jf = gtsam.JacobianFactor(
-            key("u", k), T * eye, key("c", k + 1), -eye, -current, noise.motion
-        )
+        jf = gtsam.JacobianFactor(u_keys[k], T * eye, c_keys[k + 1], -eye, -current, noise.motion)
         graph.add(gtsam.LinearContainerFactor(jf, self._zeros))
         for j in range(k + 1, N):
             graph.add(self._motion[j])
         # 1d. Terminal anchor of C_N at the goal r_N.
-        graph.add(gtsam.PriorFactorVector(key("c", N), reference_xy[N], noise.anchor))
+        graph.add(self._anchor_prior(reference_xy[N]))
         # 1e. One vectorised hinge factor per obstacle over the states it is gated on.
         if p.obstacle_avoidance and not no_obstacle:
             self._add_obstacles(graph, k, previous_plan_xy, reference_xy, as_obstacles(obstacles))
@@ -271,10 +322,28 @@ class CentroidPlanner:
         # code; docs/design-notes.md, "Previous plan as prior, reference as initial controls").
         initial = gtsam.Values()
         for j in range(k + 1, N + 1):
-            initial.insert(key("c", j), np.asarray(previous_plan_xy[j], dtype=float))
+            initial.insert(c_keys[j], previous_plan_xy[j])
         for j in range(k, N):
-            initial.insert(key("u", j), np.asarray(u_ref_xy[j], dtype=float))
+            initial.insert(u_keys[j], u_ref_xy[j])
         return graph, initial
+
+    def _reference_gating(
+        self, reference_xy: FloatArray, obstacles: FloatArray
+    ) -> tuple[NDArray[np.bool_], FloatArray]:
+        """Near-reference mask and escape direction, cached while reference and obstacles stay."""
+        cached = self._gating
+        if (
+            cached is None
+            or not np.array_equal(cached[0], reference_xy)
+            or not np.array_equal(cached[1], obstacles)
+        ):
+            travel = reference_xy[-1] - reference_xy[0]
+            norm = np.hypot(*travel)
+            # Push direction at d = 0 exactly: the left normal of the travel direction.
+            escape = np.array([-travel[1], travel[0]]) / norm if norm > 0 else np.array([0.0, 1.0])
+            mask = near_reference_mask(reference_xy, obstacles, self.params)
+            cached = self._gating = (reference_xy.copy(), obstacles.copy(), mask, escape)
+        return cached[2], cached[3]
 
     def _add_obstacles(
         self,
@@ -284,17 +353,24 @@ class CentroidPlanner:
         reference_xy: FloatArray,
         obstacles: FloatArray,
     ) -> None:
-        travel = reference_xy[-1] - reference_xy[0]
-        norm = np.hypot(*travel)
-        # Push direction at d = 0 exactly: the left normal of the travel direction.
-        escape = np.array([-travel[1], travel[0]]) / norm if norm > 0 else np.array([0.0, 1.0])
-        windows = obstacle_windows(k, reference_xy, previous_plan_xy, obstacles, self.params)
+        if len(obstacles) == 0:
+            return
+        near_ref, escape = self._reference_gating(reference_xy, obstacles)
+        windows = obstacle_windows(
+            k, reference_xy, previous_plan_xy, obstacles, self.params, near_reference=near_ref
+        )
         for index, states in windows:
-            keys = tuple(key("c", int(j)) for j in states)
+            keys = tuple(self._c[j] for j in states)
             radius = self.params.factor_radius + obstacles[index, 2]
             error = partial(obstacle_hinge_error, obstacles[index, :2].copy(), radius, escape, keys)
-            noise = gtsam.noiseModel.Isotropic.Sigma(len(keys), self.noise.obstacle_sigma)
-            graph.add(gtsam.CustomFactor(noise, gtsam.KeyVector(keys), error))
+            graph.add(gtsam.CustomFactor(self._noise_of(len(keys)), gtsam.KeyVector(keys), error))
+
+    def _noise_of(self, rows: int) -> gtsam.noiseModel.Base:
+        noise = self._obstacle_noise.get(rows)
+        if noise is None:
+            noise = gtsam.noiseModel.Isotropic.Sigma(rows, self.noise.obstacle_sigma)
+            self._obstacle_noise[rows] = noise
+        return noise
 
     def plan(
         self,
@@ -339,9 +415,9 @@ class CentroidPlanner:
             # 4. Read out.
             poses = reference.copy()
             poses[k] = current
-            poses[k + 1 :] = [result.atVector(key("c", j)) for j in range(k + 1, N + 1)]
+            poses[k + 1 :] = gtsam.utilities.extractVectors(result, "c")
             controls = u_ref.copy()
-            controls[k:] = [result.atVector(key("u", j)) for j in range(k, N)]
+            controls[k:] = gtsam.utilities.extractVectors(result, "u")
         except RuntimeError:  # GTSAM's C++ exceptions, e.g. IndeterminantLinearSystemException
             return self._failed(plan_prev, u_ref, start)
         if not (np.isfinite(poses).all() and np.isfinite(controls).all()):
