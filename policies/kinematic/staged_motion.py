@@ -121,6 +121,29 @@ def advance(
     return np.column_stack([new_x, new_y, wrap_2pi(theta + turn)])
 
 
+def _turn_in_place(
+    poses: FloatArray, wheel_speeds: FloatArray, duration: float, drive: DriveParams
+) -> FloatArray:
+    """`advance` for wheel speeds with u_L + u_R = 0 exactly (a pivot, or no motion)."""
+    u_left, u_right = wheel_speeds[:, 0], wheel_speeds[:, 1]
+    turn = drive.wheel_radius * (u_right - u_left) / drive.track * duration
+    out = poses.copy()
+    out[:, 2] = wrap_2pi(poses[:, 2] + turn)
+    return out
+
+
+def _drive_straight(poses: FloatArray, wheel_speed: float, duration: float,
+                    drive: DriveParams) -> FloatArray:  # fmt: skip
+    """`advance` for equal wheel speeds ``wheel_speed`` on every robot (a straight drive)."""
+    distance = drive.wheel_radius * (wheel_speed + wheel_speed) / 2.0 * duration
+    theta = poses[:, 2]
+    out = np.empty_like(poses)
+    out[:, 0] = poses[:, 0] + distance * np.cos(theta)
+    out[:, 1] = poses[:, 1] + distance * np.sin(theta)
+    out[:, 2] = wrap_2pi(theta + 0.0)
+    return out
+
+
 def _pivot_speeds(turn: FloatArray, T: float, drive: DriveParams) -> FloatArray:
     right = turn * drive.track / (2.0 * drive.wheel_radius * T)
     return np.column_stack([-right, right])
@@ -186,15 +209,18 @@ def staged_step(
         bearing = wrap_2pi(np.arctan2(offsets[:, 1], offsets[:, 0]))
         tangent = bearing + math.copysign(np.pi / 2.0, payload_turn)
         wheel["pivot_a"] = _pivot_speeds(shortest_turn(tangent, poses[:, 2]), T, drive)
-        poses = advance(poses, wheel["pivot_a"], T, drive)
+        poses = _turn_in_place(poses, wheel["pivot_a"], T, drive)
         radius = np.hypot(offsets[:, 0], offsets[:, 1])
         wheel["arc_a"] = _arc_speeds(poses, bearing, radius, payload_turn, T, drive)
         poses = advance(poses, wheel["arc_a"], T, drive)
     # Phase B: pivot to the travel direction, then drive straight at ‖u‖.
+    # Pivots have u_L + u_R = 0 and the drive u_L = u_R exactly, so `advance` reduces to the
+    # in-place turn and the straight line (the same arithmetic, fewer array operations).
     wheel["pivot_b"] = _pivot_speeds(shortest_turn(heading, poses[:, 2]), T, drive)
-    poses = advance(poses, wheel["pivot_b"], T, drive)
-    wheel["drive_b"] = np.full((len(poses), 2), speed / drive.wheel_radius)
-    poses = advance(poses, wheel["drive_b"], T, drive)
+    poses = _turn_in_place(poses, wheel["pivot_b"], T, drive)
+    wheel_speed = speed / drive.wheel_radius
+    wheel["drive_b"] = np.full((len(poses), 2), wheel_speed)
+    poses = _drive_straight(poses, wheel_speed, T, drive)
     return StagedStep(poses, wheel, rotated)
 
 
