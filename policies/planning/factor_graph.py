@@ -119,20 +119,24 @@ def obstacle_hinge_error(
 ) -> FloatArray:
     """CustomFactor error of one obstacle over the m states it is gated on.
 
-    Residual (m,), dimensionless: one hinge per state. Jacobian i is (m, 2) with only row i set.
-    An error-only call (``jacobians`` None, LM's trial steps) skips the gradient.
+    Residual (m,), dimensionless: one hinge per state. Jacobian i is (m, 2) with only row i set;
+    an error-only call (``jacobians`` None, LM's trial steps) skips the gradient.
     """
     positions = np.array([values.atVector(k) for k in keys])
-    if jacobians is None:
-        offsets = positions - obstacle_xy
-        distance = np.hypot(offsets[:, 0], offsets[:, 1])
-        return np.where(distance < radius, 1.0 - distance / radius, 0.0)
-    residual, gradient = hinge_residuals(positions, obstacle_xy, radius, escape_dir)
-    m = len(keys)
-    blocks = np.zeros((m, m, 2))
-    blocks[np.arange(m), np.arange(m)] = gradient
-    for i in range(m):
-        jacobians[i] = blocks[i]
+    offsets = positions - obstacle_xy
+    distance = np.hypot(offsets[:, 0], offsets[:, 1])
+    inside = distance < radius
+    residual = np.where(inside, 1.0 - distance / radius, 0.0)
+    if jacobians is not None:
+        # Row i of Jacobian i is the gradient of `hinge_residuals` (the same arithmetic).
+        m = len(keys)
+        for i in range(m):
+            block = np.zeros((m, 2))
+            if inside[i]:
+                d = distance[i]
+                direction = offsets[i] / d if d > _MIN_DISTANCE else escape_dir
+                block[i] = -direction / radius
+            jacobians[i] = block
     return residual
 
 
