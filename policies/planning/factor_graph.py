@@ -35,6 +35,7 @@ import gtsam
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from policies.planning import banded
 from policies.planning.params import FactorGraphParams
 from policies.planning.protocol import PlanResult, PlanStatus
 
@@ -225,7 +226,8 @@ def lm_params(params: FactorGraphParams) -> gtsam.LevenbergMarquardtParams:
     lm.setlambdaLowerBound(0.0)
     lm.setUseFixedLambdaFactor(True)
     lm.setDiagonalDamping(False)
-    lm.setLinearSolverType(params.linear_solver)
+    if params.linear_solver != "BANDED_CHOLESKY":  # not a GTSAM solver (`banded`)
+        lm.setLinearSolverType(params.linear_solver)
     lm.setOrderingType(params.ordering)
     lm.setVerbosityLM("SILENT")
     return lm
@@ -406,6 +408,9 @@ class CentroidPlanner:
         current = _checked(current_xy, (2,), "current_xy")
         if not 0 <= k < N:
             raise ValueError(f"k must be in [0, {N}), got {k}")
+        if self.params.linear_solver == "BANDED_CHOLESKY":
+            return self._plan_banded(k, current, plan_prev, reference, u_ref, obstacles,
+                                     no_obstacle, start)  # fmt: skip
         try:
             # 1-2. Factors and initial values.
             graph, initial = self.build_graph(
@@ -434,6 +439,51 @@ class CentroidPlanner:
             iterations=optimizer.iterations(),
             initial_error=initial_error,
             final_error=final_error,
+            solve_time_s=time.perf_counter() - start,
+        )
+
+    def _plan_banded(
+        self,
+        k: int,
+        current: FloatArray,
+        plan_prev: FloatArray,
+        reference: FloatArray,
+        u_ref: FloatArray,
+        obstacles: ArrayLike | None,
+        no_obstacle: bool,
+        start: float,
+    ) -> PlanResult:
+        """`plan` with ``linear_solver="BANDED_CHOLESKY"``: the same graph in `banded`."""
+        p = self.params
+        means = plan_prev if p.obstacle_avoidance else reference
+        pairs = (np.zeros(0, dtype=np.intp), np.zeros((0, 2)), np.zeros(0))
+        escape = np.array([0.0, 1.0])
+        obstacle_array = as_obstacles(obstacles)
+        if p.obstacle_avoidance and not no_obstacle and len(obstacle_array):
+            near_ref, escape = self._reference_gating(reference, obstacle_array)
+            windows = obstacle_windows(
+                k, reference, plan_prev, obstacle_array, p, near_reference=near_ref
+            )
+            if windows:
+                index = np.concatenate([np.full(len(s), i) for i, s in windows])
+                states = np.concatenate([s for _, s in windows]) - (k + 1)
+                radius = p.factor_radius + obstacle_array[index, 2]
+                pairs = (states.astype(np.intp), obstacle_array[index, :2], radius)
+        solution = banded.solve(p, k, current, means, plan_prev, reference, u_ref, pairs, escape)
+        poses = reference.copy()
+        poses[k] = current
+        poses[k + 1 :] = solution.c_xy
+        controls = u_ref.copy()
+        controls[k:] = solution.u_xy
+        if not (np.isfinite(poses).all() and np.isfinite(controls).all()):
+            return self._failed(plan_prev, u_ref, start)
+        return PlanResult(
+            poses_xy=poses,
+            controls_xy=controls,
+            status=self._status(solution.iterations, solution.initial_error, solution.lam),
+            iterations=solution.iterations,
+            initial_error=solution.initial_error,
+            final_error=solution.final_error,
             solve_time_s=time.perf_counter() - start,
         )
 

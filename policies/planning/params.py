@@ -17,7 +17,11 @@ from mrcap_env.metrics.episode import SYSTEM_RADIUS_M
 
 ObstacleGating = Literal["reference", "symmetric"]
 LinearSolver = Literal[
-    "MULTIFRONTAL_CHOLESKY", "MULTIFRONTAL_QR", "SEQUENTIAL_CHOLESKY", "SEQUENTIAL_QR"
+    "MULTIFRONTAL_CHOLESKY",
+    "MULTIFRONTAL_QR",
+    "SEQUENTIAL_CHOLESKY",
+    "SEQUENTIAL_QR",
+    "BANDED_CHOLESKY",
 ]
 Ordering = Literal["COLAMD", "METIS"]
 
@@ -92,7 +96,11 @@ class FactorGraphParams:
     lambda_upper_bound: float = 1e5
     """LM gives up once λ reaches this bound."""
     linear_solver: LinearSolver = "SEQUENTIAL_QR"
-    """GTSAM linear solver; the code runs SEQUENTIAL_QR (its GUI label says MULTIFRONTAL_QR)."""
+    """GTSAM linear solver; the code runs SEQUENTIAL_QR (its GUI label says MULTIFRONTAL_QR).
+
+    ``"BANDED_CHOLESKY"`` (:meth:`fast`) solves the same graph with the same LM schedule on its
+    banded normal equations in NumPy/LAPACK (`policies.planning.banded`): iterates equal
+    GTSAM's to rounding, several times faster; ``ordering`` is then unused (chain order)."""
     ordering: Ordering = "METIS"
     """GTSAM elimination ordering (the code's METIS)."""
 
@@ -127,6 +135,13 @@ class FactorGraphParams:
     def factor_radius(self) -> float:
         """Obstacle factor radius R = system_radius + safety_radius for a point obstacle (m)."""
         return self.system_radius + self.safety_radius
+
+    @classmethod
+    def fast(cls, **overrides: object) -> FactorGraphParams:
+        """The code's parameters solved by ``linear_solver="BANDED_CHOLESKY"``: the same
+        plans to rounding (tests/policies/planning/test_banded.py), a fraction of the time."""
+        values: dict[str, object] = {"linear_solver": "BANDED_CHOLESKY", **overrides}
+        return cls(**values)  # type: ignore[arg-type]
 
     @classmethod
     def paper_table2(cls, **overrides: object) -> FactorGraphParams:
