@@ -245,29 +245,38 @@ class CentroidPlanner:
         self.params = params or FactorGraphParams()
         self.noise = NoiseModels.from_params(self.params)
         self.lm_params = lm_params(self.params)
-        N, T, eye = self.params.N, self.params.Ts, np.eye(2)
+        N = self.params.N
         self._c = [key("c", j) for j in range(N + 1)]
         self._u = [key("u", j) for j in range(N + 1)]
-        # Linearisation point of the linear factors: local coordinates are then plain values.
-        self._zeros = gtsam.Values()
-        for j in range(N + 1):
-            self._zeros.insert(self._c[j], np.zeros(2))
-            self._zeros.insert(self._u[j], np.zeros(2))
-        # Motion factors between two free states never change: build them once (index j).
-        self._motion = [
-            gtsam.LinearContainerFactor(
-                gtsam.JacobianFactor(
-                    self._c[j], eye, self._u[j], T * eye, self._c[j + 1], -eye, np.zeros(2),
-                    self.noise.motion,
-                ),
-                self._zeros,
-            )
-            for j in range(N)
-        ]  # fmt: skip
+        self._gtsam_parts: tuple[gtsam.Values, list[gtsam.LinearContainerFactor]] | None = None
         self._obstacle_noise: dict[int, gtsam.noiseModel.Base] = {}
         self._controls: tuple[FloatArray, list[gtsam.PriorFactorVector]] | None = None
         self._anchor: tuple[FloatArray, gtsam.PriorFactorVector] | None = None
         self._gating: tuple[FloatArray, FloatArray, NDArray[np.bool_], FloatArray] | None = None
+
+    def _linear_parts(self) -> tuple[gtsam.Values, list[gtsam.LinearContainerFactor]]:
+        """The linearisation point (zeros) and the motion factors between free states, built
+        once (not needed by the banded solver)."""
+        if self._gtsam_parts is None:
+            N, T, eye = self.params.N, self.params.Ts, np.eye(2)
+            # Linearisation point of the linear factors: local coordinates are plain values.
+            zeros = gtsam.Values()
+            for j in range(N + 1):
+                zeros.insert(self._c[j], np.zeros(2))
+                zeros.insert(self._u[j], np.zeros(2))
+            # Motion factors between two free states never change (index j).
+            motion = [
+                gtsam.LinearContainerFactor(
+                    gtsam.JacobianFactor(
+                        self._c[j], eye, self._u[j], T * eye, self._c[j + 1], -eye,
+                        np.zeros(2), self.noise.motion,
+                    ),
+                    zeros,
+                )
+                for j in range(N)
+            ]  # fmt: skip
+            self._gtsam_parts = (zeros, motion)
+        return self._gtsam_parts
 
     def _control_priors(self, u_ref_xy: FloatArray) -> list[gtsam.PriorFactorVector]:
         if self._controls is None or not np.array_equal(self._controls[0], u_ref_xy):
@@ -298,6 +307,7 @@ class CentroidPlanner:
         """Factors and initial values of iteration k (arguments as in :meth:`plan`)."""
         p, noise, N, T = self.params, self.noise, self.params.N, self.params.Ts
         c_keys, u_keys = self._c, self._u
+        zeros, motion = self._linear_parts()
         current = np.asarray(current_xy, dtype=float)[:2]
         previous_plan_xy = np.asarray(previous_plan_xy, dtype=float)
         reference_xy = np.asarray(reference_xy, dtype=float)
@@ -315,9 +325,9 @@ class CentroidPlanner:
         # 1c. Motion model C_j + T U_j - C_{j+1} = 0 (Eq. 3); C_k is a constant, moved into b.
         eye = np.eye(2)
         jf = gtsam.JacobianFactor(u_keys[k], T * eye, c_keys[k + 1], -eye, -current, noise.motion)
-        graph.add(gtsam.LinearContainerFactor(jf, self._zeros))
+        graph.add(gtsam.LinearContainerFactor(jf, zeros))
         for j in range(k + 1, N):
-            graph.add(self._motion[j])
+            graph.add(motion[j])
         # 1d. Terminal anchor of C_N at the goal r_N.
         graph.add(self._anchor_prior(reference_xy[N]))
         # 1e. One vectorised hinge factor per obstacle over the states it is gated on.

@@ -16,7 +16,7 @@ from training.experiments.paper import closed_loop, kinematic
 from training.experiments.rollout import run_episode
 from training.experiments.sweep.trials import METRIC_KEYS
 
-COMPARISONS = {"ratio_to_fg", "fg_time_saving_pct"}
+COMPARISONS = {"ratio_to_fg", "fg_time_saving_pct", "fg_fast_time_saving_pct"}
 """Bench columns that compare two methods' runs: not a metric of one run."""
 NOT_SCALARS = {"lm_iterations", "centroid_xy", "statuses"}
 """Per-step lists and the planner-status counts a kinematic record carries beside its metrics."""

@@ -101,7 +101,8 @@ def _fig4_by(results: Path, axis: str) -> tuple[dict[str, Any], dict[int, dict[s
     return fig4, by
 
 
-FIG4_LABELS = {"fg": "FG", "mpc-c-g": "MPC-C G", "mpc-p-g": "MPC-P G"}
+FIG4_LABELS = {"fg": "FG", "fg-fast": "FG banded", "mpc-c-g": "MPC-C G", "mpc-p-g": "MPC-P G"}
+FG_VARIANTS = ("fg", "fg-fast")
 
 
 def fig4_obstacles(results: Path) -> str:
@@ -109,18 +110,23 @@ def fig4_obstacles(results: Path) -> str:
     fig4, by = _fig4_by(results, "obstacles")
     paper = fig4["paper"]
     methods = [m for m in FIG4_LABELS if any(m in row for row in by.values())]
-    others = [m for m in methods if m != "fg"]
+    others = [m for m in methods if m not in FG_VARIANTS]
+    savers = [m for m in FG_VARIANTS if m in methods]
     rows = []
     for count, row in sorted(by.items()):
         cells = [str(count)] + [_num(row[m]["time_ms"], ".1f") for m in methods]
-        for m in others:
-            ref = paper["fg_time_saving_pct"].get(m)
-            counts = paper["counts"]
-            ref_at = ref[counts.index(count)] if ref and count in counts else None
-            cells.append(_paper(f"{row[m]['fg_time_saving_pct']:+.0f} %", ref_at, str))
+        for fg in savers:
+            for m in others:
+                ref = paper["fg_time_saving_pct"].get(m)
+                counts = paper["counts"]
+                ref_at = ref[counts.index(count)] if ref and count in counts else None
+                saving = row[m][f"{fg.replace('-', '_')}_time_saving_pct"]
+                cells.append(_paper(f"{saving:+.0f} %", ref_at, str))
         rows.append(cells)
     header = ["obstacles"] + [f"{FIG4_LABELS[m]} [ms]" for m in methods]
-    header += [f"FG saves vs {FIG4_LABELS[m]} (paper) [%]" for m in others]
+    header += [
+        f"{FIG4_LABELS[fg]} saves vs {FIG4_LABELS[m]} (paper) [%]" for fg in savers for m in others
+    ]
     return _table(header, rows)
 
 

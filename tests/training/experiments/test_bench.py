@@ -28,8 +28,8 @@ def without_times(value):
         return {
             k: without_times(v)
             for k, v in value.items()
-            if not k.startswith(("time_ms", "solve_ms", "ratio_to_fg", "fg_time_saving"))
-            and k not in ("time_growth_pct", "robot_fit", "fg_fastest")
+            if not k.startswith(("time_ms", "solve_ms", "ratio_to_fg", "fg_"))
+            and k not in ("time_growth_pct", "robot_fit")
         }
     if isinstance(value, list):
         return [without_times(v) for v in value]
@@ -97,10 +97,17 @@ def test_fig4_sweeps_robots_and_obstacle_sets(tmp_path, capsys):
         == 0
     )
     data, rows = load(tmp_path, "fig4")
-    assert len(data["sweeps"]["robots"]) == 6 and len(data["sweeps"]["obstacles"]) == 6
-    assert len(rows) == 12
+    assert len(data["sweeps"]["robots"]) == 8 and len(data["sweeps"]["obstacles"]) == 8
+    assert len(rows) == 16
     assert data["obstacle_sets"]["1"] == [list(o) for o in OBSTACLE_SETS[1]]
-    assert set(data["summary"]["robot_fit"]) == {"fg", "mpc-c-g", "mpc-p-g"}
+    assert set(data["summary"]["robot_fit"]) == {"fg", "fg-fast", "mpc-c-g", "mpc-p-g"}
+    for variant in ("fg_fastest", "fg_fast_fastest"):
+        assert set(data["summary"][variant]) == {"mpc-c-g", "mpc-p-g"}
+    by = {(r["obstacles"], r["method"]): r for r in data["sweeps"]["obstacles"]}
+    for count in (0, 1):  # the banded solver plans the same path as GTSAM's
+        fg, fast = by[count, "fg"], by[count, "fg-fast"]
+        assert fast["solver_iterations"] == fg["solver_iterations"]
+        assert fast["path_length_m"] == pytest.approx(fg["path_length_m"], abs=1e-9)
     assert set(data["summary"]["time_growth_pct"]["fg"]) == set()  # no 1->2 or 2->7 step here
     out = capsys.readouterr().out
     assert "against robots" in out and "obstacle sets" in out and "(38.4)" in out

@@ -62,10 +62,15 @@ def _mpc(form: str, algorithm: str, *, collision_radius: bool = False) -> Method
 
 
 FG = Method("fg", "FG (ours)")
+FG_FAST = Method("fg-fast", "FG banded", "fg", overrides=(("linear_solver", "BANDED_CHOLESKY"),))
+"""The same factor graph and LM schedule on its banded normal equations
+(`FactorGraphParams.fast`): the paper's plans to rounding, in a fraction of the time."""
+FG_KEYS = (FG.key, FG_FAST.key)
 METHODS: dict[str, Method] = {
     m.key: m
     for m in (
         FG,
+        FG_FAST,
         _mpc("C", "G"),
         _mpc("C", "GF"),
         _mpc("P", "G"),

@@ -17,6 +17,7 @@ import numpy as np
 from mrcap_env.scenario.presets import EXP1_PAPER_GOAL, EXP1_PAPER_START
 from training.experiments.paper import figures as bench_figures
 from training.experiments.paper.core import (
+    FG_KEYS,
     METHODS,
     Run,
     check_counts,
@@ -40,7 +41,7 @@ from training.experiments.paper.published import (
 )
 
 TABLE1_METHODS = tuple(METHODS)
-FIG4_METHODS = ("fg", "mpc-c-g", "mpc-p-g")
+FIG4_METHODS = ("fg", "fg-fast", "mpc-c-g", "mpc-p-g")
 TABLE1_CSV_KEYS = (
     "time_ms",
     "ratio_to_fg",
@@ -59,6 +60,7 @@ FIG4_CSV_KEYS = (
     "time_ms",
     "ratio_to_fg",
     "fg_time_saving_pct",
+    "fg_fast_time_saving_pct",
     "solve_ms",
     "avg_deviation_m",
     "distance_to_goal_m",
@@ -68,7 +70,7 @@ FIG4_CSV_KEYS = (
     "solver_iterations",
 )
 """Columns of fig4.csv after the sweep point and method; ``fg_time_saving_pct`` is
-100 (1 - median t_FG / t_method)."""
+100 (1 - median t_FG / t_method), ``fg_fast_time_saving_pct`` the same for FG banded."""
 
 # --------------------------------------------------------------------------- table1
 
@@ -214,9 +216,16 @@ def _sweep(
             row = {axis: value, "method": key, **summarize(case)}
             row.pop("centroid_xy")
             if key != "fg" and "fg" in methods:
-                fg = runs[f"{axis}/{value}/fg"]
-                row["ratio_to_fg"] = paired_ratio(case, fg)
-                row["fg_time_saving_pct"] = 100.0 * (1.0 - paired_ratio(fg, case))
+                row["ratio_to_fg"] = paired_ratio(case, runs[f"{axis}/{value}/fg"])
+            if key not in FG_KEYS:
+                for fg_key in FG_KEYS:
+                    if fg_key in methods:
+                        fg = runs[f"{axis}/{value}/{fg_key}"]
+                        name = fg_key.replace("-", "_")
+                        row[f"{name}_time_saving_pct"] = 100.0 * (1.0 - paired_ratio(fg, case))
+                        row[f"{name}_solve_saving_pct"] = 100.0 * (
+                            1.0 - paired_ratio(fg, case, "solve_ms")
+                        )
             rows.append(row)
     return rows
 
@@ -253,16 +262,25 @@ def _fig4_summary(
         out["fg_path_longer_pct"] = {
             key: {str(c): 100.0 * (lengths[c, "fg"] / lengths[c, key] - 1.0) for c in counts if c}
             for key in methods
-            if key != "fg"
+            if key not in FG_KEYS
         }
-        rows = sweeps["robots"] + sweeps["obstacles"]
-        out["fg_fastest"] = {
+    rows = sweeps["robots"] + sweeps["obstacles"]
+    for fg_key in FG_KEYS:
+        if fg_key not in methods:
+            continue
+        name = fg_key.replace("-", "_")
+        out[f"{name}_fastest"] = {
             key: {
                 "cases": sum(r["method"] == key for r in rows),
-                "fg_faster": sum(r["method"] == key and r["ratio_to_fg"] > 1.0 for r in rows),
+                "fg_faster": sum(
+                    r["method"] == key and r[f"{name}_time_saving_pct"] > 0.0 for r in rows
+                ),
+                "solve_faster": sum(
+                    r["method"] == key and r[f"{name}_solve_saving_pct"] > 0.0 for r in rows
+                ),
             }
             for key in methods
-            if key != "fg"
+            if key not in FG_KEYS
         }
     return out
 
@@ -287,8 +305,10 @@ def format_fig4(result: dict[str, Any]) -> str:
             continue
         lines.append(f"\nagainst {title}")
         head = f"{axis:>9} |" + "".join(f"{METHODS[k].label + ' ms':>15}" for k in methods)
-        others = [k for k in methods if k != "fg"] if "fg" in methods else []
-        head += " |" + "".join(f"{'FG saves vs ' + _short(k):>16}" for k in others)
+        others = [k for k in methods if k not in FG_KEYS]
+        savers = [k for k in FG_KEYS if k in methods]
+        pairs = [(fg_key, k) for fg_key in savers for k in others]
+        head += " |" + "".join(f"{_short(f) + ' saves vs ' + _short(k):>18}" for f, k in pairs)
         head += " |" + "".join(f"{'dev ' + _short(k):>10}" for k in methods)
         head += " |" + "".join(f"{'length ' + _short(k):>11}" for k in methods)
         head += " |" + "".join(f"{'goal ' + _short(k):>10}" for k in methods)
@@ -297,21 +317,21 @@ def format_fig4(result: dict[str, Any]) -> str:
             by = {r["method"]: r for r in rows if r[axis] == value}
             line = f"{value:>9} |" + "".join(f"{by[k]['time_ms']:>15.2f}" for k in methods)
             cells = []
-            for k in others:
-                ours = f"{by[k]['fg_time_saving_pct']:+.1f}%"
+            for fg_key, k in pairs:
+                ours = f"{by[k][fg_key.replace('-', '_') + '_time_saving_pct']:+.1f}%"
                 ref = (
                     _paper_at(paper["fg_time_saving_pct"].get(k), value)
                     if axis == "obstacles"
                     else None
                 )
-                cells.append(f"{ours + ('' if ref is None else f' ({ref:.1f})'):>16}")
+                cells.append(f"{ours + ('' if ref is None else f' ({ref:.1f})'):>18}")
             line += " |" + "".join(cells)
             line += " |" + "".join(f"{by[k]['avg_deviation_m']:>10.4f}" for k in methods)
             line += " |" + "".join(f"{by[k]['path_length_m']:>11.3f}" for k in methods)
             line += " |" + "".join(f"{by[k]['distance_to_goal_m']:>10.1e}" for k in methods)
             lines.append(line)
     lines.append(
-        "FG saves vs X: 100 (1 - median t_FG/t_X); (paper) for counts "
+        "FG saves vs X: 100 (1 - median t_FG/t_X), FGb: FG banded; (paper) for counts "
         f"{tuple(paper['counts'])} (assumed order)"
     )
     for key, longer in summary.get("fg_path_longer_pct", {}).items():
@@ -330,19 +350,21 @@ def format_fig4(result: dict[str, Any]) -> str:
             for step in ("1_to_2", "2_to_7")
             if key in paper[f"time_growth_{step}_pct"]
         ]
-        lines.append(
-            f"time growth with obstacles, {METHODS[key].label}: {ours}  (paper {', '.join(ref)})"
-        )
+        paper_ref = f"  (paper {', '.join(ref)})" if ref else ""
+        lines.append(f"time growth with obstacles, {METHODS[key].label}: {ours}{paper_ref}")
     for key, fit in summary["robot_fit"].items():
         lines.append(
             f"time against robots, {METHODS[key].label}: {fit['slope_ms_per_robot']:.4f}"
             f" ms/robot + {fit['intercept_ms']:.2f} ms (R2 {fit['r2']:.3f}),"
             f" {fit['growth_pct']:+.1f}% from {s['robots'][0]} to {s['robots'][-1]}"
         )
-    for key, count in summary.get("fg_fastest", {}).items():
-        lines.append(
-            f"FG faster than {METHODS[key].label} in {count['fg_faster']} of {count['cases']} cases"
-        )
+    for fg_key in FG_KEYS:
+        for key, count in summary.get(f"{fg_key.replace('-', '_')}_fastest", {}).items():
+            lines.append(
+                f"{METHODS[fg_key].label} faster than {METHODS[key].label}: whole loop in "
+                f"{count['fg_faster']} of {count['cases']} cases, planner calls in "
+                f"{count['solve_faster']} of {count['cases']}"
+            )
     sets = "; ".join(f"{c}: {result['obstacle_sets'][str(c)]}" for c in s["obstacle_counts"])
     lines.append(f"obstacle sets (the paper does not give its subsets): {sets}")
     return "\n".join(lines)
@@ -370,4 +392,4 @@ def _paper_at(values: tuple[float, ...] | None, count: int) -> float | None:
 
 
 def _short(key: str) -> str:
-    return {"fg": "FG", "mpc-c-g": "C", "mpc-p-g": "P"}.get(key, key)
+    return {"fg": "FG", "fg-fast": "FGb", "mpc-c-g": "C", "mpc-p-g": "P"}.get(key, key)
