@@ -77,6 +77,31 @@ def _chain_index(n: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
     return base, base + 2
 
 
+Pairs = tuple[NDArray[np.intp], FloatArray, FloatArray]
+"""Gated (obstacle, state) pairs: state index into C_{k+1..N} (P,), centre (P, 2), radius (P,)."""
+
+
+def pairs_from_windows(
+    windows: list[tuple[int, NDArray[np.int64]]],
+    obstacles: FloatArray,
+    factor_radius: float,
+    k: int,
+) -> Pairs:
+    """The pairs of `factor_graph.obstacle_windows` at step k, in the per-obstacle order.
+
+    Args:
+        windows: ``(obstacle index, state indices j)`` per gated obstacle.
+        obstacles: Obstacles (M, 3) (x, y, ρ), m.
+        factor_radius: R of a point obstacle, m (R + ρ for a disc).
+        k: Current step.
+    """
+    if not windows:
+        return np.zeros(0, dtype=np.intp), np.zeros((0, 2)), np.zeros(0)
+    index = np.concatenate([np.full(len(states), i) for i, states in windows])
+    states = np.concatenate([states for _, states in windows]) - (k + 1)
+    return states.astype(np.intp), obstacles[index, :2], factor_radius + obstacles[index, 2]
+
+
 @dataclass
 class BandedSolution:
     """Result of :func:`solve`: the optimised variables and GTSAM's optimizer read-outs."""
@@ -104,7 +129,7 @@ class _Problem:
         means: FloatArray,
         reference: FloatArray,
         u_ref: FloatArray,
-        pairs: tuple[NDArray[np.intp], FloatArray, FloatArray],
+        pairs: Pairs,
         escape: FloatArray,
     ) -> None:
         N, T = params.N, params.Ts
@@ -222,7 +247,7 @@ def solve(
     initial_c: FloatArray,
     reference: FloatArray,
     u_ref: FloatArray,
-    pairs: tuple[NDArray[np.intp], FloatArray, FloatArray],
+    pairs: Pairs,
     escape: FloatArray,
 ) -> BandedSolution:
     """Levenberg–Marquardt on the step-k graph, GTSAM's schedule, banded normal equations.
@@ -235,7 +260,7 @@ def solve(
         initial_c: Initial C (N+1, 2), m (rows k+1..N are used); U starts at u_ref.
         reference: Reference (N+1, 2), m; r_N anchors C_N.
         u_ref: Reference velocities (N, 2), m/s.
-        pairs: Gated (state index into C_{k+1..N}, obstacle centre (P, 2), radius (P,)).
+        pairs: Gated (obstacle, state) pairs (`pairs_from_windows`).
         escape: Push direction where d = 0 exactly (2,).
 
     A damped system that is not positive definite counts as a failed λ trial, as GTSAM's

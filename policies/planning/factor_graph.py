@@ -466,7 +466,7 @@ class CentroidPlanner:
         """`plan` with ``linear_solver="BANDED_CHOLESKY"``: the same graph in `banded`."""
         p = self.params
         means = plan_prev if p.obstacle_avoidance else reference
-        pairs = (np.zeros(0, dtype=np.intp), np.zeros((0, 2)), np.zeros(0))
+        windows: list[tuple[int, NDArray[np.int64]]] = []
         escape = np.array([0.0, 1.0])
         obstacle_array = as_obstacles(obstacles)
         if p.obstacle_avoidance and not no_obstacle and len(obstacle_array):
@@ -474,11 +474,7 @@ class CentroidPlanner:
             windows = obstacle_windows(
                 k, reference, plan_prev, obstacle_array, p, near_reference=near_ref
             )
-            if windows:
-                index = np.concatenate([np.full(len(s), i) for i, s in windows])
-                states = np.concatenate([s for _, s in windows]) - (k + 1)
-                radius = p.factor_radius + obstacle_array[index, 2]
-                pairs = (states.astype(np.intp), obstacle_array[index, :2], radius)
+        pairs = banded.pairs_from_windows(windows, obstacle_array, p.factor_radius, k)
         solution = banded.solve(p, k, current, means, plan_prev, reference, u_ref, pairs, escape)
         poses = reference.copy()
         poses[k] = current
