@@ -31,6 +31,7 @@ FloatArray = NDArray[np.float64]
 _MIN_DISTANCE = 1e-12  # m; as `factor_graph._MIN_DISTANCE`
 _BAND = 4  # upper bandwidth of the normal matrix in chain order
 _MIN_MODEL_FIDELITY = 1e-3  # GTSAM's LevenbergMarquardtParams default
+_EPS = float(np.finfo(float).eps)
 
 
 @functools.cache
@@ -68,6 +69,13 @@ def _linear_band(n: int, T: float, weights: tuple[tuple[float, float], ...]) -> 
     band[_BAND - 4, ic[1:]] = -wm2  # (C_j, C_{j+1})
     band.setflags(write=False)
     return band
+
+
+@functools.cache
+def _weights(params: FactorGraphParams) -> tuple[tuple[float, float], ...]:
+    """1/σ (x, y) of the state prior, control prior, motion model and terminal anchor."""
+    sigmas = (params.sigma_state, params.sigma_control, params.sigma_motion, params.sigma_anchor)
+    return tuple((1.0 / float(s[0]), 1.0 / float(s[1])) for s in sigmas)
 
 
 @functools.cache
@@ -139,15 +147,12 @@ class _Problem:
         self.means = means[k + 1 : N]
         self.goal = reference[N]
         self.u_ref = u_ref[k:N]
-        self.w_state = 1.0 / np.asarray(params.sigma_state[:2])
-        self.w_control = 1.0 / np.asarray(params.sigma_control[:2])
-        self.w_motion = 1.0 / np.asarray(params.sigma_motion[:2])
-        self.w_anchor = 1.0 / np.asarray(params.sigma_anchor[:2])
+        weights = _weights(params)
+        self.w_state, self.w_control, self.w_motion, self.w_anchor = map(np.asarray, weights)
         self.w_obstacle = 1.0 / params.sigma_obstacle
         self.pair_state, self.pair_xy, self.pair_radius = pairs
         self.escape = escape
-        weights = (self.w_state, self.w_control, self.w_motion, self.w_anchor)
-        self.linear_band = _linear_band(self.n, T, tuple(tuple(map(float, w)) for w in weights))
+        self.linear_band = _linear_band(self.n, T, weights)
         self.iu, self.ic = _chain_index(self.n)
         self.previous = np.empty((self.n, 2))
         self.previous[0] = current
@@ -187,8 +192,8 @@ class _Problem:
     # ------------------------------------------------------------- normal system
     def gradient_and_band(
         self, c: FloatArray, residuals: tuple[FloatArray, ...]
-    ) -> tuple[FloatArray, FloatArray, tuple[FloatArray, FloatArray]]:
-        """Jᵀr (4n,), the band of JᵀJ (5, 4n) and the hinge Jacobian rows at C."""
+    ) -> tuple[FloatArray, FloatArray]:
+        """Jᵀr (4n,) and the band of JᵀJ (5, 4n) at C."""
         r_state, r_control, r_motion, r_anchor, _ = residuals
         T, w_m = self.T, self.w_motion
         iu, ic = self.iu, self.ic
@@ -211,27 +216,7 @@ class _Problem:
         gradient = np.empty(4 * self.n)
         gradient[iu] = g_u
         gradient[ic] = g_c
-        return gradient, band, (jac, np.asarray(self.pair_state))
-
-    def linearized_residuals(
-        self,
-        residuals: tuple[FloatArray, ...],
-        hinge_jacobian: tuple[FloatArray, NDArray[np.intp]],
-        dc: FloatArray,
-        du: FloatArray,
-    ) -> tuple[FloatArray, ...]:
-        """r + J δ for every block."""
-        r_state, r_control, r_motion, r_anchor, r_hinge = residuals
-        jac, state = hinge_jacobian
-        d_previous = np.zeros_like(dc)
-        d_previous[1:] = dc[:-1]
-        return (
-            r_state + dc[:-1] * self.w_state,
-            r_control + du * self.w_control,
-            r_motion + (d_previous + self.T * du - dc) * self.w_motion,
-            r_anchor + dc[-1] * self.w_anchor,
-            r_hinge + np.sum(jac * dc[state], axis=1),
-        )
+        return gradient, band
 
     def split(self, delta: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(δC, δU) from a chain-ordered vector."""
@@ -278,25 +263,22 @@ def solve(
     while True:
         previous_error = error
         # One outer iteration: linearise, then try λ until a step succeeds or the search stops.
-        gradient, band, hinge_jacobian = problem.gradient_and_band(c, residuals)
-        old_linear = error
+        gradient, band = problem.gradient_and_band(c, residuals)
         while True:
             damped = band.copy()
             damped[_BAND] += lam
             delta = _solve_banded(damped, -gradient)
             success = stop = False
             if delta is not None and np.isfinite(delta).all():
-                dc, du = problem.split(delta)
-                new_linear = problem.error(
-                    problem.linearized_residuals(residuals, hinge_jacobian, dc, du)
-                )
-                linear_change = old_linear - new_linear
+                # Decrease of the undamped linear model ½‖r + Jδ‖², from (JᵀJ + λI) δ = -Jᵀr.
+                linear_change = 0.5 * (lam * float(delta @ delta) - float(gradient @ delta))
                 if linear_change >= 0:
+                    dc, du = problem.split(delta)
                     new_c, new_u = c + dc, u + du
                     new_residuals = problem.residuals(new_c, new_u)
                     new_error = problem.error(new_residuals)
                     change = error - new_error
-                    if linear_change > np.finfo(float).eps * old_linear:
+                    if linear_change > _EPS * error:
                         success = change / linear_change > _MIN_MODEL_FIDELITY
                     stop = abs(change) < p.relative_error_tol * error
             if success:

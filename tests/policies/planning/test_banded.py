@@ -96,7 +96,7 @@ def test_band_error_and_gradient_are_gtsams_linearisation(k):
     problem = banded._Problem(PAPER, k, current, plan, ref, u_ref, pairs, escape)
     c, u = plan[k + 1 :], u_ref[k:]
     residuals = problem.residuals(c, u)
-    gradient, band, _ = problem.gradient_and_band(c, residuals)
+    gradient, band = problem.gradient_and_band(c, residuals)
 
     assert problem.error(residuals) == pytest.approx(graph.error(initial), rel=1e-12)
     np.testing.assert_allclose(gradient, -np.ravel(eta), rtol=1e-10, atol=1e-6)
