@@ -72,6 +72,7 @@ class KinematicResult:
         solve_times_s: Planner wall time per step (N,), s.
         formation_rotations: Steps at which the payload turned (|Δ_c| > threshold).
         loop_time_s: Wall time of the whole k-loop (graph build, LM, commands, motion), s.
+        loop_cpu_s: Process time of the same loop, s (less affected by other jobs).
     """
 
     reference_xy: FloatArray
@@ -85,6 +86,7 @@ class KinematicResult:
     solve_times_s: FloatArray
     formation_rotations: int
     loop_time_s: float
+    loop_cpu_s: float = float("nan")
 
 
 def simulate(
@@ -138,7 +140,7 @@ def simulate(
     rotations = 0
     previous_plan = reference.copy()
 
-    loop_start = time.perf_counter()
+    loop_start, cpu_start = time.perf_counter(), time.process_time()
     for k in range(N):
         result = planner.plan(k, centroids[k, :2], previous_plan, reference, u_ref, obstacle_array)
         step = staged_step(robots[k], centroids[k], result.controls_xy[k], T, drive)
@@ -152,7 +154,7 @@ def simulate(
         iterations[k], solve_times[k] = result.iterations, result.solve_time_s
         statuses.append(result.status)
         rotations += int(step.rotated)
-    loop_time = time.perf_counter() - loop_start
+    loop_time, loop_cpu = time.perf_counter() - loop_start, time.process_time() - cpu_start
 
     return KinematicResult(
         reference_xy=reference,
@@ -166,6 +168,7 @@ def simulate(
         solve_times_s=solve_times,
         formation_rotations=rotations,
         loop_time_s=loop_time,
+        loop_cpu_s=loop_cpu,
     )
 
 

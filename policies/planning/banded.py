@@ -45,6 +45,11 @@ def _pbsv():  # noqa: ANN202 - LAPACK's dpbsv through SciPy
     return lapack.dpbsv
 
 
+def load() -> None:
+    """Import the LAPACK routine now (ImportError naming the `fast` extra without SciPy)."""
+    _pbsv()
+
+
 def _solve_banded(band: FloatArray, rhs: FloatArray) -> FloatArray | None:
     """x with A x = rhs, A symmetric positive definite in upper band storage; None if not PD."""
     _, x, info = _pbsv()(band, rhs, lower=0, overwrite_ab=1, overwrite_b=1)

@@ -249,6 +249,8 @@ class CentroidPlanner:
         self._c = [key("c", j) for j in range(N + 1)]
         self._u = [key("u", j) for j in range(N + 1)]
         self._gtsam_parts: tuple[gtsam.Values, list[gtsam.LinearContainerFactor]] | None = None
+        if self.params.linear_solver == "BANDED_CHOLESKY":
+            banded.load()  # SciPy's import here, not in the first plan's time
         self._obstacle_noise: dict[int, gtsam.noiseModel.Base] = {}
         self._controls: tuple[FloatArray, list[gtsam.PriorFactorVector]] | None = None
         self._anchor: tuple[FloatArray, gtsam.PriorFactorVector] | None = None

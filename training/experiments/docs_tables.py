@@ -81,6 +81,7 @@ def table1(results: Path) -> str:
                 r["label"],
                 _paper(_num(r["time_ms"], ".3g"), p.get("time_ms"), lambda v: f"{v:.2f}"),
                 _num(r.get("ratio_to_fg"), ".2f"),
+                _num(r.get("cpu_ms"), ".3g"),
                 _paper(_num(r["avg_deviation_m"], ".3f"), p.get("avg_deviation_m"), str),
                 _paper(_exp(r["distance_to_goal_m"]), p.get("distance_to_goal_m"), str),
                 _paper(_num(r["path_length_m"], ".3f"), p.get("path_length_m"), str),
@@ -88,7 +89,7 @@ def table1(results: Path) -> str:
                 _num(r["min_clearance_m"], ".3f"),
             ]
         )
-    header = ("method", "time [ms]", "× FG", "deviation [m]", "goal [m]", "length [m]",
+    header = ("method", "time [ms]", "× FG", "CPU [ms]", "deviation [m]", "goal [m]", "length [m]",
               "obstacle-free", "min clearance [m]")  # fmt: skip
     return _table(header, rows)
 

@@ -28,7 +28,7 @@ def without_times(value):
         return {
             k: without_times(v)
             for k, v in value.items()
-            if not k.startswith(("time_ms", "solve_ms", "ratio_to_fg", "fg_"))
+            if not k.startswith(("time_ms", "cpu_ms", "solve_ms", "ratio_to_fg", "fg_"))
             and k not in ("time_growth_pct", "robot_fit")
         }
     if isinstance(value, list):

@@ -99,6 +99,7 @@ def kinematic_run(method: Method, obstacles: Sequence, robots: int) -> Run:
     xy, ref = result.centroid_poses[:, :2], result.reference_xy
     return {
         "time_ms": 1e3 * result.loop_time_s,
+        "cpu_ms": 1e3 * result.loop_cpu_s,
         "solve_ms": 1e3 * record["solve_time_s"],
         "avg_deviation_m": metrics.average_deviation_indexed(xy, ref),
         "distance_to_goal_m": metrics.distance_to_goal(xy[-1], ref[-1]),
@@ -147,7 +148,7 @@ def summarize(runs: list[Run]) -> Run:
 
     ``repeats_identical`` records whether every repeat gave the same non-time fields.
     """
-    time_keys = [k for k in ("time_ms", "solve_ms") if k in runs[0]]
+    time_keys = [k for k in ("time_ms", "cpu_ms", "solve_ms") if k in runs[0]]
     first = {k: v for k, v in runs[0].items() if k not in time_keys}
     same = all({k: r[k] for k in first} == first for r in runs[1:])
     times = {k: [r[k] for r in runs] for k in time_keys}

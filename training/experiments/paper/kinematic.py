@@ -113,7 +113,7 @@ def format_table1(result: dict[str, Any]) -> str:
     lines = [
         f"Table I: Exp 1, pure kinematic simulation, {s['robots']} robots, "
         f"median of {s['repeats']} interleaved repeats (x FG: median of per-repeat ratios)",
-        f"{'method':<16}{'time ms':>9}{'paper':>8}{'x FG':>7}{'solve':>8} |"
+        f"{'method':<16}{'time ms':>9}{'paper':>8}{'x FG':>7}{'cpu':>8}{'solve':>8} |"
         f"{'dev m':>8}{'paper':>6} |"
         f"{'goal m':>9}{'paper':>7} |{'length m':>9}{'paper':>6} |{'free':>5}{'paper':>6}"
         f" |{'clear m':>8}{'evals':>7}  statuses",
@@ -122,7 +122,8 @@ def format_table1(result: dict[str, Any]) -> str:
         p = r["paper"]
         lines.append(
             f"{r['label']:<16}{r['time_ms']:>9.2f}{fmt_num(p.get('time_ms'), '.2f'):>8}"
-            f"{fmt_num(r.get('ratio_to_fg'), '.2f'):>7}{r['solve_ms']:>8.2f} |"
+            f"{fmt_num(r.get('ratio_to_fg'), '.2f'):>7}{fmt_num(r.get('cpu_ms'), '.2f'):>8}"
+            f"{r['solve_ms']:>8.2f} |"
             f"{r['avg_deviation_m']:>8.4f}"
             f"{fmt_num(p.get('avg_deviation_m'), '.2f'):>6} |{r['distance_to_goal_m']:>9.1e}"
             f"{fmt_num(p.get('distance_to_goal_m'), '.3f'):>7} |{r['path_length_m']:>9.3f}"
@@ -132,7 +133,7 @@ def format_table1(result: dict[str, Any]) -> str:
         )
     lines.append(
         "time: the whole k-loop (plan, robot commands, motion), the paper's measure; "
-        "solve: the planner calls alone (ms)"
+        "cpu: its process time; solve: the planner calls alone (ms)"
     )
     lines.append(
         "evals: LM iterations (FG) or objective evaluations (MPC), summed over the run;"
