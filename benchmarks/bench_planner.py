@@ -16,12 +16,14 @@ Both exp1 rows print the authors' C++ loop on this machine beside ours (-O3 buil
 two solvers alternate within each repeat; times are wall clock (median) and, as "cpu", process
 time, which a machine shared with other jobs inflates less.
 
-Usage: ``python benchmarks/bench_planner.py [--repeats 5] [--robots 4]``.
+Usage: ``python benchmarks/bench_planner.py [--repeats 5] [--robots 4] [--json PATH]``; the
+docs' table is ``--json docs/results/bench/planner.json`` rendered by ``make docs``.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -31,6 +33,7 @@ from tqdm import tqdm
 from policies.kinematic.pure_simulation import EXP1, KinematicResult, simulate, square_formation
 from policies.planning.factor_graph import CentroidPlanner
 from policies.planning.params import FactorGraphParams
+from training.common.jsonio import write_json
 
 HORIZONS = (20, 50, 100, 200)
 TOTAL_TIME = 160.0  # s; N = 20 with the code's Ts = 8 s
@@ -162,6 +165,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5, help="episodes per case and N")
     parser.add_argument("--robots", type=int, default=4, help="robots in the formation")
     parser.add_argument("--horizons", type=int, nargs="+", default=list(HORIZONS))
+    parser.add_argument("--json", help="also write the rows (and the C++ anchors) to this file")
     args = parser.parse_args()
     # Untimed warm-up episodes, so imports and first-call costs stay out of the numbers.
     for params in (FactorGraphParams(), FactorGraphParams.fast()):
@@ -171,6 +175,15 @@ def main() -> None:
         for N in args.horizons:
             rows += bench_horizon(N, args.repeats, args.robots, progress)
     print_table(rows, args.robots)
+    if args.json:
+        write_json(args.json, {
+            "command": "bench_planner",
+            "setting": {"repeats": args.repeats, "robots": args.robots,
+                        "total_time_s": TOTAL_TIME},
+            "cpp_anchor_ms": {str(n): v for n, v in CPP_ANCHOR_MS.items()},
+            "rows": [{**dataclasses.asdict(row), "cpp_anchor_ms": row.anchor} for row in rows],
+        })  # fmt: skip
+        print(f"wrote {args.json}")
 
 
 if __name__ == "__main__":

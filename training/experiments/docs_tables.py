@@ -144,6 +144,35 @@ def fig4_robots(results: Path) -> str:
     return _table(["robots"] + [f"{FIG4_LABELS[m]} [ms]" for m in methods], rows)
 
 
+def _ms(value: float) -> str:
+    """Milliseconds: 3 significant digits, whole numbers from 100 on."""
+    return _num(value, ".0f" if value >= 100 else ".3g")
+
+
+def planner(results: Path) -> str:
+    """The planner per N, from ``python benchmarks/bench_planner.py --json
+    docs/results/bench/planner.json``."""
+    rows = []
+    for r in _load(results, "bench/planner.json")["rows"]:
+        anchor = r.get("cpp_anchor_ms")
+        rows.append(
+            [
+                str(r["N"]),
+                r["case"],
+                _num(r["step_median"], ".3f"),
+                _num(r["lm_iterations"], ".0f"),
+                _ms(r["episode_median"]),
+                _ms(r["episode_cpu"]),
+                _num(anchor, "g"),
+                _num(r["episode_median"] / anchor if anchor else None, ".2f"),
+                _num(r["episode_cpu"] / anchor if anchor else None, ".2f"),
+            ]
+        )
+    header = ("N", "case", "step median [ms]", "LM iterations / episode", "episode [ms]",
+              "episode CPU [ms]", "C++ [ms]", "× C++", "CPU × C++")  # fmt: skip
+    return _table(header, rows)
+
+
 def table3(results: Path) -> str:
     """Table III from ``mrcap bench table3 --out docs/results/bench``."""
     keys = (
@@ -237,6 +266,7 @@ TABLES: dict[str, Renderer] = {
     "table1": table1,
     "fig4-obstacles": fig4_obstacles,
     "fig4-robots": fig4_robots,
+    "planner": planner,
     "table3": table3,
     "hardware": hardware,
     "hardware-1cm": hardware_1cm,
