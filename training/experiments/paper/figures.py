@@ -18,6 +18,7 @@ from training.common.atomic import atomic_write
 DPI = 120
 COLORS = {
     "fg": "#1b6fb5",
+    "fg-fast": "#62b6e8",
     "mpc-c-g": "#d1495b",
     "mpc-c-gf": "#f08a4b",
     "mpc-p-g": "#2a9d54",
