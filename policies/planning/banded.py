@@ -4,7 +4,7 @@
 Levenberg–Marquardt schedule as GTSAM's optimizer (λ trials, model fidelity, the
 relative-cost stop of the λ search, `gtsam.checkConvergence`), but the residuals, their
 Jacobians and the damped normal equations are built with NumPy and solved by LAPACK's banded
-Cholesky (``scipy.linalg.solveh_banded``), with no Python callback and no graph object.
+Cholesky (``dpbsv``, through SciPy), with no Python callback and no graph object.
 
 Why it is banded: with the variables in chain order U_k, C_{k+1}, U_{k+1}, ..., C_N (x and y
 each), a motion factor touches C_j, U_j and C_{j+1} (at most 4 scalars apart), every prior one
@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import gtsam
@@ -35,7 +36,8 @@ _EPS = float(np.finfo(float).eps)
 
 
 @functools.cache
-def _pbsv():  # noqa: ANN202 - LAPACK's dpbsv through SciPy
+def _pbsv() -> Callable[..., tuple[FloatArray, FloatArray, int]]:
+    """LAPACK's dpbsv (banded symmetric positive definite solve) through SciPy."""
     try:
         from scipy.linalg import lapack
     except ImportError as error:  # pragma: no cover - scipy is in the `fast` extra

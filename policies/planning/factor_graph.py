@@ -16,6 +16,9 @@ Priors are ``PriorFactorVector``; the motion model is linear and exact as a
 ``LinearContainerFactor(JacobianFactor)`` linearised at zero, so it runs entirely in C++; each
 obstacle is ONE vectorised ``CustomFactor`` over all the states it is gated on (every call
 crosses into Python; docs/design-notes.md, "One obstacle factor per obstacle").
+``linear_solver="BANDED_CHOLESKY"`` (`FactorGraphParams.fast`) solves the same graph with the
+same LM schedule in `policies.planning.banded` instead (docs/design-notes.md, "Banded normal
+equations").
 
 The code's Pose2 formulation carries headings that no dynamics factor touches, and its
 hard-coded motion Jacobians are exact only at θ = 0 (docs/design-notes.md, "Headings are inert

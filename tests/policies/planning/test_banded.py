@@ -127,3 +127,23 @@ def test_banded_is_a_named_linear_solver():
     assert dataclasses.replace(FAST, linear_solver="SEQUENTIAL_QR") == PAPER
     with pytest.raises(ValueError, match="linear_solver"):
         FactorGraphParams(linear_solver="BANDED_QR")  # type: ignore[arg-type]
+
+
+def test_banded_nan_current_position_fails_safely():
+    N = FAST.N
+    ref, u_ref = straight_reference(EXP1.start[:2], EXP1.goal, N, FAST.Ts)
+    result = CentroidPlanner(FAST).plan(2, [np.nan, 0.0], ref, ref, u_ref, EXP1.obstacles)
+    assert result.status == "failed"
+    np.testing.assert_array_equal(result.poses_xy, ref)
+    np.testing.assert_array_equal(result.controls_xy, u_ref)
+
+
+def test_banded_iteration_cap_reports_not_converged():
+    capped = dataclasses.replace(FAST, max_iterations=1)
+    ref, u_ref = straight_reference(EXP1.start[:2], EXP1.goal, capped.N, capped.Ts)
+    ours = CentroidPlanner(capped).plan(0, ref[0], ref, ref, u_ref, EXP1.obstacles)
+    theirs = CentroidPlanner(dataclasses.replace(PAPER, max_iterations=1)).plan(
+        0, ref[0], ref, ref, u_ref, EXP1.obstacles
+    )
+    assert ours.status == theirs.status == "not_converged" and ours.iterations == 1
+    np.testing.assert_allclose(ours.poses_xy, theirs.poses_xy, atol=1e-9)
