@@ -156,7 +156,8 @@ def obstacle_windows(
     """Which states each obstacle's factor covers at iteration k (`params.obstacle_gating`).
 
     Args:
-        near_reference: Optional precomputed `near_reference(reference_xy, obstacles, params)`.
+        near_reference: Optional precomputed `near_reference_mask(reference_xy, obstacles,
+            params)`.
 
     Returns:
         ``(obstacle index, state indices j)`` for every obstacle gated on at least one state.
