@@ -81,6 +81,7 @@ def table1(results: Path) -> str:
                 r["label"],
                 _paper(_num(r["time_ms"], ".3g"), p.get("time_ms"), lambda v: f"{v:.2f}"),
                 _num(r.get("ratio_to_fg"), ".2f"),
+                _num(r.get("cpu_ms"), ".3g"),
                 _paper(_num(r["avg_deviation_m"], ".3f"), p.get("avg_deviation_m"), str),
                 _paper(_exp(r["distance_to_goal_m"]), p.get("distance_to_goal_m"), str),
                 _paper(_num(r["path_length_m"], ".3f"), p.get("path_length_m"), str),
@@ -88,7 +89,7 @@ def table1(results: Path) -> str:
                 _num(r["min_clearance_m"], ".3f"),
             ]
         )
-    header = ("method", "time [ms]", "× FG", "deviation [m]", "goal [m]", "length [m]",
+    header = ("method", "time [ms]", "× FG", "CPU [ms]", "deviation [m]", "goal [m]", "length [m]",
               "obstacle-free", "min clearance [m]")  # fmt: skip
     return _table(header, rows)
 
@@ -101,7 +102,8 @@ def _fig4_by(results: Path, axis: str) -> tuple[dict[str, Any], dict[int, dict[s
     return fig4, by
 
 
-FIG4_LABELS = {"fg": "FG", "mpc-c-g": "MPC-C G", "mpc-p-g": "MPC-P G"}
+FIG4_LABELS = {"fg": "FG", "fg-fast": "FG banded", "mpc-c-g": "MPC-C G", "mpc-p-g": "MPC-P G"}
+FG_VARIANTS = ("fg", "fg-fast")
 
 
 def fig4_obstacles(results: Path) -> str:
@@ -109,18 +111,23 @@ def fig4_obstacles(results: Path) -> str:
     fig4, by = _fig4_by(results, "obstacles")
     paper = fig4["paper"]
     methods = [m for m in FIG4_LABELS if any(m in row for row in by.values())]
-    others = [m for m in methods if m != "fg"]
+    others = [m for m in methods if m not in FG_VARIANTS]
+    savers = [m for m in FG_VARIANTS if m in methods]
     rows = []
     for count, row in sorted(by.items()):
         cells = [str(count)] + [_num(row[m]["time_ms"], ".1f") for m in methods]
-        for m in others:
-            ref = paper["fg_time_saving_pct"].get(m)
-            counts = paper["counts"]
-            ref_at = ref[counts.index(count)] if ref and count in counts else None
-            cells.append(_paper(f"{row[m]['fg_time_saving_pct']:+.0f} %", ref_at, str))
+        for fg in savers:
+            for m in others:
+                ref = paper["fg_time_saving_pct"].get(m)
+                counts = paper["counts"]
+                ref_at = ref[counts.index(count)] if ref and count in counts else None
+                saving = row[m][f"{fg.replace('-', '_')}_time_saving_pct"]
+                cells.append(_paper(f"{saving:+.0f} %", ref_at, str))
         rows.append(cells)
     header = ["obstacles"] + [f"{FIG4_LABELS[m]} [ms]" for m in methods]
-    header += [f"FG saves vs {FIG4_LABELS[m]} (paper) [%]" for m in others]
+    header += [
+        f"{FIG4_LABELS[fg]} saves vs {FIG4_LABELS[m]} (paper) [%]" for fg in savers for m in others
+    ]
     return _table(header, rows)
 
 
@@ -135,6 +142,35 @@ def fig4_robots(results: Path) -> str:
     fit = fig4["summary"]["robot_fit"]
     rows.append(["slope [ms/robot]"] + [_num(fit[m]["slope_ms_per_robot"], ".4f") for m in methods])
     return _table(["robots"] + [f"{FIG4_LABELS[m]} [ms]" for m in methods], rows)
+
+
+def _ms(value: float) -> str:
+    """Milliseconds: 3 significant digits, whole numbers from 100 on."""
+    return _num(value, ".0f" if value >= 100 else ".3g")
+
+
+def planner(results: Path) -> str:
+    """The planner per N, from ``python benchmarks/bench_planner.py --json
+    docs/results/bench/planner.json``."""
+    rows = []
+    for r in _load(results, "bench/planner.json")["rows"]:
+        anchor = r.get("cpp_anchor_ms")
+        rows.append(
+            [
+                str(r["N"]),
+                r["case"],
+                _num(r["step_median"], ".3f"),
+                _num(r["lm_iterations"], ".0f"),
+                _ms(r["episode_median"]),
+                _ms(r["episode_cpu"]),
+                _num(anchor, "g"),
+                _num(r["episode_median"] / anchor if anchor else None, ".2f"),
+                _num(r["episode_cpu"] / anchor if anchor else None, ".2f"),
+            ]
+        )
+    header = ("N", "case", "step median [ms]", "LM iterations / episode", "episode [ms]",
+              "episode CPU [ms]", "C++ [ms]", "× C++", "CPU × C++")  # fmt: skip
+    return _table(header, rows)
 
 
 def table3(results: Path) -> str:
@@ -230,6 +266,7 @@ TABLES: dict[str, Renderer] = {
     "table1": table1,
     "fig4-obstacles": fig4_obstacles,
     "fig4-robots": fig4_robots,
+    "planner": planner,
     "table3": table3,
     "hardware": hardware,
     "hardware-1cm": hardware_1cm,

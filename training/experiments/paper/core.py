@@ -62,10 +62,15 @@ def _mpc(form: str, algorithm: str, *, collision_radius: bool = False) -> Method
 
 
 FG = Method("fg", "FG (ours)")
+FG_FAST = Method("fg-fast", "FG banded", "fg", overrides=(("linear_solver", "BANDED_CHOLESKY"),))
+"""The same factor graph and LM schedule on its banded normal equations
+(`FactorGraphParams.fast`): the paper's plans to rounding, in a fraction of the time."""
+FG_KEYS = (FG.key, FG_FAST.key)
 METHODS: dict[str, Method] = {
     m.key: m
     for m in (
         FG,
+        FG_FAST,
         _mpc("C", "G"),
         _mpc("C", "GF"),
         _mpc("P", "G"),
@@ -94,6 +99,7 @@ def kinematic_run(method: Method, obstacles: Sequence, robots: int) -> Run:
     xy, ref = result.centroid_poses[:, :2], result.reference_xy
     return {
         "time_ms": 1e3 * result.loop_time_s,
+        "cpu_ms": 1e3 * result.loop_cpu_s,
         "solve_ms": 1e3 * record["solve_time_s"],
         "avg_deviation_m": metrics.average_deviation_indexed(xy, ref),
         "distance_to_goal_m": metrics.distance_to_goal(xy[-1], ref[-1]),
@@ -142,7 +148,7 @@ def summarize(runs: list[Run]) -> Run:
 
     ``repeats_identical`` records whether every repeat gave the same non-time fields.
     """
-    time_keys = [k for k in ("time_ms", "solve_ms") if k in runs[0]]
+    time_keys = [k for k in ("time_ms", "cpu_ms", "solve_ms") if k in runs[0]]
     first = {k: v for k, v in runs[0].items() if k not in time_keys}
     same = all({k: r[k] for k in first} == first for r in runs[1:])
     times = {k: [r[k] for r in runs] for k in time_keys}

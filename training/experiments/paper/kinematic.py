@@ -17,6 +17,7 @@ import numpy as np
 from mrcap_env.scenario.presets import EXP1_PAPER_GOAL, EXP1_PAPER_START
 from training.experiments.paper import figures as bench_figures
 from training.experiments.paper.core import (
+    FG_KEYS,
     METHODS,
     Run,
     check_counts,
@@ -40,7 +41,7 @@ from training.experiments.paper.published import (
 )
 
 TABLE1_METHODS = tuple(METHODS)
-FIG4_METHODS = ("fg", "mpc-c-g", "mpc-p-g")
+FIG4_METHODS = ("fg", "fg-fast", "mpc-c-g", "mpc-p-g")
 TABLE1_CSV_KEYS = (
     "time_ms",
     "ratio_to_fg",
@@ -59,6 +60,7 @@ FIG4_CSV_KEYS = (
     "time_ms",
     "ratio_to_fg",
     "fg_time_saving_pct",
+    "fg_fast_time_saving_pct",
     "solve_ms",
     "avg_deviation_m",
     "distance_to_goal_m",
@@ -68,7 +70,7 @@ FIG4_CSV_KEYS = (
     "solver_iterations",
 )
 """Columns of fig4.csv after the sweep point and method; ``fg_time_saving_pct`` is
-100 (1 - median t_FG / t_method)."""
+100 (1 - median t_FG / t_method), ``fg_fast_time_saving_pct`` the same for FG banded."""
 
 # --------------------------------------------------------------------------- table1
 
@@ -111,7 +113,7 @@ def format_table1(result: dict[str, Any]) -> str:
     lines = [
         f"Table I: Exp 1, pure kinematic simulation, {s['robots']} robots, "
         f"median of {s['repeats']} interleaved repeats (x FG: median of per-repeat ratios)",
-        f"{'method':<16}{'time ms':>9}{'paper':>8}{'x FG':>7}{'solve':>8} |"
+        f"{'method':<16}{'time ms':>9}{'paper':>8}{'x FG':>7}{'cpu':>8}{'solve':>8} |"
         f"{'dev m':>8}{'paper':>6} |"
         f"{'goal m':>9}{'paper':>7} |{'length m':>9}{'paper':>6} |{'free':>5}{'paper':>6}"
         f" |{'clear m':>8}{'evals':>7}  statuses",
@@ -120,7 +122,8 @@ def format_table1(result: dict[str, Any]) -> str:
         p = r["paper"]
         lines.append(
             f"{r['label']:<16}{r['time_ms']:>9.2f}{fmt_num(p.get('time_ms'), '.2f'):>8}"
-            f"{fmt_num(r.get('ratio_to_fg'), '.2f'):>7}{r['solve_ms']:>8.2f} |"
+            f"{fmt_num(r.get('ratio_to_fg'), '.2f'):>7}{fmt_num(r.get('cpu_ms'), '.2f'):>8}"
+            f"{r['solve_ms']:>8.2f} |"
             f"{r['avg_deviation_m']:>8.4f}"
             f"{fmt_num(p.get('avg_deviation_m'), '.2f'):>6} |{r['distance_to_goal_m']:>9.1e}"
             f"{fmt_num(p.get('distance_to_goal_m'), '.3f'):>7} |{r['path_length_m']:>9.3f}"
@@ -130,7 +133,7 @@ def format_table1(result: dict[str, Any]) -> str:
         )
     lines.append(
         "time: the whole k-loop (plan, robot commands, motion), the paper's measure; "
-        "solve: the planner calls alone (ms)"
+        "cpu: its process time; solve: the planner calls alone (ms)"
     )
     lines.append(
         "evals: LM iterations (FG) or objective evaluations (MPC), summed over the run;"
@@ -214,9 +217,16 @@ def _sweep(
             row = {axis: value, "method": key, **summarize(case)}
             row.pop("centroid_xy")
             if key != "fg" and "fg" in methods:
-                fg = runs[f"{axis}/{value}/fg"]
-                row["ratio_to_fg"] = paired_ratio(case, fg)
-                row["fg_time_saving_pct"] = 100.0 * (1.0 - paired_ratio(fg, case))
+                row["ratio_to_fg"] = paired_ratio(case, runs[f"{axis}/{value}/fg"])
+            if key not in FG_KEYS:
+                for fg_key in FG_KEYS:
+                    if fg_key in methods:
+                        fg = runs[f"{axis}/{value}/{fg_key}"]
+                        name = fg_key.replace("-", "_")
+                        row[f"{name}_time_saving_pct"] = 100.0 * (1.0 - paired_ratio(fg, case))
+                        row[f"{name}_solve_saving_pct"] = 100.0 * (
+                            1.0 - paired_ratio(fg, case, "solve_ms")
+                        )
             rows.append(row)
     return rows
 
@@ -253,16 +263,25 @@ def _fig4_summary(
         out["fg_path_longer_pct"] = {
             key: {str(c): 100.0 * (lengths[c, "fg"] / lengths[c, key] - 1.0) for c in counts if c}
             for key in methods
-            if key != "fg"
+            if key not in FG_KEYS
         }
-        rows = sweeps["robots"] + sweeps["obstacles"]
-        out["fg_fastest"] = {
+    rows = sweeps["robots"] + sweeps["obstacles"]
+    for fg_key in FG_KEYS:
+        if fg_key not in methods:
+            continue
+        name = fg_key.replace("-", "_")
+        out[f"{name}_fastest"] = {
             key: {
                 "cases": sum(r["method"] == key for r in rows),
-                "fg_faster": sum(r["method"] == key and r["ratio_to_fg"] > 1.0 for r in rows),
+                "fg_faster": sum(
+                    r["method"] == key and r[f"{name}_time_saving_pct"] > 0.0 for r in rows
+                ),
+                "solve_faster": sum(
+                    r["method"] == key and r[f"{name}_solve_saving_pct"] > 0.0 for r in rows
+                ),
             }
             for key in methods
-            if key != "fg"
+            if key not in FG_KEYS
         }
     return out
 
@@ -287,8 +306,10 @@ def format_fig4(result: dict[str, Any]) -> str:
             continue
         lines.append(f"\nagainst {title}")
         head = f"{axis:>9} |" + "".join(f"{METHODS[k].label + ' ms':>15}" for k in methods)
-        others = [k for k in methods if k != "fg"] if "fg" in methods else []
-        head += " |" + "".join(f"{'FG saves vs ' + _short(k):>16}" for k in others)
+        others = [k for k in methods if k not in FG_KEYS]
+        savers = [k for k in FG_KEYS if k in methods]
+        pairs = [(fg_key, k) for fg_key in savers for k in others]
+        head += " |" + "".join(f"{_short(f) + ' saves vs ' + _short(k):>18}" for f, k in pairs)
         head += " |" + "".join(f"{'dev ' + _short(k):>10}" for k in methods)
         head += " |" + "".join(f"{'length ' + _short(k):>11}" for k in methods)
         head += " |" + "".join(f"{'goal ' + _short(k):>10}" for k in methods)
@@ -297,21 +318,21 @@ def format_fig4(result: dict[str, Any]) -> str:
             by = {r["method"]: r for r in rows if r[axis] == value}
             line = f"{value:>9} |" + "".join(f"{by[k]['time_ms']:>15.2f}" for k in methods)
             cells = []
-            for k in others:
-                ours = f"{by[k]['fg_time_saving_pct']:+.1f}%"
+            for fg_key, k in pairs:
+                ours = f"{by[k][fg_key.replace('-', '_') + '_time_saving_pct']:+.1f}%"
                 ref = (
                     _paper_at(paper["fg_time_saving_pct"].get(k), value)
                     if axis == "obstacles"
                     else None
                 )
-                cells.append(f"{ours + ('' if ref is None else f' ({ref:.1f})'):>16}")
+                cells.append(f"{ours + ('' if ref is None else f' ({ref:.1f})'):>18}")
             line += " |" + "".join(cells)
             line += " |" + "".join(f"{by[k]['avg_deviation_m']:>10.4f}" for k in methods)
             line += " |" + "".join(f"{by[k]['path_length_m']:>11.3f}" for k in methods)
             line += " |" + "".join(f"{by[k]['distance_to_goal_m']:>10.1e}" for k in methods)
             lines.append(line)
     lines.append(
-        "FG saves vs X: 100 (1 - median t_FG/t_X); (paper) for counts "
+        "FG saves vs X: 100 (1 - median t_FG/t_X), FGb: FG banded; (paper) for counts "
         f"{tuple(paper['counts'])} (assumed order)"
     )
     for key, longer in summary.get("fg_path_longer_pct", {}).items():
@@ -330,19 +351,21 @@ def format_fig4(result: dict[str, Any]) -> str:
             for step in ("1_to_2", "2_to_7")
             if key in paper[f"time_growth_{step}_pct"]
         ]
-        lines.append(
-            f"time growth with obstacles, {METHODS[key].label}: {ours}  (paper {', '.join(ref)})"
-        )
+        paper_ref = f"  (paper {', '.join(ref)})" if ref else ""
+        lines.append(f"time growth with obstacles, {METHODS[key].label}: {ours}{paper_ref}")
     for key, fit in summary["robot_fit"].items():
         lines.append(
             f"time against robots, {METHODS[key].label}: {fit['slope_ms_per_robot']:.4f}"
             f" ms/robot + {fit['intercept_ms']:.2f} ms (R2 {fit['r2']:.3f}),"
             f" {fit['growth_pct']:+.1f}% from {s['robots'][0]} to {s['robots'][-1]}"
         )
-    for key, count in summary.get("fg_fastest", {}).items():
-        lines.append(
-            f"FG faster than {METHODS[key].label} in {count['fg_faster']} of {count['cases']} cases"
-        )
+    for fg_key in FG_KEYS:
+        for key, count in summary.get(f"{fg_key.replace('-', '_')}_fastest", {}).items():
+            lines.append(
+                f"{METHODS[fg_key].label} faster than {METHODS[key].label}: whole loop in "
+                f"{count['fg_faster']} of {count['cases']} cases, planner calls in "
+                f"{count['solve_faster']} of {count['cases']}"
+            )
     sets = "; ".join(f"{c}: {result['obstacle_sets'][str(c)]}" for c in s["obstacle_counts"])
     lines.append(f"obstacle sets (the paper does not give its subsets): {sets}")
     return "\n".join(lines)
@@ -370,4 +393,4 @@ def _paper_at(values: tuple[float, ...] | None, count: int) -> float | None:
 
 
 def _short(key: str) -> str:
-    return {"fg": "FG", "mpc-c-g": "C", "mpc-p-g": "P"}.get(key, key)
+    return {"fg": "FG", "fg-fast": "FGb", "mpc-c-g": "C", "mpc-p-g": "P"}.get(key, key)
