@@ -5,6 +5,7 @@
 | ``fg`` | `CentroidPlanner`: the MR.CAP factor graph, GTSAM's Levenberg-Marquardt | none |
 | ``mpc-c`` | `MPCPlanner`, MPC-C (motion model and obstacles as constraints), Table II's column | ``:g`` AUGLAG (default), ``:gf`` COBYLA |
 | ``mpc-p`` | `MPCPlanner`, MPC-P (both as penalties), Table II's column | ``:g`` AUGLAG (default), ``:gf`` COBYLA |
+| ``hqp`` | `HQPPlanner`, hierarchical QP (formation and limits, local avoidance, goal) | none |
 
 Every planner gets the factor graph's parameters: an MPC takes N, Ts and the radii from them
 (`MPCParams.matching`), so all planners solve the same task. An MPC's own fields come from its
@@ -38,6 +39,8 @@ class PlannerKind:
     build: Build
     variants: tuple[str, ...] = ()
     """Allowed ``:VARIANT`` suffixes, the default first; empty: none."""
+    scenario_options: Callable[[Scenario], Mapping[str, Any]] | None = None
+    """The planner's own options from a scenario; None: its ``planner.mpc`` section."""
 
 
 def _factor_graph(params: FactorGraphParams, variant: str | None, options: Mapping) -> Planner:
@@ -64,6 +67,18 @@ def _mpc(form: str) -> Build:
     return build
 
 
+def _hqp(params: FactorGraphParams, variant: str | None, options: Mapping) -> Planner:
+    from policies.planning.hqp import HQPPlanner
+    from policies.planning.hqp_params import HQPParams
+
+    return HQPPlanner(HQPParams(**options).matching(params))
+
+
+def _hqp_options(scenario: Scenario) -> Mapping[str, Any]:
+    """HQP's wheel limit is the scenario robots' rim speed."""
+    return {"max_speed": scenario.robot.max_speed}
+
+
 PLANNERS: dict[str, PlannerKind] = {
     kind.name: kind
     for kind in (
@@ -79,6 +94,12 @@ PLANNERS: dict[str, PlannerKind] = {
             summary="MPC-P (motion model and obstacles as penalties)",
             build=_mpc("P"),
             variants=("g", "gf"),
+        ),
+        PlannerKind(
+            name="hqp",
+            summary="HQP (prioritised QPs: formation and limits, local avoidance, goal)",
+            build=_hqp,
+            scenario_options=_hqp_options,
         ),
     )
 }
@@ -122,19 +143,24 @@ def canonical_method(method: str) -> str:
 def make_planner(
     method: str, params: FactorGraphParams, options: Mapping[str, Any] | None = None
 ) -> Planner:
-    """The planner of `method` (``fg``, ``mpc-c[:g|:gf]``, ``mpc-p[:g|:gf]``).
+    """The planner of `method` (``fg``, ``mpc-c[:g|:gf]``, ``mpc-p[:g|:gf]``, ``hqp``).
 
     Args:
         method: A name of :data:`PLANNERS`, optionally with ``:VARIANT``.
         params: The factor graph's parameters (an MPC matches its N, Ts and radii to them).
-        options: The planner's own parameters (an MPC: `MPCParams` fields); None for none.
+        options: The planner's own parameters (an MPC: `MPCParams` fields, HQP: `HQPParams`
+            fields); None for none.
     """
     name, variant = parse_method(method)
     return PLANNERS[name].build(params, variant, options or {})
 
 
 def scenario_planner(method: str, scenario: Scenario, params: FactorGraphParams) -> Planner:
-    """The planner of `method` with `params` and the scenario's ``planner.mpc`` section."""
+    """The planner of `method` with `params` and its options from the scenario (an MPC: the
+    ``planner.mpc`` section)."""
+    kind = PLANNERS[parse_method(method)[0]]
+    if kind.scenario_options is not None:
+        return make_planner(method, params, kind.scenario_options(scenario))
     return make_planner(method, params, scenario.planner.get(MPC_SECTION, {}))
 
 

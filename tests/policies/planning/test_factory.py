@@ -56,14 +56,14 @@ def test_a_written_out_mpc_section_must_agree_with_the_method() -> None:
 
 @pytest.mark.parametrize("spec", ["nope", "fg:g", "mpc-c:x", "MPC-C", "mpc"])
 def test_an_unknown_planner_names_the_choices(spec) -> None:
-    with pytest.raises(ValueError, match="choose fg, mpc-c or mpc-p"):
+    with pytest.raises(ValueError, match="choose fg, mpc-c, mpc-p or hqp"):
         make_planner(spec, FactorGraphParams())
 
 
 def test_method_names_are_normalised() -> None:
     assert parse_method("mpc-p") == ("mpc-p", "g") and parse_method("fg") == ("fg", None)
     assert canonical_method("mpc-c:GF") == "mpc-c:gf" and canonical_method("fg") == "fg"
-    assert method_choices() == "fg, mpc-c or mpc-p (the MPCs optionally :g or :gf)"
+    assert method_choices() == "fg, mpc-c, mpc-p or hqp (the MPCs optionally :g or :gf)"
 
 
 def test_the_scenarios_mpc_section_reaches_the_mpc() -> None:
