@@ -212,7 +212,7 @@ class TransportParallelEnv(ParallelEnv):
     def _observe(self) -> np.ndarray:
         core = self.core
         return self.local_layout.build(
-            core.state,
+            core.measured_state,
             core.goal,
             core.obstacles,
             self.scenario.robot.max_wheel_speed,

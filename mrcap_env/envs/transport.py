@@ -9,6 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from mrcap_env import kinematics
+from mrcap_env.noise import PoseSensor, noise_generators
 from mrcap_env.observation.layout import ObservationLayout
 from mrcap_env.scenario.config import Scenario
 from mrcap_env.scenario.layout import episode_layout
@@ -137,7 +138,9 @@ class TransportEnv(gym.Env):
         sc = self.scenario
         start, goal, obstacles = episode_layout(sc, self.np_random)
         self.start, self.goal, self.obstacles = start, goal, obstacles
-        self.world = World(sc, start, obstacles)
+        sensing, actuation = noise_generators(sc, self.np_random)
+        self.world = World(sc, start, obstacles, actuation)
+        self._sensor = None if sensing is None else PoseSensor(sc.noise, sc.control_period, sensing)
         self.planned_path = None
         self._state = self.world.state()
         self._distance = self._distance_to_goal(self._state)
@@ -207,8 +210,13 @@ class TransportEnv(gym.Env):
 
     @property
     def state(self) -> WorldState:
-        """The last measured world state."""
+        """The last true world state (what the metrics use)."""
         return self._state
+
+    @property
+    def measured_state(self) -> WorldState:
+        """The state the last observation showed: `state` with the scenario's sensor noise."""
+        return self._measured
 
     def wheel_commands(self, action: np.ndarray) -> np.ndarray:
         """Wheel speeds (I, 2) [rad/s] for a normalised action of the current action mode."""
@@ -216,9 +224,9 @@ class TransportEnv(gym.Env):
         if self.action_mode == "wheels":
             return action.reshape(-1, 2) * robot.max_wheel_speed
         twist = action * self.twist_scale
-        pose = self._state.payload_pose
+        pose = self._measured.payload_pose
         velocities = kinematics.attachment_velocities(pose[2], twist, self._offsets)
-        headings = np.nan_to_num(self._state.robot_poses[:, 2])
+        headings = np.nan_to_num(self._measured.robot_poses[:, 2])
         return kinematics.track_point_velocity(
             headings, velocities, twist[2], robot.wheel_radius, robot.track, robot.max_wheel_speed
         )
@@ -228,8 +236,10 @@ class TransportEnv(gym.Env):
         return float(np.hypot(self.goal[0] - pose[0], self.goal[1] - pose[1]))
 
     def _observe(self) -> np.ndarray:
+        """The observation of the current state, through the sensor if there is noise."""
+        self._measured = self._state if self._sensor is None else self._sensor.measure(self._state)
         return self.layout.build(
-            self._state,
+            self._measured,
             self.start,
             self.goal,
             self.obstacles,

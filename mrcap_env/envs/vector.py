@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
@@ -13,6 +14,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from mrcap_env.envs.transport import ACTION_MODES, REWARD_TERMS
+from mrcap_env.noise import PoseSensor, noise_generators
 from mrcap_env.observation.layout import ObservationLayout
 from mrcap_env.scenario.config import Scenario
 from mrcap_env.scenario.presets import make_scenario, sample_layout
@@ -128,6 +130,8 @@ class TransportVectorEnv(VectorEnv):
         self.start = np.zeros((self.num_envs, 3))
         self.goal = np.zeros((self.num_envs, 3))
         self._rngs: list[np.random.Generator] = [None] * self.num_envs
+        self._sensors: list[PoseSensor | None] = [None] * self.num_envs
+        self._seen: BatchState | None = None
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
         self._distance = np.zeros(self.num_envs)
         self._state: BatchState | None = None
@@ -251,7 +255,11 @@ class TransportVectorEnv(VectorEnv):
             if sc.start_jitter > 0:
                 start[:2] += rng.uniform(-sc.start_jitter, sc.start_jitter, 2)
         self.start[b], self.goal[b] = start, goal
-        self.world.reset_team(b, start, obstacles)
+        sensing, actuation = noise_generators(sc, rng)
+        self._sensors[b] = (
+            None if sensing is None else PoseSensor(sc.noise, sc.control_period, sensing)
+        )
+        self.world.reset_team(b, start, obstacles, actuation)
 
     def _distances(self, state: BatchState) -> np.ndarray:
         pose = state.payload_pose
@@ -265,7 +273,8 @@ class TransportVectorEnv(VectorEnv):
         from mrcap_env import kinematics
 
         twist = actions * self._twist_scale
-        heading = self._state.payload_pose[:, 2]
+        seen = self._seen if self._seen is not None else self._state
+        heading = seen.payload_pose[:, 2]
         c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
         offsets = self.world.offsets
         arm_x = offsets[..., 0] * c - offsets[..., 1] * s
@@ -273,7 +282,7 @@ class TransportVectorEnv(VectorEnv):
         velocities = np.stack(
             [twist[:, :1] - twist[:, 2:3] * arm_y, twist[:, 1:2] + twist[:, 2:3] * arm_x], axis=-1
         )
-        headings = np.nan_to_num(self._state.robot_poses[..., 2])
+        headings = np.nan_to_num(seen.robot_poses[..., 2])
         out = np.empty((self.num_envs, n, 2))
         for b, sc in enumerate(self.scenarios):
             robot = sc.robot
@@ -287,8 +296,27 @@ class TransportVectorEnv(VectorEnv):
             )
         return out
 
-    def _observe(self, state: BatchState) -> np.ndarray:
+    def _measure(self, state: BatchState, teams: np.ndarray | None) -> BatchState:
+        """`state` through each team's pose sensor (the teams given, default all), as
+        `TransportEnv` observes it; the last measured poses are kept for the twist actions."""
+        if not any(sensor is not None for sensor in self._sensors):
+            self._seen = None
+            return state
+        previous = self._seen if self._seen is not None else state
+        pose, robots = previous.payload_pose.copy(), previous.robot_poses.copy()
+        for b in range(self.num_envs) if teams is None else teams:
+            sensor = self._sensors[b]
+            if sensor is None:
+                pose[b], robots[b] = state.payload_pose[b], state.robot_poses[b]
+            else:
+                measured = sensor.measure(state.team(int(b)))
+                pose[b], robots[b] = measured.payload_pose, measured.robot_poses
+        self._seen = dataclasses.replace(state, payload_pose=pose, robot_poses=robots)
+        return self._seen
+
+    def _observe(self, state: BatchState, teams: np.ndarray | None = None) -> np.ndarray:
         """(B, D) float32 observations, as `ObservationLayout.build` makes them per team."""
+        state = self._measure(state, teams)
         lay = self.layout
         s, n, k = lay.slices, lay.n_robots, lay.n_obstacles
         obs = np.empty((self.num_envs, lay.size))
@@ -369,7 +397,7 @@ class TransportVectorEnv(VectorEnv):
         self._state = state = self.world.state()
         self._distance[done] = self._distances(state)[done]
         obs = obs.copy()
-        obs[done] = self._observe(state)[done]
+        obs[done] = self._observe(state, np.flatnonzero(done))[done]
         info = dict(info)
         info["final_obs"], info["_final_obs"] = final_obs, done.copy()
         info["final_info"], info["_final_info"] = final_info, done.copy()

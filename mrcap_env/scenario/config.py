@@ -145,6 +145,107 @@ class RandomLayout:
 
 
 @dataclass(frozen=True, kw_only=True)
+class Noise:
+    """Sensor and actuator imperfections; all zero (the default) is the ideal world.
+
+    Measurement noise is what the observation (and so every policy) sees; the metrics use the
+    true state. All randomness comes from the episode's seeded generator.
+    """
+
+    position_std: float = 0.0
+    """Std of each measured x and y (payload, robots), drawn per observation [m]."""
+    heading_std: float = 0.0
+    """Std of each measured heading, drawn per observation [rad]."""
+    position_bias: tuple[float, float] = (0.0, 0.0)
+    """Constant offset of every measured position (x, y) [m]."""
+    heading_bias: float = 0.0
+    """Constant offset of every measured heading [rad]."""
+    drift_std: float = 0.0
+    """Odometry drift: random walk of the positions' common offset, std per axis [m/sqrt(s)]."""
+    delay: float = 0.0
+    """Age of the measurement the observation shows [s] (whole control periods)."""
+    wheel_speed_std: float = 0.0
+    """Std of each wheel's speed error, drawn per control period [rad/s]."""
+    motor_lag: float = 0.0
+    """Time constant of the first-order lag from commanded to realised wheel speed [s]."""
+    wheel_radius_std: float = 0.0
+    """Std of each wheel's true radius about the nominal one, drawn per episode [m]."""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if f.name.endswith("_bias"):
+                _check(_finite(value), "noise", f.name, value, "must be finite")
+                continue
+            _check(
+                math.isfinite(value) and value >= 0, "noise", f.name, value, "must be finite, >= 0"
+            )
+        _check(len(self.position_bias) == 2, "noise", "position_bias", self.position_bias, "(x, y)")
+
+    @property
+    def measures(self) -> bool:
+        """True if the observation differs from the true state."""
+        return any(
+            (self.position_std, self.heading_std, *self.position_bias, self.heading_bias,
+             self.drift_std, self.delay)
+        )  # fmt: skip
+
+    @property
+    def actuates(self) -> bool:
+        """True if the realised wheel speeds differ from the commanded ones."""
+        return any((self.wheel_speed_std, self.motor_lag, self.wheel_radius_std))
+
+    @property
+    def active(self) -> bool:
+        """True if any imperfection is on."""
+        return self.measures or self.actuates
+
+
+NOISE_PRESETS: dict[str, Noise] = {
+    "none": Noise(),
+    "vicon": Noise(
+        position_std=0.001,
+        heading_std=0.002,
+        wheel_speed_std=0.05,
+        motor_lag=0.05,
+        wheel_radius_std=0.0002,
+    ),
+    "gazebo": Noise(
+        position_std=0.002,
+        heading_std=0.005,
+        drift_std=0.002,
+        delay=0.1,
+        wheel_speed_std=0.1,
+        motor_lag=0.05,
+        wheel_radius_std=0.0003,
+    ),
+}
+"""Named noise settings (docs/env.md, "Noise"): the paper's hardware trials under Vicon (1 mm)
+and its Gazebo trial with drifting odometry, each with TurtleBot3-like actuators."""
+
+
+def resolve_noise(value: Noise | str | dict[str, Any]) -> Noise:
+    """A `Noise` from itself, a `NOISE_PRESETS` name, or a mapping of its fields."""
+    if isinstance(value, Noise):
+        return value
+    if isinstance(value, str):
+        if value not in NOISE_PRESETS:
+            hint = did_you_mean(value, sorted(NOISE_PRESETS), list_known=True)
+            raise UsageError(f"unknown noise preset {value!r}{hint}")
+        return NOISE_PRESETS[value]
+    if isinstance(value, dict):
+        names = [f.name for f in dataclasses.fields(Noise)]
+        for key in value:
+            if key not in names:
+                raise UsageError(f"unknown noise field {key!r}{did_you_mean(key, names)}")
+        fields = dict(value)
+        if "position_bias" in fields:
+            fields["position_bias"] = tuple(float(v) for v in fields["position_bias"])
+        return Noise(**fields)
+    raise ValueError(f"scenario.noise={value!r}: must be a Noise, a preset name or a mapping")
+
+
+@dataclass(frozen=True, kw_only=True)
 class RewardWeights:
     """Weights of the named reward terms (each term is also reported unweighted)."""
 
@@ -215,6 +316,8 @@ class Scenario:
     """Reward weights."""
     planner: dict[str, Any] = field(default_factory=dict)
     """Planner parameter overrides (validated by the planner)."""
+    noise: Noise = field(default_factory=Noise)
+    """Sensor and actuator noise (a `Noise`; `with_overrides` also takes a preset name)."""
 
     def __post_init__(self) -> None:
         own = "scenario"
@@ -276,6 +379,15 @@ class Scenario:
                 obstacle,
                 "must be (x, y, radius > 0)",
             )
+        _check(isinstance(self.noise, Noise), own, "noise", self.noise, "must be a Noise")
+        steps = self.noise.delay / self.control_period
+        _check(
+            abs(steps - round(steps)) < 1e-9,
+            "noise",
+            "delay",
+            self.noise.delay,
+            f"must be a whole multiple of control_period={self.control_period}",
+        )
         offsets = formations.resolve(self.formation, self.n_robots, self.robot.radius)
         formations.check_no_overlap(offsets, self.robot.radius)
         for event in self.events:
@@ -369,6 +481,8 @@ def with_overrides(base: Scenario, **overrides: Any) -> Scenario:
     for key in ("start", "goal", "payload_size"):
         if key in overrides and overrides[key] is not None:
             overrides[key] = tuple(float(v) for v in overrides[key])
+    if "noise" in overrides:
+        overrides["noise"] = resolve_noise(overrides["noise"])
     if "obstacles" in overrides:
         overrides["obstacles"] = tuple(tuple(float(v) for v in o) for o in overrides["obstacles"])
     return dataclasses.replace(base, **overrides)

@@ -15,6 +15,7 @@ shortens:
 | `failure` | a mapping or a list of them: `time` [s], `robot`, `mode` (`detach`, `unpowered`) |
 | `layout` | `RandomLayout` fields (`{}`: its defaults); null or absent: none |
 | `reward` | `RewardWeights` fields |
+| `noise` | `Noise` fields, or a name of `NOISE_PRESETS` (`vicon`, `gazebo`) |
 | any other `Scenario` field | its value, e.g. `time_limit: 600.0` |
 
 A disturbance given only a `step` happens on the physics world at `plan_step_time(step,
@@ -45,7 +46,9 @@ import yaml
 from mrcap_env.errors import UsageError, did_you_mean
 from mrcap_env.scenario import config
 from mrcap_env.scenario.config import (
+    NOISE_PRESETS,
     Disturbance,
+    Noise,
     RandomLayout,
     RewardWeights,
     RobotFailure,
@@ -61,11 +64,11 @@ SUFFIXES = (".yaml", ".yml", ".json")
 """File name endings of scenario files (`.json` is read as JSON, the others as YAML)."""
 
 _GROUPED = ("start", "goal", "obstacles", "n_robots", "formation", "robot", "events", "layout",
-            "reward", "planner")  # fmt: skip
+            "reward", "planner", "noise")  # fmt: skip
 _PLAIN = tuple(f.name for f in dataclasses.fields(Scenario) if f.name not in _GROUPED)
 """Scenario fields that appear in a file under their own name with their own type."""
 KEYS = ("name", "start", "goal", "obstacles", "robots", "planner", "disturbance", "failure",
-        *(k for k in _PLAIN if k != "name"), "layout", "reward")  # fmt: skip
+        *(k for k in _PLAIN if k != "name"), "layout", "reward", "noise")  # fmt: skip
 """Top-level keys of a scenario file, in the order `dump_scenario` writes them."""
 _ROBOT_KEYS = ("count", "formation", *(f.name for f in dataclasses.fields(RobotSpec)))
 _DISTURBANCE_KEYS = ("step", "time", "dx", "dy", "impulse")
@@ -247,7 +250,19 @@ def _build(data: Any, default_name: str | None) -> Scenario:
         values["layout"] = RandomLayout(**_section(top["layout"], "layout", RandomLayout))
     if "reward" in top:
         values["reward"] = RewardWeights(**_section(top["reward"], "reward", RewardWeights))
+    if "noise" in top:
+        values["noise"] = _noise(top["noise"])
     return Scenario(**values)
+
+
+def _noise(value: Any) -> Noise:
+    """The `noise` section: a preset name or `Noise` fields."""
+    if isinstance(value, str):
+        if value not in NOISE_PRESETS:
+            hint = did_you_mean(value, sorted(NOISE_PRESETS), list_known=True)
+            raise ScenarioFileError(f"noise={value!r}: unknown noise preset{hint}")
+        return NOISE_PRESETS[value]
+    return Noise(**_section(value, "noise", Noise))
 
 
 def _pose(value: Any, where: str) -> tuple[float, float, float]:
@@ -500,6 +515,8 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
         data["layout"] = _changed(scenario.layout, RandomLayout())
     if scenario.reward != defaults["reward"]:
         data["reward"] = _changed(scenario.reward, RewardWeights())
+    if scenario.noise != defaults["noise"]:
+        data["noise"] = _changed(scenario.noise, Noise())
     return data
 
 
@@ -512,7 +529,7 @@ def dump_scenario(scenario: Scenario) -> str:
     lines = ["# An mrcap-gym scenario file (SI units: m, kg, s, rad)."]
     for key, value in scenario_to_dict(scenario).items():
         comment = _comment(key)
-        if key in ("robots", "layout", "reward") and value:
+        if key in ("robots", "layout", "reward", "noise") and value:
             lines.append(f"{key}:{comment}")
             lines.extend(f"  {k}: {_flow(v)}{_comment(f'{key}.{k}')}" for k, v in value.items())
         elif key in ("obstacles", "disturbance", "failure") and isinstance(value, list) \
@@ -564,9 +581,10 @@ _COMMENTS = {
     "failure": "time [s], robot index, mode: detach or unpowered",
     "layout": "start, goal and obstacles drawn at every reset",
     "reward": "reward weights",
+    "noise": "sensor and actuator noise (all zero: none)",
 }
 _DOC_CLASSES = {"": "Scenario", "robots.": "RobotSpec", "layout.": "RandomLayout",
-                "reward.": "RewardWeights"}  # fmt: skip
+                "reward.": "RewardWeights", "noise.": "Noise"}  # fmt: skip
 
 
 def _comment(key: str) -> str:

@@ -23,6 +23,7 @@ import pymunk
 import pymunk.batch
 from pymunk._chipmunk_cffi import lib as _chipmunk
 
+from mrcap_env.noise import Actuators, unicycle
 from mrcap_env.scenario.config import Disturbance, RobotFailure, Scenario
 from mrcap_env.state import WorldState
 from mrcap_env.world.physics import (
@@ -366,6 +367,12 @@ class BatchWorld:
         self._target = np.zeros((B, n, 2))
         self._peak = np.zeros((B, n))
         self._next_event = np.full(B, np.inf)
+        self._actuators: list[Actuators | None] = [None] * B
+        self._noisy: list[int] = []
+        self._wheels = np.zeros((B, n, 2))
+        """Realised wheel speeds [rad/s] while some team's actuators are noisy."""
+        self._radii = np.repeat(self._radius[:, :, None], n, axis=1) * np.ones((B, n, 2))
+        """Wheel radii (B, I, 2) [m]: nominal, or a noisy team's drawn ones."""
         self._teams: list[_Team | None] = [None] * B
         self._obstacles: list[np.ndarray] = [np.zeros((0, 3))] * B
         self._buffer = pymunk.batch.Buffer()
@@ -373,8 +380,18 @@ class BatchWorld:
 
     # Episodes ---------------------------------------------------------------------------------
 
-    def reset_team(self, b: int, start: np.ndarray, obstacles: np.ndarray) -> None:
-        """Start team b's episode afresh: payload at `start` (3,), obstacles (M, 3), at rest."""
+    def reset_team(
+        self,
+        b: int,
+        start: np.ndarray,
+        obstacles: np.ndarray,
+        rng: np.random.Generator | None = None,
+    ) -> None:
+        """Start team b's episode afresh: payload at `start` (3,), obstacles (M, 3), at rest.
+
+        `rng` is team b's actuator generator, needed when its noise acts on the wheels (as
+        `World`'s: the same draws in the same order).
+        """
         old = self._teams[b]
         if old is not None:
             old.remove(self._keeper)
@@ -387,6 +404,15 @@ class BatchWorld:
         self.commands[b] = 0.0
         self._target[b] = 0.0
         self._peak[b] = 0.0
+        sc = self.scenarios[b]
+        self._actuators[b] = None
+        self._radii[b] = sc.robot.wheel_radius
+        if sc.noise.actuates:
+            if rng is None:
+                raise ValueError(f"team {b}: scenario.noise acts on the wheels, so pass rng")
+            actuators = Actuators(sc.noise, self.n_robots, sc.robot.wheel_radius, sc.dt, rng)
+            self._actuators[b], self._radii[b] = actuators, actuators.radii
+        self._noisy = [b for b, a in enumerate(self._actuators) if a is not None]
         self._update_next_event(b)
         self._dirty = True
 
@@ -427,6 +453,7 @@ class BatchWorld:
             team.pins[s % self.n_robots]._constraint for team, s in zip(teams, live, strict=True)
         ]
         self._live_teams = live // self.n_robots
+        self._is_noisy = np.isin(self._live_teams, self._noisy)
         self._drive_values = np.zeros((self._n_bodies, 3))
         self._drive_raw = (
             self._drive_values if _TWIST_COLUMNS is None else np.zeros((self._n_bodies, 3))
@@ -480,12 +507,17 @@ class BatchWorld:
         commands, max_change, dt = self.commands, self._max_change, self.dt
         peak = np.zeros(self.n_teams * self.n_robots)
         next_event = self._next_event
+        noisy = self._noisy
+        for b in noisy:
+            self._actuators[b].new_period()
         for _ in range(self.substeps):
             if (next_event <= self.time + 1e-9).any():
                 self._apply_events()
                 if self._dirty:
                     self._index()
             commands += np.minimum(np.maximum(target - commands, -max_change), max_change)
+            for b in noisy:
+                self._wheels[b] = self._actuators[b].wheel_speeds(commands[b])
             self._drive()
             self.space.step(dt)
             self.time += dt
@@ -503,8 +535,16 @@ class BatchWorld:
         wheels = self.commands.reshape(-1, 2)[self._live_slots]
         r = self._radius.ravel()[self._live_teams]
         track = self._track.ravel()[self._live_teams]
-        v = r * (wheels[:, 0] + wheels[:, 1]) / 2.0
-        omega = r * (wheels[:, 1] - wheels[:, 0]) / track
+        if self._noisy:
+            slots = self._live_slots
+            wheels = np.where(self._is_noisy[:, None], self._wheels.reshape(-1, 2)[slots], wheels)
+            v, omega = unicycle(wheels, self._radii.reshape(-1, 2)[slots], track)
+            nominal = ~self._is_noisy
+            v = np.where(nominal, r * (wheels[:, 0] + wheels[:, 1]) / 2.0, v)
+            omega = np.where(nominal, r * (wheels[:, 1] - wheels[:, 0]) / track, omega)
+        else:
+            v = r * (wheels[:, 0] + wheels[:, 1]) / 2.0
+            omega = r * (wheels[:, 1] - wheels[:, 0]) / track
         heading = rows[self._robot_rows, 0]
         cos, sin = np.cos(heading), np.sin(heading)
         if self._any_unpowered:

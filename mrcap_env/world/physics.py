@@ -23,6 +23,7 @@ import pymunk
 import pymunk.batch
 
 from mrcap_env import kinematics
+from mrcap_env.noise import Actuators, unicycle
 from mrcap_env.scenario.config import Disturbance, RobotFailure, Scenario
 from mrcap_env.state import WorldState
 
@@ -101,9 +102,17 @@ class World:
         scenario: Team, payload, traction and time step.
         start: (3,) payload start pose x [m], y [m], heading [rad]; robots face the same way.
         obstacles: (M, 3) static circles x [m], y [m], radius [m].
+        rng: The actuators' generator (`mrcap_env.noise.noise_generators`); needed when the
+            scenario's noise acts on the wheels, ignored otherwise.
     """
 
-    def __init__(self, scenario: Scenario, start: np.ndarray, obstacles: np.ndarray) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        start: np.ndarray,
+        obstacles: np.ndarray,
+        rng: np.random.Generator | None = None,
+    ) -> None:
         self.scenario = scenario
         self.obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
         robot = scenario.robot
@@ -179,6 +188,11 @@ class World:
         half_robot = np.array([robot.length, robot.width]) / 2.0
         half_payload = np.asarray(scenario.payload_extent) / 2.0
         self._box_halves = np.vstack([half_payload, np.tile(half_robot, (n, 1))])[:, None, :]
+        self._actuators = None
+        if scenario.noise.actuates:
+            if rng is None:
+                raise ValueError("World: scenario.noise acts on the wheels, so pass rng")
+            self._actuators = Actuators(scenario.noise, n, robot.wheel_radius, scenario.dt, rng)
         self._index_bodies()
 
     # Batched access to body data --------------------------------------------------------------
@@ -281,6 +295,9 @@ class World:
         ramping = not (commands == target).all()
         self._peak_force[:] = 0.0
         impulses, first = self._impulses, 0
+        actuators = self._actuators
+        if actuators is not None:
+            actuators.new_period()
         for k in range(len(impulses)):
             if self._pending and self._pending[0].time <= self.time + 1e-9:
                 self._fold_impulses(impulses[first:k])
@@ -292,6 +309,10 @@ class World:
                 commands += np.minimum(np.maximum(target - commands, -max_change), max_change)
                 self._set_speeds()
                 ramping = not (commands == target).all()
+            if actuators is not None:
+                wheels = actuators.wheel_speeds(commands)[self._live]
+                radii = actuators.radii[self._live]
+                self._v, self._omega = unicycle(wheels, radii, self.scenario.robot.track)
             if self._n_live:
                 self._drive()
             space.step(dt)

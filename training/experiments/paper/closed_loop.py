@@ -1,6 +1,6 @@
 """`mrcap bench table3`: the paper's Gazebo trial on the physics world, in closed loop.
 
-The methods are the registry's closed-loop policies (`fg`, `mpc-c:g`, `mpc-p:g`): the same
+The methods are the registry's closed-loop policies (`fg`, `mpc-c:g`, `mpc-p:g`, `hqp`): the same
 expert robot pipeline, only the centroid planner differs. Times are the planners' summed
 solve time per episode.
 """
@@ -32,7 +32,7 @@ from training.experiments.paper.core import (
 from training.experiments.paper.published import PAPER_TABLE3
 from training.experiments.rollout import run_episode
 
-TABLE3_POLICIES = {"fg": "fg", "mpc-c": "mpc-c:g", "mpc-p": "mpc-p:g"}
+TABLE3_POLICIES = {"fg": "fg", "mpc-c": "mpc-c:g", "mpc-p": "mpc-p:g", "hqp": "hqp"}
 """Table III rows: key → ``--policy`` spec (the registry's closed-loop policies)."""
 
 
@@ -160,7 +160,7 @@ def draw_table3(out: str | Path, result: dict[str, Any]) -> None:
     bench_figures.table3_figure(Path(out) / "table3.png", result["rows"], scenario)
 
 
-LABELS = {"fg": "FG (ours)", "mpc-c": "MPC-C G", "mpc-p": "MPC-P G"}
+LABELS = {"fg": "FG (ours)", "mpc-c": "MPC-C G", "mpc-p": "MPC-P G", "hqp": "HQP"}
 TABLE3_ROWS = {
     "avg_deviation_m": "average deviation [m]",
     "max_inter_robot_error_m": "max inter-robot error [m]",
@@ -172,16 +172,20 @@ TABLE3_ROWS = {
 
 def format_table3(result: dict[str, Any]) -> str:
     s, rows = result["setting"], result["rows"]
+    # The paper's HQP figure gets its own column only when HQP was not run beside it.
+    extra = not any(r["method"] == "hqp" for r in rows)
     lines = [
         f"Table III: '{s['scenario']}' on the physics world, closed loop ({s['mode']} mode, "
-        f"{s['reference']} reference), median time of {s['repeats']} repeats; ours (paper)",
-        f"{'':<26}" + "".join(f"{r['label']:>20}" for r in rows) + f"{'HQP [5]':>10}",
+        f"{s['reference']} reference, noise {s.get('noise', 'none')}), median time of "
+        f"{s['repeats']} repeats; ours (paper)",
+        f"{'':<26}" + "".join(f"{r['label']:>20}" for r in rows) + (f"{'HQP [5]':>10}" * extra),
     ]
     for key, label in TABLE3_ROWS.items():
         cells = "".join(
             f"{r[key]:.4g} ({fmt_num(r['paper'].get(key), '.3f')})".rjust(20) for r in rows
         )
-        lines.append(f"{label:<26}{cells}{fmt_num(result['paper_hqp'].get(key), '.3f'):>10}")
+        hqp = f"{fmt_num(result['paper_hqp'].get(key), '.3f'):>10}" if extra else ""
+        lines.append(f"{label:<26}{cells}{hqp}")
     lines.append(
         f"{'optimisation time [ms]':<26}" + "".join(f"{r['time_ms']:>20.2f}" for r in rows)
     )

@@ -37,7 +37,7 @@ Run = dict[str, Any]
 
 @dataclass(frozen=True)
 class Method:
-    """A centroid planner of the benchmark: the factor graph, or an MPC baseline."""
+    """A centroid planner of the benchmark: the factor graph, an MPC or the HQP baseline."""
 
     key: str
     label: str
@@ -72,6 +72,7 @@ METHODS: dict[str, Method] = {
         _mpc("P", "GF"),
         _mpc("C", "G", collision_radius=True),
         _mpc("C", "GF", collision_radius=True),
+        Method("hqp", "HQP", "hqp"),
     )
 }
 """Every benchmarked planner. The ``-r0.5`` rows put MPC-C's obstacle constraint at the 0.5 m

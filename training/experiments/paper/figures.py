@@ -26,6 +26,7 @@ COLORS = {
     "mpc-c-gf-r0.5": "#c2a5cf",
     "mpc-c": "#d1495b",
     "mpc-p": "#2a9d54",
+    "hqp": "#e0a100",
 }
 
 

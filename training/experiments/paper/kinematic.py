@@ -40,7 +40,7 @@ from training.experiments.paper.published import (
 )
 
 TABLE1_METHODS = tuple(METHODS)
-FIG4_METHODS = ("fg", "mpc-c-g", "mpc-p-g")
+FIG4_METHODS = ("fg", "mpc-c-g", "mpc-p-g", "hqp")
 TABLE1_CSV_KEYS = (
     "time_ms",
     "ratio_to_fg",
@@ -370,4 +370,4 @@ def _paper_at(values: tuple[float, ...] | None, count: int) -> float | None:
 
 
 def _short(key: str) -> str:
-    return {"fg": "FG", "mpc-c-g": "C", "mpc-p-g": "P"}.get(key, key)
+    return {"fg": "FG", "mpc-c-g": "C", "mpc-p-g": "P", "hqp": "H"}.get(key, key)
