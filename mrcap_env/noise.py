@@ -36,6 +36,9 @@ def noise_generators(
 class PoseSensor:
     """Measured poses: the true ones plus white noise, a bias, a drifting offset and a delay.
 
+    Only the poses (payload and robots) are measured this way; the other fields of the state
+    (time, twist, wheel speeds, flags) pass through as they are.
+
     Each `measure` call is one observation (one control period after the previous one). It
     draws, in this order: the drift increment (2,), the payload pose noise (3,), the robot
     pose noise (I, 3), always all of them, so the draws do not depend on the state.
@@ -51,7 +54,9 @@ class PoseSensor:
         self._walk = noise.drift_std * math.sqrt(control_period)
         self._bias = np.array([*noise.position_bias, noise.heading_bias], dtype=float)
         self.drift = np.zeros(2)
-        self._queue: deque[WorldState] = deque(maxlen=round(noise.delay / control_period) + 1)
+        self._queue: deque[tuple[np.ndarray, np.ndarray]] = deque(
+            maxlen=round(noise.delay / control_period) + 1
+        )
 
     def measure(self, state: WorldState) -> WorldState:
         """The state the observation shows now: noisy poses, `delay` seconds old."""
@@ -63,16 +68,16 @@ class PoseSensor:
             self.drift = self.drift + step
         scale = np.array([n.position_std, n.position_std, n.heading_std])
         offset = self._bias + np.array([*self.drift, 0.0])
-        measured = dataclasses.replace(
-            state,
-            payload_pose=state.payload_pose + offset + payload * scale,
-            robot_poses=state.robot_poses + offset + robots * scale,
+        measured = (
+            state.payload_pose + offset + payload * scale,
+            state.robot_poses + offset + robots * scale,
         )
         if not self._queue:
             self._queue.extend([measured] * self._queue.maxlen)
         else:
             self._queue.append(measured)
-        return self._queue[0]
+        pose, robot_poses = self._queue[0]
+        return dataclasses.replace(state, payload_pose=pose, robot_poses=robot_poses)
 
 
 class Actuators:
