@@ -16,6 +16,12 @@ from mrcap_env.errors import UsageError, did_you_mean
 from mrcap_env.scenario import formations
 
 FormationSpec = str | tuple[tuple[float, float], ...]
+CHECKS = ("physical", "kinematic")
+"""`Scenario.checks`: the physics world's consistency checks, or only the kinematic world's.
+
+`kinematic` skips what only bodies need (robot footprints apart, the team clear of every
+obstacle at start and goal), so the layouts the paper's pure simulation runs are accepted;
+a physics world then refuses such a scenario with the check's own message."""
 
 
 def _check(condition: bool, owner: str, name: str, value: Any, rule: str) -> None:
@@ -318,6 +324,8 @@ class Scenario:
     """Planner parameter overrides (validated by the planner)."""
     noise: Noise = field(default_factory=Noise)
     """Sensor and actuator noise (a `Noise`; `with_overrides` also takes a preset name)."""
+    checks: Literal["physical", "kinematic"] = "physical"
+    """Consistency checks: `physical` (no robots or team overlapping obstacles) or `kinematic`."""
 
     def __post_init__(self) -> None:
         own = "scenario"
@@ -388,8 +396,10 @@ class Scenario:
             self.noise.delay,
             f"must be a whole multiple of control_period={self.control_period}",
         )
+        _check(self.checks in CHECKS, own, "checks", self.checks, f"must be one of {CHECKS}")
         offsets = formations.resolve(self.formation, self.n_robots, self.robot.radius)
-        formations.check_no_overlap(offsets, self.robot.radius)
+        if self.checks == "physical":
+            formations.check_no_overlap(offsets, self.robot.radius)
         for event in self.events:
             if isinstance(event, RobotFailure):
                 _check(
@@ -399,7 +409,7 @@ class Scenario:
                     event,
                     f"robot index must be < n_robots={self.n_robots}",
                 )
-        if self.layout is None:
+        if self.layout is None and self.checks == "physical":
             self.check_layout(
                 np.asarray(self.start),
                 np.asarray(self.goal),
@@ -449,6 +459,16 @@ class Scenario:
     def substeps(self) -> int:
         """Physics steps per env step."""
         return round(self.control_period / self.dt)
+
+    def check_physical(self, start: np.ndarray, obstacles: np.ndarray) -> None:
+        """Raise ValueError if robots overlap each other or the team at `start` overlaps an
+        obstacle: what a physics world needs and a `checks="kinematic"` scenario skipped."""
+        offsets = formations.resolve(self.formation, self.n_robots, self.robot.radius)
+        formations.check_no_overlap(offsets, self.robot.radius)
+        goal = np.asarray(self.goal, dtype=float)
+        if self.layout is not None:
+            goal = np.array([np.inf, np.inf, 0.0])  # a drawn goal was checked when drawn
+        self.check_layout(np.asarray(start, dtype=float), goal, obstacles)
 
     def check_layout(self, start: np.ndarray, goal: np.ndarray, obstacles: np.ndarray) -> None:
         """Raise ValueError if the start or goal footprint overlaps an obstacle."""

@@ -113,12 +113,13 @@ def plan_step_at(time: float, Ts: float) -> int:
 # --------------------------------------------------------------------------- reading
 
 
-def load_scenario(source: str | os.PathLike[str]) -> Scenario:
+def load_scenario(source: str | os.PathLike[str], *, checks: str | None = None) -> Scenario:
     """Read a scenario file (YAML, or JSON for `.json`) or scenario text into a `Scenario`.
 
     Args:
         source: A path, or YAML/JSON text (a string holding a newline, ``": "`` or starting
             with ``{``).
+        checks: `Scenario.checks` where the file sets none (None: the default, physical).
 
     Raises:
         ScenarioFileError: The file cannot be read or parsed, or a field is missing, unknown
@@ -135,6 +136,8 @@ def load_scenario(source: str | os.PathLike[str]) -> Scenario:
             raise ScenarioFileError(f"{path}: cannot read the scenario file ({reason})") from None
         origin, stem, as_json = str(path), path.stem, path.suffix.lower() == ".json"
     data = _parse(text, origin, as_json)
+    if checks is not None and isinstance(data, dict) and "checks" not in data:
+        data = {**data, "checks": checks}
     return scenario_from_dict(data, origin=origin, default_name=stem)
 
 

@@ -9,12 +9,14 @@ import numpy as np
 HARDWARE = ((0.478292, 0.86401), (0.47928, 2.16399), (0.455582, 4.08139), (0.475362, 5.31982))
 """The authors' four Waffle Pis, as measured on their hardware (R_i [m], psi_i [rad])."""
 
-NAMES = ("square", "gazebo", "hardware", "ring", "grid")
+NAMES = ("square", "gazebo", "hardware", "ring", "grid", "stacked")
 """`square`: the paper's R = 0.6 m at psi = pi/4 + k pi/2 (a ring for I != 4);
 `gazebo`: robots at (+-1, +-1) m (a ring of radius sqrt(2) m for I != 4);
 `hardware`: the measured hardware formation (I = 4 only);
 `ring`: I robots evenly on the smallest circle that keeps them apart;
-`grid`: a compact near-square grid, for large teams."""
+`grid`: a compact near-square grid, for large teams;
+`stacked`: the authors' code for any I, robot i at `square`'s point i mod 4 (robots beyond four
+share those points, so only a `checks="kinematic"` scenario takes I > 4)."""
 
 _GAP = 0.05
 """Clearance kept between the swept discs of neighbouring robots [m]."""
@@ -62,6 +64,8 @@ def resolve(spec: str | tuple, n: int, robot_radius: float) -> tuple[tuple[float
         return _ring(n, 0.0, 0.0, robot_radius)
     if spec == "grid":
         return _grid(n, robot_radius)
+    if spec == "stacked":
+        return tuple((0.6, math.pi / 4 + (i % 4) * math.pi / 2) for i in range(n))
     raise ValueError(f"scenario.formation={spec!r}: unknown; known formations are {NAMES}")
 
 

@@ -396,6 +396,8 @@ class BatchWorld:
         if old is not None:
             old.remove(self._keeper)
         obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
+        if self.scenarios[b].checks != "physical":
+            self.scenarios[b].check_physical(start, obstacles)
         self._teams[b] = _Team(self._keeper, self.scenarios[b], start, obstacles, self.origins[b])
         self._obstacles[b] = obstacles
         self.time[b] = 0.0

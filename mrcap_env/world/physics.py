@@ -115,6 +115,8 @@ class World:
     ) -> None:
         self.scenario = scenario
         self.obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
+        if scenario.checks != "physical":
+            scenario.check_physical(start, self.obstacles)
         robot = scenario.robot
         n = scenario.n_robots
         self.offsets = scenario.formation_offsets

@@ -172,6 +172,11 @@ def scenario_task(scenario: Scenario, params: FactorGraphParams, seed: int = 0) 
         notes.append("the pure simulation has no robot failures; `failure` is not applied")
     if scenario.start_jitter > 0:
         notes.append("the pure simulation starts at `start` exactly (no start_jitter)")
+    if scenario.checks == "kinematic":
+        notes.append(
+            "checks applied: the scenario's fields and the planner's; not applied (physics "
+            "world only): robots apart, the team clear of every obstacle"
+        )
     formation = formations.resolve(scenario.formation, scenario.n_robots, scenario.robot.radius)
     return KinematicTask(
         start=start, goal=goal, obstacles=obstacles, formation=np.asarray(formation),

@@ -42,7 +42,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def simulate_command(args: argparse.Namespace) -> dict[str, Any]:
     """`mrcap simulate`: run, print the metrics, write the JSON record and the plot."""
-    scenario = read_scenario(args.file)
+    # The kinematic world checks only what it uses (`Scenario.checks`).
+    scenario = read_scenario(args.file, "kinematic" if args.world == "kinematic" else None)
     head = {"file": args.file, "scenario": scenario.name, "world": args.world,
             "policy": args.policy, "seed": args.seed}  # fmt: skip
     if args.world == "kinematic":

@@ -59,8 +59,10 @@ def check_planner(scenario: Scenario) -> FactorGraphParams:
     return params
 
 
-def read_scenario(spec: str) -> Scenario:
+def read_scenario(spec: str, checks: str | None = None) -> Scenario:
     """A scenario file, planner included, checked; or a preset name if no such file exists.
+
+    `checks` is the `Scenario.checks` of a file that sets none, or of a preset (None: physical).
 
     Raises:
         ScenarioFileError: The file is invalid (the message names the file and the field), or
@@ -68,11 +70,11 @@ def read_scenario(spec: str) -> Scenario:
     """
     path = Path(spec)
     if not path.exists() and spec in PRESETS:
-        return make_scenario(spec)
+        return make_scenario(spec) if checks is None else make_scenario(spec, checks=checks)
     if not path.exists() and path.suffix.lower() not in SUFFIXES:
         raise ScenarioFileError(f"{spec}: no such scenario file or preset (presets: "
                                 f"{', '.join(PRESETS)})")  # fmt: skip
-    scenario = load_scenario(path)
+    scenario = load_scenario(path, checks=checks)
     try:
         check_planner(scenario)
     except ValueError as error:

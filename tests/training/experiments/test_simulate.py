@@ -117,9 +117,10 @@ def test_scenario_validate_accepts_the_example(capsys) -> None:
 
 @pytest.mark.parametrize(("text", "extra", "message"), [
     ("start: [0, 0]\n", [], "bad.yaml: goal: missing"),
-    ("goal: [5, 0]\nobstacles: [[0.2, 0.1]]\n", [], "bad.yaml: start=(0.0, 0.0, 0.0): team"),
-    ("goal: [5, 0]\nrobots: {count: 2, formation: [[0.1, 0], [0.1, 3]]}\n", [],
-     "robots.formation: robots 0 and 1 are"),
+    ("goal: [5, 0]\nobstacles: [[0.2, 0.1]]\n", ["--world", "physics"],
+     "bad.yaml: start=(0.0, 0.0, 0.0): team"),
+    ("goal: [5, 0]\nrobots: {count: 2, formation: [[0.1, 0], [0.1, 3]]}\n",
+     ["--world", "physics"], "robots.formation: robots 0 and 1 are"),
     ("goal: [5, 0]\nrobots: {count: four}\n", [], "robots.count: expected an integer"),
     ("goal: [5, 0]\nplanner: {n: 4}\n", [], "planner.n: unknown planner parameter; did you "
      "mean 'N'?"),
@@ -127,14 +128,14 @@ def test_scenario_validate_accepts_the_example(capsys) -> None:
     ("goal: [5, 0]\nplanner: {N: 0}\n", [], "planner.N must be a positive int"),
     ("goal: [5, 0]\nplanner: {N: 4}\ndisturbance: {step: 4, time: 1}\n", [],
      "disturbance.step=4: must be < planner N=4"),
-    ("goal: [5, 0]\n", ["--policy", "nope"], "--policy 'nope': choose fg, mpc-c or mpc-p"),
+    ("goal: [5, 0]\n", ["--policy", "nope"], "--policy 'nope': choose fg, mpc-c, mpc-p or hqp"),
     ("goal: [5, 0]\n", ["--mode", "paper"], "--mode and --reference apply to the physics"),
 ])  # fmt: skip
 def test_bad_files_exit_2_with_one_line(text, extra, message, tmp_path, capsys) -> None:
     bad = tmp_path / "bad.yaml"
     bad.write_text(text)
     for argv in (["simulate", str(bad), *extra], ["scenario", "validate", str(bad)]):
-        if extra and argv[0] == "scenario":
+        if extra and extra[0] != "--world" and argv[0] == "scenario":
             continue
         assert main(argv) == 2
         err = capsys.readouterr().err
