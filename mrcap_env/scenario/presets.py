@@ -49,6 +49,35 @@ def _exp1() -> Scenario:
     )
 
 
+POCKET_CENTRE = (5.0, 0.0)
+"""Centre of the `pocket` preset's arc of poles [m]."""
+POCKET_RADIUS = 1.6
+"""Radius of that arc [m]: the team's disc (about 1 m with its margin) fits inside."""
+
+
+def _pocket() -> Scenario:
+    """A dead end for a local view: an arc of poles, open toward the start, before the goal.
+
+    Nine poles (radius 0.1 m) on a 200° arc of radius `POCKET_RADIUS` about `POCKET_CENTRE`,
+    0.56 m apart (too close for the team to pass between), facing the start (0, 0); the goal
+    (8, 0) lies 1.4 m behind the arc. The straight line leads into the pocket; the way around
+    passes at |y| > 2.8 m.
+    """
+    angles = np.deg2rad(np.linspace(-100.0, 100.0, 9))
+    cx, cy = POCKET_CENTRE
+    poles = tuple(
+        (cx + POCKET_RADIUS * float(np.cos(a)), cy + POCKET_RADIUS * float(np.sin(a)), 0.1)
+        for a in angles
+    )
+    return Scenario(
+        name="pocket",
+        goal=(8.0, 0.0, 0.0),
+        obstacles=poles,
+        start_jitter=0.3,
+        time_limit=600.0,
+    )
+
+
 _HW = {
     "goal": (3.0, 0.0, 0.0),
     "formation": "hardware",
@@ -77,12 +106,14 @@ PRESETS: dict[str, Scenario] = {
         events=(RobotFailure(time=40.0, robot=3, mode="detach"),),
     ),
     "open": Scenario(name="open", goal=(5.0, 0.0, 0.0), time_limit=900.0),
+    "pocket": _pocket(),
     "random": Scenario(name="random", layout=RandomLayout(), time_limit=900.0),
 }
 """Every named scenario. `exp2` is the paper's Gazebo trial, `hw-*` its hardware trials
 (start near (0, 0), goal (3, 0), planner N = 10; a 0.40 m disturbance at t = 30 s; two poles on
-the way; robot 3 detached at t = 40 s during avoidance), `open` has no obstacles, `random`
-draws a layout per reset.
+the way; robot 3 detached at t = 40 s during avoidance), `open` has no obstacles, `pocket` is
+a dead end for a local view (a concave arc of poles before the goal), `random` draws a layout
+per reset.
 """
 
 

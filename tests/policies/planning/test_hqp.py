@@ -15,7 +15,8 @@ from policies.planning.params import FactorGraphParams
 from training.experiments.paper.core import Method, kinematic_run
 from training.experiments.rollout import run_episode
 
-CLOSED_LOOP = [name for name in PRESETS if name != "random"]
+CLOSED_LOOP = [name for name in PRESETS if name not in ("random", "pocket")]
+"""Every fixed preset but the dead end, where a local view is meant to fail."""
 
 
 def _plan(planner: HQPPlanner, current, obstacles=None, k: int = 0):
@@ -157,3 +158,17 @@ def test_hqp_is_deterministic() -> None:
         for _ in range(2)
     ]
     np.testing.assert_array_equal(*runs)
+
+
+def test_the_pocket_traps_the_local_view_and_not_the_full_map_plan() -> None:
+    scenario = make_scenario("pocket")
+    horizon = scenario.planner.get("N", 20) * scenario.planner.get("Ts", 8.0)
+    hqp = make_policy("hqp", scenario, mode="continuous")
+    local = run_episode(TransportEnv(scenario), hqp, seed=0)
+    full = run_episode(TransportEnv(scenario), make_policy("fg", scenario), seed=0)
+    assert full.metrics["success"] and full.metrics["collisions"] == 0
+    assert not local.metrics["success"]
+    planned = local.trace.times <= horizon
+    assert not local.trace.contacts[planned].any()  # stuck in front of the poles, not on them
+    stuck = local.trace.centroid_xy[planned][-1]
+    assert np.hypot(*(stuck - np.array([5.0, 0.0]))) < 1.6  # inside the arc
