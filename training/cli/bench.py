@@ -97,6 +97,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
             default=None,
             help="end episodes within this distance of the goal [m; preset's]",
         )
+        parser.add_argument(
+            "--noise",
+            default="none",
+            help="sensor and actuator noise: a preset of NOISE_PRESETS (vicon, gazebo) [none]",
+        )
         parser.set_defaults(func=func)
     t3.add_argument("--scenario", default="exp2", help="preset [exp2]")
 

@@ -101,7 +101,7 @@ def _fig4_by(results: Path, axis: str) -> tuple[dict[str, Any], dict[int, dict[s
     return fig4, by
 
 
-FIG4_LABELS = {"fg": "FG", "mpc-c-g": "MPC-C G", "mpc-p-g": "MPC-P G"}
+FIG4_LABELS = {"fg": "FG", "mpc-c-g": "MPC-C G", "mpc-p-g": "MPC-P G", "hqp": "HQP"}
 
 
 def fig4_obstacles(results: Path) -> str:
@@ -137,7 +137,7 @@ def fig4_robots(results: Path) -> str:
     return _table(["robots"] + [f"{FIG4_LABELS[m]} [ms]" for m in methods], rows)
 
 
-def table3(results: Path) -> str:
+def table3(results: Path, name: str = "bench/table3.json") -> str:
     """Table III from ``mrcap bench table3 --out docs/results/bench``."""
     keys = (
         ("avg_deviation_m", "deviation [m]", ".2g"),
@@ -149,9 +149,15 @@ def table3(results: Path) -> str:
         [r["label"]]
         + [_paper(_num(r[k], fmt), r["paper"].get(k), str) for k, _, fmt in keys]
         + [_yes(r["success"], "yes", "no"), str(r["collisions"])]
-        for r in _load(results, "bench/table3.json")["rows"]
+        for r in _load(results, name)["rows"]
     ]
     return _table(["method", *(label for _, label, _ in keys), "success", "contacts"], rows)
+
+
+def table3_noise(results: Path) -> str:
+    """Table III with Gazebo-like noise, from ``mrcap bench table3 --noise gazebo --out
+    docs/results/bench-noise``."""
+    return table3(results, "bench-noise/table3.json")
 
 
 def hardware(results: Path, name: str = "bench/hardware.json") -> str:
@@ -176,6 +182,36 @@ def hardware(results: Path, name: str = "bench/hardware.json") -> str:
     ]
     header = ("trial", "method", "goal [m]", f"< {below * 100:.0f} cm", "max inter-robot error [m]",
               "deviation [m]", "path [m]", "min clearance [m]", "contacts", "success")  # fmt: skip
+    return _table(header, rows)
+
+
+def hardware_noise(results: Path) -> str:
+    """The Fig. 5 trials with Vicon-like noise, from ``mrcap bench hardware --noise vicon --out
+    docs/results/bench-noise``."""
+    return hardware(results, "bench-noise/hardware.json")
+
+
+def scoreboard_pocket(results: Path) -> str:
+    """FG against HQP on the dead end, from ``mrcap scoreboard --scenario pocket --policies
+    fg,hqp --episodes 10 --seed 0 --out docs/results/scoreboard-pocket``."""
+    data = _load(results, "scoreboard-pocket/scoreboard.json")
+    rows = []
+    for r in data["rows"]:
+        low, high = r["success_ci95"]
+        gap_low, gap_high = r["gap_ci95"]
+        rows.append(
+            [
+                r["policy"],
+                str(r["episodes"]),
+                f"{r['success_rate']:.2f} [{low:.2f}, {high:.2f}]",
+                f"{r['gap_to_reference']:+.2f} [{gap_low:+.2f}, {gap_high:+.2f}]",
+                _num(r["distance_to_goal_m"], ".3f"),
+                _num(r["contacts_per_episode"], ".1f"),
+                _num(r["policy_ms_per_step"], ".2f"),
+            ]
+        )
+    header = ("policy", "episodes", "success [95 % CI]", "gap to FG [95 % CI]",
+              "dist. to goal [m]", "contacts", "ms / step")  # fmt: skip
     return _table(header, rows)
 
 
@@ -231,7 +267,10 @@ TABLES: dict[str, Renderer] = {
     "fig4-obstacles": fig4_obstacles,
     "fig4-robots": fig4_robots,
     "table3": table3,
+    "table3-noise": table3_noise,
     "hardware": hardware,
+    "hardware-noise": hardware_noise,
+    "scoreboard-pocket": scoreboard_pocket,
     "hardware-1cm": hardware_1cm,
     "closed-loop": closed_loop,
 }

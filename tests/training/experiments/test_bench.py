@@ -97,10 +97,10 @@ def test_fig4_sweeps_robots_and_obstacle_sets(tmp_path, capsys):
         == 0
     )
     data, rows = load(tmp_path, "fig4")
-    assert len(data["sweeps"]["robots"]) == 6 and len(data["sweeps"]["obstacles"]) == 6
-    assert len(rows) == 12
+    assert len(data["sweeps"]["robots"]) == 8 and len(data["sweeps"]["obstacles"]) == 8
+    assert len(rows) == 16
     assert data["obstacle_sets"]["1"] == [list(o) for o in OBSTACLE_SETS[1]]
-    assert set(data["summary"]["robot_fit"]) == {"fg", "mpc-c-g", "mpc-p-g"}
+    assert set(data["summary"]["robot_fit"]) == {"fg", "mpc-c-g", "mpc-p-g", "hqp"}
     assert set(data["summary"]["time_growth_pct"]["fg"]) == set()  # no 1->2 or 2->7 step here
     out = capsys.readouterr().out
     assert "against robots" in out and "obstacle sets" in out and "(38.4)" in out

@@ -90,10 +90,14 @@ def _measure(args: argparse.Namespace, scenarios: list[str], desc: str) -> dict[
 
 
 def _scenario(name: str, args: argparse.Namespace) -> Scenario:
-    """The preset, with ``--goal-tolerance`` if given (the episode ends once within it)."""
-    if args.goal_tolerance is None:
-        return make_scenario(name)
-    return make_scenario(name, goal_tolerance=args.goal_tolerance)
+    """The preset, with ``--goal-tolerance`` if given (the episode ends once within it) and
+    ``--noise`` unless it is ``none`` (a noiseless preset stays exactly the preset)."""
+    overrides: dict[str, Any] = {}
+    if args.goal_tolerance is not None:
+        overrides["goal_tolerance"] = args.goal_tolerance
+    if getattr(args, "noise", "none") != "none":
+        overrides["noise"] = args.noise
+    return make_scenario(name, **overrides)
 
 
 def _rows(runs: dict[str, list[Run]], scenario: str, paper: dict[str, dict]) -> list[Run]:
@@ -143,6 +147,7 @@ def table3(args: argparse.Namespace) -> dict[str, Any]:
             mode=args.mode,
             reference=args.reference,
             goal_tolerance=_scenario(args.scenario, args).goal_tolerance,
+            noise=getattr(args, "noise", "none"),
         ),
         "rows": rows,
         "paper_hqp": PAPER_TABLE3["hqp"],
@@ -221,6 +226,7 @@ def hardware(args: argparse.Namespace) -> dict[str, Any]:
             goal_tolerance={
                 name: _scenario(name, args).goal_tolerance for name in HARDWARE_SCENARIOS
             },
+            noise=getattr(args, "noise", "none"),
         ),
         "trials": trials,
         "paper": {"distance_to_goal_m_below": PAPER_HARDWARE_GOAL_M},
@@ -242,8 +248,8 @@ def format_hardware(result: dict[str, Any]) -> str:
     s = result["setting"]
     lines = [
         f"Fig. 5 trials on the physics world, closed loop ({s['mode']} mode, {s['reference']} "
-        f"reference), median time of {s['repeats']} repeats; paper: goal within "
-        f"{PAPER_HARDWARE_GOAL_M:.2f} m in all three",
+        f"reference, noise {s.get('noise', 'none')}), median time of {s['repeats']} repeats; "
+        f"paper: goal within {PAPER_HARDWARE_GOAL_M:.2f} m in all three",
         f"{'trial':<16}{'method':<11}{'goal m':>8}{'< 1 cm':>8}{'max IRE m':>11}{'dev m':>8}"
         f"{'length m':>10}{'clear m':>9}{'coll.':>6}{'success':>9}{'time ms':>9}",
     ]

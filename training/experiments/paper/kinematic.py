@@ -317,10 +317,9 @@ def format_fig4(result: dict[str, Any]) -> str:
     for key, longer in summary.get("fg_path_longer_pct", {}).items():
         ours = ", ".join(f"{c}: {v:+.2f}%" for c, v in longer.items())
         ref = paper["fg_path_longer_pct"].get(key, ())
-        lines.append(
-            f"FG path longer than {METHODS[key].label} by {ours}"
-            f"  (paper, {'/'.join(map(str, paper['counts']))}: {', '.join(f'{v}%' for v in ref)})"
-        )
+        counts = "/".join(map(str, paper["counts"]))
+        cited = f"  (paper, {counts}: {', '.join(f'{v}%' for v in ref)})" if ref else ""
+        lines.append(f"FG path longer than {METHODS[key].label} by {ours}{cited}")
     for key, growth in summary["time_growth_pct"].items():
         if not growth:
             continue
@@ -330,9 +329,8 @@ def format_fig4(result: dict[str, Any]) -> str:
             for step in ("1_to_2", "2_to_7")
             if key in paper[f"time_growth_{step}_pct"]
         ]
-        lines.append(
-            f"time growth with obstacles, {METHODS[key].label}: {ours}  (paper {', '.join(ref)})"
-        )
+        cited = f"  (paper {', '.join(ref)})" if ref else ""
+        lines.append(f"time growth with obstacles, {METHODS[key].label}: {ours}{cited}")
     for key, fit in summary["robot_fit"].items():
         lines.append(
             f"time against robots, {METHODS[key].label}: {fit['slope_ms_per_robot']:.4f}"
