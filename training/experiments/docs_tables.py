@@ -71,10 +71,10 @@ def _table(header: Iterable[str], rows: Iterable[Iterable[str]]) -> str:
 # --------------------------------------------------------------------------- renderers
 
 
-def table1(results: Path) -> str:
+def table1(results: Path, name: str = "bench/table1.json") -> str:
     """Table I from ``mrcap bench table1 --out docs/results/bench``."""
     rows = []
-    for r in _load(results, "bench/table1.json")["rows"]:
+    for r in _load(results, name)["rows"]:
         p = r["paper"]
         rows.append(
             [
@@ -93,8 +93,10 @@ def table1(results: Path) -> str:
     return _table(header, rows)
 
 
-def _fig4_by(results: Path, axis: str) -> tuple[dict[str, Any], dict[int, dict[str, Any]]]:
-    fig4 = _load(results, "bench/fig4.json")
+def _fig4_by(
+    results: Path, axis: str, name: str = "bench/fig4.json"
+) -> tuple[dict[str, Any], dict[int, dict[str, Any]]]:
+    fig4 = _load(results, name)
     by: dict[int, dict[str, Any]] = {}
     for r in fig4["sweeps"][axis]:
         by.setdefault(r[axis], {})[r["method"]] = r
@@ -104,9 +106,9 @@ def _fig4_by(results: Path, axis: str) -> tuple[dict[str, Any], dict[int, dict[s
 FIG4_LABELS = {"fg": "FG", "mpc-c-g": "MPC-C G", "mpc-p-g": "MPC-P G", "hqp": "HQP"}
 
 
-def fig4_obstacles(results: Path) -> str:
+def fig4_obstacles(results: Path, name: str = "bench/fig4.json") -> str:
     """Fig. 4, time against obstacle sets, from ``mrcap bench fig4 --out docs/results/bench``."""
-    fig4, by = _fig4_by(results, "obstacles")
+    fig4, by = _fig4_by(results, "obstacles", name)
     paper = fig4["paper"]
     methods = [m for m in FIG4_LABELS if any(m in row for row in by.values())]
     others = [m for m in methods if m != "fg"]
@@ -124,9 +126,9 @@ def fig4_obstacles(results: Path) -> str:
     return _table(header, rows)
 
 
-def fig4_robots(results: Path) -> str:
+def fig4_robots(results: Path, name: str = "bench/fig4.json") -> str:
     """Fig. 4, time against robots (5 obstacles), from ``mrcap bench fig4``."""
-    fig4, by = _fig4_by(results, "robots")
+    fig4, by = _fig4_by(results, "robots", name)
     methods = [m for m in FIG4_LABELS if any(m in row for row in by.values())]
     rows = [
         [str(n)] + [_num(row[m]["time_ms"], ".1f") for m in methods]
@@ -135,6 +137,27 @@ def fig4_robots(results: Path) -> str:
     fit = fig4["summary"]["robot_fit"]
     rows.append(["slope [ms/robot]"] + [_num(fit[m]["slope_ms_per_robot"], ".4f") for m in methods])
     return _table(["robots"] + [f"{FIG4_LABELS[m]} [ms]" for m in methods], rows)
+
+
+HQP_BENCH = "bench-hqp"
+"""Folder of the HQP rows of Table I and Fig. 4, measured beside FG (``--methods fg,hqp``)."""
+
+
+def table1_hqp(results: Path) -> str:
+    """Table I, FG and HQP, from ``mrcap bench table1 --methods fg,hqp --out
+    docs/results/bench-hqp``."""
+    return table1(results, f"{HQP_BENCH}/table1.json")
+
+
+def fig4_hqp_obstacles(results: Path) -> str:
+    """Fig. 4 against obstacle sets, FG and HQP, from ``mrcap bench fig4 --methods fg,hqp
+    --out docs/results/bench-hqp``."""
+    return fig4_obstacles(results, f"{HQP_BENCH}/fig4.json")
+
+
+def fig4_hqp_robots(results: Path) -> str:
+    """Fig. 4 against robots, FG and HQP, from the same run."""
+    return fig4_robots(results, f"{HQP_BENCH}/fig4.json")
 
 
 def table3(results: Path, name: str = "bench/table3.json") -> str:
@@ -266,6 +289,9 @@ TABLES: dict[str, Renderer] = {
     "table1": table1,
     "fig4-obstacles": fig4_obstacles,
     "fig4-robots": fig4_robots,
+    "table1-hqp": table1_hqp,
+    "fig4-hqp-obstacles": fig4_hqp_obstacles,
+    "fig4-hqp-robots": fig4_hqp_robots,
     "table3": table3,
     "table3-noise": table3_noise,
     "hardware": hardware,
