@@ -120,7 +120,7 @@ def test_pareto_front_keeps_the_non_dominated() -> None:
     [
         ({"scenarios": None}, "scenarios: required"),
         ({"methd": "fg"}, "methd: unknown key; did you mean 'method'?"),
-        ({"method": "mpc-x"}, "method: must be fg, mpc-c or mpc-p"),
+        ({"method": "mpc-x"}, "method: must be fg, mpc-c, mpc-p or hqp"),
         ({"parameters": {"planner": {"sigma_stat": [1.0]}}},
          "parameters.planner.sigma_stat: FactorGraphParams has no field 'sigma_stat'; "
          "did you mean 'sigma_state'?"),
