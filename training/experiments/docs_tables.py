@@ -71,10 +71,10 @@ def _table(header: Iterable[str], rows: Iterable[Iterable[str]]) -> str:
 # --------------------------------------------------------------------------- renderers
 
 
-def table1(results: Path) -> str:
+def table1(results: Path, name: str = "bench/table1.json") -> str:
     """Table I from ``mrcap bench table1 --out docs/results/bench``."""
     rows = []
-    for r in _load(results, "bench/table1.json")["rows"]:
+    for r in _load(results, name)["rows"]:
         p = r["paper"]
         rows.append(
             [
@@ -94,21 +94,29 @@ def table1(results: Path) -> str:
     return _table(header, rows)
 
 
-def _fig4_by(results: Path, axis: str) -> tuple[dict[str, Any], dict[int, dict[str, Any]]]:
-    fig4 = _load(results, "bench/fig4.json")
+def _fig4_by(
+    results: Path, axis: str, name: str = "bench/fig4.json"
+) -> tuple[dict[str, Any], dict[int, dict[str, Any]]]:
+    fig4 = _load(results, name)
     by: dict[int, dict[str, Any]] = {}
     for r in fig4["sweeps"][axis]:
         by.setdefault(r[axis], {})[r["method"]] = r
     return fig4, by
 
 
-FIG4_LABELS = {"fg": "FG", "fg-fast": "FG banded", "mpc-c-g": "MPC-C G", "mpc-p-g": "MPC-P G"}
+FIG4_LABELS = {
+    "fg": "FG",
+    "fg-fast": "FG banded",
+    "mpc-c-g": "MPC-C G",
+    "mpc-p-g": "MPC-P G",
+    "hqp": "HQP",
+}
 FG_VARIANTS = ("fg", "fg-fast")
 
 
-def fig4_obstacles(results: Path) -> str:
+def fig4_obstacles(results: Path, name: str = "bench/fig4.json") -> str:
     """Fig. 4, time against obstacle sets, from ``mrcap bench fig4 --out docs/results/bench``."""
-    fig4, by = _fig4_by(results, "obstacles")
+    fig4, by = _fig4_by(results, "obstacles", name)
     paper = fig4["paper"]
     methods = [m for m in FIG4_LABELS if any(m in row for row in by.values())]
     others = [m for m in methods if m not in FG_VARIANTS]
@@ -131,9 +139,9 @@ def fig4_obstacles(results: Path) -> str:
     return _table(header, rows)
 
 
-def fig4_robots(results: Path) -> str:
+def fig4_robots(results: Path, name: str = "bench/fig4.json") -> str:
     """Fig. 4, time against robots (5 obstacles), from ``mrcap bench fig4``."""
-    fig4, by = _fig4_by(results, "robots")
+    fig4, by = _fig4_by(results, "robots", name)
     methods = [m for m in FIG4_LABELS if any(m in row for row in by.values())]
     rows = [
         [str(n)] + [_num(row[m]["time_ms"], ".1f") for m in methods]
@@ -173,7 +181,28 @@ def planner(results: Path) -> str:
     return _table(header, rows)
 
 
-def table3(results: Path) -> str:
+HQP_BENCH = "bench-hqp"
+"""Folder of the HQP rows of Table I and Fig. 4, measured beside FG (``--methods fg,hqp``)."""
+
+
+def table1_hqp(results: Path) -> str:
+    """Table I, FG and HQP, from ``mrcap bench table1 --methods fg,hqp --out
+    docs/results/bench-hqp``."""
+    return table1(results, f"{HQP_BENCH}/table1.json")
+
+
+def fig4_hqp_obstacles(results: Path) -> str:
+    """Fig. 4 against obstacle sets, FG and HQP, from ``mrcap bench fig4 --methods fg,hqp
+    --out docs/results/bench-hqp``."""
+    return fig4_obstacles(results, f"{HQP_BENCH}/fig4.json")
+
+
+def fig4_hqp_robots(results: Path) -> str:
+    """Fig. 4 against robots, FG and HQP, from the same run."""
+    return fig4_robots(results, f"{HQP_BENCH}/fig4.json")
+
+
+def table3(results: Path, name: str = "bench/table3.json") -> str:
     """Table III from ``mrcap bench table3 --out docs/results/bench``."""
     keys = (
         ("avg_deviation_m", "deviation [m]", ".2g"),
@@ -185,9 +214,15 @@ def table3(results: Path) -> str:
         [r["label"]]
         + [_paper(_num(r[k], fmt), r["paper"].get(k), str) for k, _, fmt in keys]
         + [_yes(r["success"], "yes", "no"), str(r["collisions"])]
-        for r in _load(results, "bench/table3.json")["rows"]
+        for r in _load(results, name)["rows"]
     ]
     return _table(["method", *(label for _, label, _ in keys), "success", "contacts"], rows)
+
+
+def table3_noise(results: Path) -> str:
+    """Table III with Gazebo-like noise, from ``mrcap bench table3 --noise gazebo --out
+    docs/results/bench-noise``."""
+    return table3(results, "bench-noise/table3.json")
 
 
 def hardware(results: Path, name: str = "bench/hardware.json") -> str:
@@ -212,6 +247,36 @@ def hardware(results: Path, name: str = "bench/hardware.json") -> str:
     ]
     header = ("trial", "method", "goal [m]", f"< {below * 100:.0f} cm", "max inter-robot error [m]",
               "deviation [m]", "path [m]", "min clearance [m]", "contacts", "success")  # fmt: skip
+    return _table(header, rows)
+
+
+def hardware_noise(results: Path) -> str:
+    """The Fig. 5 trials with Vicon-like noise, from ``mrcap bench hardware --noise vicon --out
+    docs/results/bench-noise``."""
+    return hardware(results, "bench-noise/hardware.json")
+
+
+def scoreboard_pocket(results: Path) -> str:
+    """FG against HQP on the dead end, from ``mrcap scoreboard --scenario pocket --policies
+    fg,hqp --episodes 10 --seed 0 --out docs/results/scoreboard-pocket``."""
+    data = _load(results, "scoreboard-pocket/scoreboard.json")
+    rows = []
+    for r in data["rows"]:
+        low, high = r["success_ci95"]
+        gap_low, gap_high = r["gap_ci95"]
+        rows.append(
+            [
+                r["policy"],
+                str(r["episodes"]),
+                f"{r['success_rate']:.2f} [{low:.2f}, {high:.2f}]",
+                f"{r['gap_to_reference']:+.2f} [{gap_low:+.2f}, {gap_high:+.2f}]",
+                _num(r["distance_to_goal_m"], ".3f"),
+                _num(r["contacts_per_episode"], ".1f"),
+                _num(r["policy_ms_per_step"], ".2f"),
+            ]
+        )
+    header = ("policy", "episodes", "success [95 % CI]", "gap to FG [95 % CI]",
+              "dist. to goal [m]", "contacts", "ms / step")  # fmt: skip
     return _table(header, rows)
 
 
@@ -267,8 +332,14 @@ TABLES: dict[str, Renderer] = {
     "fig4-obstacles": fig4_obstacles,
     "fig4-robots": fig4_robots,
     "planner": planner,
+    "table1-hqp": table1_hqp,
+    "fig4-hqp-obstacles": fig4_hqp_obstacles,
+    "fig4-hqp-robots": fig4_hqp_robots,
     "table3": table3,
+    "table3-noise": table3_noise,
     "hardware": hardware,
+    "hardware-noise": hardware_noise,
+    "scoreboard-pocket": scoreboard_pocket,
     "hardware-1cm": hardware_1cm,
     "closed-loop": closed_loop,
 }

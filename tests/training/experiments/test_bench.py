@@ -9,6 +9,7 @@ import pytest
 
 from training.cli.main import main
 from training.experiments.paper import core as bench_core
+from training.experiments.paper.kinematic import FIG4_METHODS
 from training.experiments.paper.published import OBSTACLE_SETS, PAPER_TABLE1
 
 TINY = ["--repeats", "1", "--warmup", "0", "--quiet"]
@@ -97,12 +98,13 @@ def test_fig4_sweeps_robots_and_obstacle_sets(tmp_path, capsys):
         == 0
     )
     data, rows = load(tmp_path, "fig4")
-    assert len(data["sweeps"]["robots"]) == 8 and len(data["sweeps"]["obstacles"]) == 8
-    assert len(rows) == 16
+    cases = 2 * len(FIG4_METHODS)  # two robot counts, two obstacle sets, every method
+    assert len(data["sweeps"]["robots"]) == cases and len(data["sweeps"]["obstacles"]) == cases
+    assert len(rows) == 2 * cases
     assert data["obstacle_sets"]["1"] == [list(o) for o in OBSTACLE_SETS[1]]
-    assert set(data["summary"]["robot_fit"]) == {"fg", "fg-fast", "mpc-c-g", "mpc-p-g"}
+    assert set(data["summary"]["robot_fit"]) == {"fg", "fg-fast", "mpc-c-g", "mpc-p-g", "hqp"}
     for variant in ("fg_fastest", "fg_fast_fastest"):
-        assert set(data["summary"][variant]) == {"mpc-c-g", "mpc-p-g"}
+        assert set(data["summary"][variant]) == {"mpc-c-g", "mpc-p-g", "hqp"}
     by = {(r["obstacles"], r["method"]): r for r in data["sweeps"]["obstacles"]}
     for count in (0, 1):  # the banded solver plans the same path as GTSAM's
         fg, fast = by[count, "fg"], by[count, "fg-fast"]

@@ -1,6 +1,6 @@
 """`mrcap bench table3`: the paper's Gazebo trial on the physics world, in closed loop.
 
-The methods are the registry's closed-loop policies (`fg`, `mpc-c:g`, `mpc-p:g`): the same
+The methods are the registry's closed-loop policies (`fg`, `mpc-c:g`, `mpc-p:g`, `hqp`): the same
 expert robot pipeline, only the centroid planner differs. Times are the planners' summed
 solve time per episode.
 """
@@ -32,7 +32,7 @@ from training.experiments.paper.core import (
 from training.experiments.paper.published import PAPER_TABLE3
 from training.experiments.rollout import run_episode
 
-TABLE3_POLICIES = {"fg": "fg", "mpc-c": "mpc-c:g", "mpc-p": "mpc-p:g"}
+TABLE3_POLICIES = {"fg": "fg", "mpc-c": "mpc-c:g", "mpc-p": "mpc-p:g", "hqp": "hqp"}
 """Table III rows: key → ``--policy`` spec (the registry's closed-loop policies)."""
 
 
@@ -90,10 +90,14 @@ def _measure(args: argparse.Namespace, scenarios: list[str], desc: str) -> dict[
 
 
 def _scenario(name: str, args: argparse.Namespace) -> Scenario:
-    """The preset, with ``--goal-tolerance`` if given (the episode ends once within it)."""
-    if args.goal_tolerance is None:
-        return make_scenario(name)
-    return make_scenario(name, goal_tolerance=args.goal_tolerance)
+    """The preset, with ``--goal-tolerance`` if given (the episode ends once within it) and
+    ``--noise`` unless it is ``none`` (a noiseless preset stays exactly the preset)."""
+    overrides: dict[str, Any] = {}
+    if args.goal_tolerance is not None:
+        overrides["goal_tolerance"] = args.goal_tolerance
+    if getattr(args, "noise", "none") != "none":
+        overrides["noise"] = args.noise
+    return make_scenario(name, **overrides)
 
 
 def _rows(runs: dict[str, list[Run]], scenario: str, paper: dict[str, dict]) -> list[Run]:
@@ -143,6 +147,7 @@ def table3(args: argparse.Namespace) -> dict[str, Any]:
             mode=args.mode,
             reference=args.reference,
             goal_tolerance=_scenario(args.scenario, args).goal_tolerance,
+            noise=getattr(args, "noise", "none"),
         ),
         "rows": rows,
         "paper_hqp": PAPER_TABLE3["hqp"],
@@ -160,7 +165,7 @@ def draw_table3(out: str | Path, result: dict[str, Any]) -> None:
     bench_figures.table3_figure(Path(out) / "table3.png", result["rows"], scenario)
 
 
-LABELS = {"fg": "FG (ours)", "mpc-c": "MPC-C G", "mpc-p": "MPC-P G"}
+LABELS = {"fg": "FG (ours)", "mpc-c": "MPC-C G", "mpc-p": "MPC-P G", "hqp": "HQP"}
 TABLE3_ROWS = {
     "avg_deviation_m": "average deviation [m]",
     "max_inter_robot_error_m": "max inter-robot error [m]",
@@ -172,16 +177,20 @@ TABLE3_ROWS = {
 
 def format_table3(result: dict[str, Any]) -> str:
     s, rows = result["setting"], result["rows"]
+    # The paper's HQP figure gets its own column only when HQP was not run beside it.
+    extra = not any(r["method"] == "hqp" for r in rows)
     lines = [
         f"Table III: '{s['scenario']}' on the physics world, closed loop ({s['mode']} mode, "
-        f"{s['reference']} reference), median time of {s['repeats']} repeats; ours (paper)",
-        f"{'':<26}" + "".join(f"{r['label']:>20}" for r in rows) + f"{'HQP [5]':>10}",
+        f"{s['reference']} reference, noise {s.get('noise', 'none')}), median time of "
+        f"{s['repeats']} repeats; ours (paper)",
+        f"{'':<26}" + "".join(f"{r['label']:>20}" for r in rows) + (f"{'HQP [5]':>10}" * extra),
     ]
     for key, label in TABLE3_ROWS.items():
         cells = "".join(
             f"{r[key]:.4g} ({fmt_num(r['paper'].get(key), '.3f')})".rjust(20) for r in rows
         )
-        lines.append(f"{label:<26}{cells}{fmt_num(result['paper_hqp'].get(key), '.3f'):>10}")
+        hqp = f"{fmt_num(result['paper_hqp'].get(key), '.3f'):>10}" if extra else ""
+        lines.append(f"{label:<26}{cells}{hqp}")
     lines.append(
         f"{'optimisation time [ms]':<26}" + "".join(f"{r['time_ms']:>20.2f}" for r in rows)
     )
@@ -217,6 +226,7 @@ def hardware(args: argparse.Namespace) -> dict[str, Any]:
             goal_tolerance={
                 name: _scenario(name, args).goal_tolerance for name in HARDWARE_SCENARIOS
             },
+            noise=getattr(args, "noise", "none"),
         ),
         "trials": trials,
         "paper": {"distance_to_goal_m_below": PAPER_HARDWARE_GOAL_M},
@@ -238,8 +248,8 @@ def format_hardware(result: dict[str, Any]) -> str:
     s = result["setting"]
     lines = [
         f"Fig. 5 trials on the physics world, closed loop ({s['mode']} mode, {s['reference']} "
-        f"reference), median time of {s['repeats']} repeats; paper: goal within "
-        f"{PAPER_HARDWARE_GOAL_M:.2f} m in all three",
+        f"reference, noise {s.get('noise', 'none')}), median time of {s['repeats']} repeats; "
+        f"paper: goal within {PAPER_HARDWARE_GOAL_M:.2f} m in all three",
         f"{'trial':<16}{'method':<11}{'goal m':>8}{'< 1 cm':>8}{'max IRE m':>11}{'dev m':>8}"
         f"{'length m':>10}{'clear m':>9}{'coll.':>6}{'success':>9}{'time ms':>9}",
     ]
