@@ -12,6 +12,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from mrcap_env import kinematics
 from mrcap_env.envs.transport import ACTION_MODES, REWARD_TERMS
 from mrcap_env.observation.layout import ObservationLayout
 from mrcap_env.scenario.config import Scenario
@@ -124,6 +125,9 @@ class TransportVectorEnv(VectorEnv):
         self._tolerance = column([s.goal_tolerance for s in scs])
         self._settle = column([s.settle_speed for s in scs])
         self._twist_scale = np.stack([s.twist_limits for s in scs])
+        self._slot_radius = np.repeat(column([s.robot.wheel_radius for s in scs]), n)
+        self._slot_track = np.repeat(column([s.robot.track for s in scs]), n)
+        self._slot_limit = np.repeat(self._wheel_limit, n)[:, None]
         self.world = BatchWorld(scs)
         self.start = np.zeros((self.num_envs, 3))
         self.goal = np.zeros((self.num_envs, 3))
@@ -262,7 +266,6 @@ class TransportVectorEnv(VectorEnv):
         n = self.scenario.n_robots
         if self.action_mode == "wheels":
             return actions.reshape(-1, n, 2) * self._wheel_limit[:, None, None]
-        from mrcap_env import kinematics
 
         twist = actions * self._twist_scale
         heading = self._state.payload_pose[:, 2]
@@ -273,19 +276,17 @@ class TransportVectorEnv(VectorEnv):
         velocities = np.stack(
             [twist[:, :1] - twist[:, 2:3] * arm_y, twist[:, 1:2] + twist[:, 2:3] * arm_x], axis=-1
         )
-        headings = np.nan_to_num(self._state.robot_poses[..., 2])
-        out = np.empty((self.num_envs, n, 2))
-        for b, sc in enumerate(self.scenarios):
-            robot = sc.robot
-            out[b] = kinematics.track_point_velocity(
-                headings[b],
-                velocities[b],
-                twist[b, 2],
-                robot.wheel_radius,
-                robot.track,
-                robot.max_wheel_speed,
-            )
-        return out
+        headings = np.nan_to_num(self._state.robot_poses[..., 2]).reshape(-1)
+        # Every robot of every team in one call: the conversion is elementwise per robot.
+        wheels = kinematics.track_point_velocity(
+            headings,
+            velocities.reshape(-1, 2),
+            np.repeat(twist[:, 2], n),
+            self._slot_radius,
+            self._slot_track,
+            self._slot_limit,
+        )
+        return wheels.reshape(self.num_envs, n, 2)
 
     def _observe(self, state: BatchState) -> np.ndarray:
         """(B, D) float32 observations, as `ObservationLayout.build` makes them per team."""

@@ -160,3 +160,62 @@ def test_step_before_reset_raises() -> None:
     env = TransportVectorEnv(2, scenario="open")
     with pytest.raises(RuntimeError, match="reset"):
         env.step(np.zeros(env.action_space.shape))
+
+
+@pytest.mark.parametrize("mode", ACTION_MODES)
+def test_step_follows_the_vector_env_conventions(mode: str) -> None:
+    """Batched spaces and dtypes, a `_key` mask beside every info key, float32 observations."""
+    env = make_vec(3, scenario="random", action_mode=mode)
+    env.reset(seed=4)
+    env.action_space.seed(0)
+    for _ in range(5):
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        assert obs.dtype == np.float32 and obs in env.observation_space
+        assert reward.shape == (3,) and reward.dtype == np.float64
+        assert terminated.dtype == bool and truncated.dtype == bool
+        for key, value in info.items():
+            if key.startswith("_"):
+                continue
+            assert info[f"_{key}"].shape == (3,) and info[f"_{key}"].dtype == bool, key
+            if isinstance(value, np.ndarray):
+                assert value.shape[0] == 3, key
+
+
+def test_same_seed_and_actions_are_bitwise_identical() -> None:
+    runs = []
+    for _ in range(2):
+        env = make_vec(2, scenario="random", action_mode="twist")
+        obs, _ = env.reset(seed=7)
+        trace = [obs]
+        for _ in range(20):
+            trace.append(env.step(np.full(env.action_space.shape, 0.4, np.float32))[0])
+        runs.append(np.stack(trace))
+    assert np.array_equal(runs[0], runs[1])
+
+
+def test_twist_wheels_match_the_single_env_conversion() -> None:
+    """The batch-wide twist conversion gives each team the single env's wheel commands."""
+    vec = TransportVectorEnv(3, "random", action_mode="twist")
+    vec.reset(seed=2)
+    actions = np.array([[0.5, -0.2, 0.3], [-0.7, 0.1, -0.9], [0.0, 0.0, 1.0]])
+    batch = vec.wheel_commands(actions)
+    for b in range(3):
+        single = gym.make(mrcap_env.ENV_ID, scenario="random", action_mode="twist").unwrapped
+        single.reset(seed=2 + b)
+        np.testing.assert_allclose(batch[b], single.wheel_commands(actions[b]), atol=1e-9)
+
+
+def test_gymnasium_episode_statistics_wrapper_counts_each_team() -> None:
+    """Gymnasium's own vector wrapper reads the declared autoreset mode and the masks."""
+    from gymnasium.wrappers.vector import RecordEpisodeStatistics
+
+    env = RecordEpisodeStatistics(make_vec(2, scenario="open", per_team={"time_limit": [0.5, 1]}))
+    env.reset(seed=0)
+    action = np.zeros(env.action_space.shape, np.float32)
+    lengths = {}
+    for _ in range(12):
+        *_, info = env.step(action)
+        if "episode" in info:
+            for b in np.flatnonzero(info["_episode"]):
+                lengths.setdefault(int(b), int(info["episode"]["l"][b]))
+    assert lengths == {0: 5, 1: 10}
