@@ -11,7 +11,9 @@ Keys (RL: `ppo`, `sac`, `ppo-shared`):
 
 | key | meaning |
 |---|---|
-| `n_envs` | env copies in a `DummyVecEnv` (`ppo-shared`: PettingZoo copies; slots = copies x robots) |
+| `n_envs` | teams of the batched world per process (`ppo-shared`: slots = teams x robots) |
+| `batched` | true: the batched world (one Pymunk space per process); false: SB3's `DummyVecEnv` of single envs (`ppo-shared`: PettingZoo copies) |
+| `processes` | worker processes, each stepping its own batch of `n_envs` teams (SB3's `SubprocVecEnv`); 1: in the training process |
 | `normalize` | `VecNormalize` arguments (`norm_obs`, `norm_reward`, `clip_obs`, `gamma`), or None |
 | `policy_kwargs` | SB3 `policy_kwargs` (`net_arch`, `log_std_init`, ...) |
 | `algo_kwargs` | SB3 algorithm arguments (`learning_rate`, `n_steps`, `batch_size`, ...) |
@@ -84,6 +86,8 @@ _IMITATION = {
 
 _PPO: dict[str, Any] = {
     "n_envs": 8,
+    "batched": True,
+    "processes": 1,
     "normalize": {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "gamma": 0.99},
     "policy_kwargs": {"net_arch": [64, 64]},
     "algo_kwargs": {
@@ -125,6 +129,8 @@ DEFAULTS: dict[str, dict[str, Any]] = {
     "ppo": _PPO,
     "sac": {
         "n_envs": 1,
+        "batched": True,
+        "processes": 1,
         "normalize": {"norm_obs": True, "norm_reward": False, "clip_obs": 10.0, "gamma": 0.99},
         "policy_kwargs": {"net_arch": [256, 256]},
         "algo_kwargs": {

@@ -1,13 +1,16 @@
-"""PPO and SAC (Stable-Baselines3) on the centralised env; parameter-shared PPO on the
-PettingZoo env through `training.learning.shared_vec_env`.
+"""PPO and SAC (Stable-Baselines3) on the centralised env; parameter-shared PPO with one slot
+per robot through `training.learning.shared_vec_env`.
 
-`train_rl(run, config, resume)` builds the vectorised env (`DummyVecEnv` of `Monitor`-wrapped
-`TransportEnv`s, or `make_shared_vec_env`), a `VecNormalize` if the hyperparameters ask for
-one, and the SB3 model, then learns with one callback that draws the progress bar, evaluates
-on the fixed seed list every `eval.freq` steps and writes checkpoints (model, `VecNormalize`
-statistics, SAC's replay buffer) every `checkpoint_freq` steps. `--resume` reloads the newest
-checkpoint and learns the remaining steps; the interrupted stretch since that checkpoint is
-run again (with fresh episodes: the physics world's state is not checkpointed).
+`train_rl(run, config, resume)` builds the vectorised env (the batched world's
+`BatchVecEnv`, or for `ppo-shared` its `SharedBatchVecEnv`; `batched: false` gives SB3's
+`DummyVecEnv` of `Monitor`-wrapped `TransportEnv`s, or PettingZoo copies; `processes: P`
+spreads P such batches over worker processes, `SubprocBatchVecEnv`), a `VecNormalize` if the
+hyperparameters ask for one, and the SB3 model, then learns with one callback that draws the
+progress bar, evaluates on the fixed seed list every `eval.freq` steps and writes
+checkpoints (model, `VecNormalize` statistics, SAC's replay buffer) every `checkpoint_freq`
+steps. `--resume` reloads the newest checkpoint and learns the remaining steps; the
+interrupted stretch since that checkpoint is run again (with fresh episodes: the physics
+world's state is not checkpointed).
 
 For `ppo-shared`, SB3 counts one time step per robot slot: `--timesteps` and the steps/s are
 agent steps; `result.json` also gives joint env steps/s (agent steps / robots).
@@ -15,6 +18,7 @@ agent steps; `result.json` also gives joint env steps/s (agent steps / robots).
 
 from __future__ import annotations
 
+import functools
 import pickle
 import time
 from collections.abc import Callable
@@ -30,12 +34,13 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper,
 from tqdm import tqdm
 
 from mrcap_env.envs.transport import TransportEnv
+from mrcap_env.errors import UsageError
 from policies.learned.loaders import SB3_ALGOS, SharedActor, TorchActor
 from training.common.atomic import atomic_path
-from training.learning.batch_vec_env import BatchVecEnv
+from training.learning.batch_vec_env import BatchVecEnv, SubprocBatchVecEnv
 from training.learning.evaluation import evaluate_on_seeds
 from training.learning.runs import RunFolder, run_scenario
-from training.learning.shared_vec_env import make_shared_vec_env
+from training.learning.shared_vec_env import SharedBatchVecEnv, make_shared_vec_env
 
 
 class TimedVecEnv(VecEnvWrapper):
@@ -61,18 +66,26 @@ def make_vec_env(config: dict[str, Any]) -> tuple[VecEnv, TimedVecEnv]:
     """The training VecEnv (normalised if asked) and its timing layer."""
     hp = config["hyperparams"]
     scenario = run_scenario(config, training=True)
-    if config["algo"] == "ppo-shared":
-        if config["action_mode"] != "wheels":
-            raise ValueError("ppo-shared drives each robot's wheels: use --action-mode wheels")
-        raw: VecEnv = make_shared_vec_env(scenario, n_envs=hp["n_envs"])
-    else:
-        mode = config["action_mode"]
-        if hp.get("batched", True):
-            raw = BatchVecEnv(scenario, hp["n_envs"], action_mode=mode)
+    mode = config["action_mode"]
+    shared = config["algo"] == "ppo-shared"
+    if shared and mode != "wheels":
+        raise ValueError("ppo-shared drives each robot's wheels: use --action-mode wheels")
+    processes = int(hp.get("processes", 1))
+    if not hp.get("batched", True):
+        if processes != 1:
+            raise UsageError("processes > 1 needs the batched world (batched: true)")
+        if shared:
+            raw: VecEnv = make_shared_vec_env(scenario, n_envs=hp["n_envs"])
         else:
             raw = DummyVecEnv(
                 [lambda: Monitor(TransportEnv(scenario, action_mode=mode))] * hp["n_envs"]
             )
+    else:
+        if shared:
+            make = functools.partial(SharedBatchVecEnv, scenario, hp["n_envs"])
+        else:
+            make = functools.partial(BatchVecEnv, scenario, hp["n_envs"], action_mode=mode)
+        raw = make() if processes == 1 else SubprocBatchVecEnv(make, processes)
     raw.seed(config["seed"])
     timed = TimedVecEnv(raw)
     return timed, timed

@@ -227,3 +227,132 @@ def make_shared_vec_env(
     return SharedPolicyVecEnv(
         [lambda: parallel_env(scenario, render_mode=render_mode, **overrides)] * n_envs
     )
+
+
+class SharedBatchVecEnv(VecEnv):
+    """`SharedPolicyVecEnv`'s slots on the batched world: `teams * n_robots` slots.
+
+    Slot `b * I + i` is robot i of team b of one `TransportVectorEnv`; its observation is the
+    multi-agent env's local view (`TransportVectorEnv.agent_observations`), and episodes, idle
+    slots of failed robots and infos (`is_success`, `TimeLimit.truncated`,
+    `terminal_observation`, `episode`, `idle`) follow `SharedPolicyVecEnv`. A team whose
+    episode ends restarts on the same step, its slots then holding the new episode's views.
+
+    Args:
+        scenario: Preset name or `Scenario`.
+        teams: Number of teams B.
+        **overrides: Scenario fields for every team.
+    """
+
+    def __init__(self, scenario: str | Scenario = "exp1", teams: int = 1, **overrides: Any) -> None:
+        from mrcap_env.envs.vector import TransportVectorEnv
+
+        self.env = TransportVectorEnv(teams, scenario, action_mode="wheels", **overrides)
+        self.teams, self.robots = self.env.num_envs, self.env.scenario.n_robots
+        low, high = self.env.local_layout.bounds()
+        observation_space = gym.spaces.Box(low, high, dtype=np.float32)
+        action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+        super().__init__(self.teams * self.robots, observation_space, action_space)
+        self._team_seeds: list[int | None] = [None] * self.teams
+        self._acting = np.ones((self.teams, self.robots), dtype=bool)
+        self._returns = np.zeros(self.num_envs)
+        self._lengths = np.zeros(self.num_envs, dtype=int)
+        self._actions = np.zeros((self.num_envs, 2), dtype=np.float32)
+        self._buf = np.zeros((self.num_envs, *observation_space.shape), dtype=np.float32)
+        self._start_time = time.perf_counter()
+
+    def reset(self) -> VecEnvObs:
+        seeds = self._team_seeds if any(s is not None for s in self._team_seeds) else None
+        self.env.reset(seed=seeds)
+        self._team_seeds = [None] * self.teams
+        self._acting[:] = True
+        self._returns[:] = 0.0
+        self._lengths[:] = 0
+        self._buf[:] = self.env.agent_observations().reshape(self.num_envs, -1)
+        return self._buf.copy()
+
+    def seed(self, seed: int | None = None) -> Sequence[None | int]:
+        """Slot k gets `seed + k`; team b's next episode uses its first slot's, `seed + b * I`
+        (as `SharedPolicyVecEnv` seeds its copies)."""
+        if seed is None:
+            seed = int(np.random.default_rng().integers(2**31 - 1))
+        self._team_seeds = [seed + b * self.robots for b in range(self.teams)]
+        return [seed + k for k in range(self.num_envs)]
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        B, n = self.teams, self.robots
+        acting = self._acting.reshape(-1)
+        actions = np.where(acting[:, None], self._actions.reshape(-1, 2), 0.0)
+        _, team_reward, terminated, truncated, info = self.env.step(actions.reshape(B, 2 * n))
+        over = terminated | truncated
+        alive = info["alive"]
+        local = self.env.agent_observations().reshape(self.num_envs, -1)
+        reward = np.repeat(team_reward, n) * acting
+        self._returns += reward
+        self._lengths += acting
+        ended = acting & (np.repeat(over, n) | ~alive.reshape(-1))
+        idle_end = ~acting & np.repeat(over, n)
+        buf = np.where(acting[:, None], local, 0.0).astype(np.float32)
+        success = info["is_success"]
+        limit = truncated & ~terminated
+        infos: list[dict[str, Any]] = []
+        for k in range(self.num_envs):
+            b = k // n
+            if not acting[k]:
+                entry: dict[str, Any] = {"idle": True}
+                if idle_end[k]:
+                    entry.update(
+                        {"TimeLimit.truncated": False, "terminal_observation": self._buf[k].copy()}
+                    )
+            else:
+                entry = {"is_success": bool(success[b]), "TimeLimit.truncated": bool(limit[b])}
+                if ended[k]:
+                    entry["terminal_observation"] = local[k].copy()
+                    entry["episode"] = self._episode_stats(k)
+                    buf[k] = 0.0
+            infos.append(entry)
+        self._acting = alive & ~over[:, None]
+        if over.any():
+            self.env.reset(options={"reset_mask": over})
+            fresh = self.env.agent_observations()
+            slots = np.repeat(over, n)
+            buf[slots] = fresh[over].reshape(-1, buf.shape[1])
+            self._acting[over] = True
+            self._returns[slots] = 0.0
+            self._lengths[slots] = 0
+        self._buf = buf
+        dones = ended | idle_end
+        return buf.copy(), reward.astype(np.float32), dones, infos
+
+    def _episode_stats(self, k: int) -> dict[str, float]:
+        stats = {
+            "r": float(self._returns[k]),
+            "l": int(self._lengths[k]),
+            "t": round(time.perf_counter() - self._start_time, 6),
+        }
+        self._returns[k] = 0.0
+        self._lengths[k] = 0
+        return stats
+
+    def close(self) -> None:
+        self.env.close()
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        return [getattr(self.env, attr_name) for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        setattr(self.env, attr_name, value)
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **kwargs: Any
+    ) -> list[Any]:
+        result = getattr(self.env, method_name)(*method_args, **kwargs)
+        return [result for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(
+        self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None
+    ) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from stable_baselines3 import PPO
 
 from mrcap_env.scenario.presets import make_scenario
-from training.learning.batch_vec_env import BatchVecEnv
+from training.learning.batch_vec_env import BatchVecEnv, SubprocBatchVecEnv
 
 TINY = {"n_robots": 2, "goal": [1.0, 0.0, 0.0], "time_limit": 20.0, "start_jitter": 0.1}
 """The tiny `open` of the learning tests (without planner settings)."""
@@ -51,3 +53,29 @@ def test_ppo_trains_on_the_batched_world() -> None:
     model.learn(total_timesteps=192)
     assert model.num_timesteps >= 192
     assert len(model.ep_info_buffer) > 0 and "r" in model.ep_info_buffer[0]
+
+
+def test_worker_processes_give_the_episodes_of_one_batch() -> None:
+    """Two SB3 worker processes of 2 teams each see what one process of 4 teams sees."""
+    make = functools.partial(BatchVecEnv, "open", 2, time_limit=0.5, start_jitter=0.3)
+    spread = SubprocBatchVecEnv(make, 2)
+    try:
+        one = BatchVecEnv("open", 4, time_limit=0.5, start_jitter=0.3)
+        assert spread.num_envs == 4 and spread.observation_space == one.observation_space
+        for venv in (spread, one):
+            venv.seed(5)
+        np.testing.assert_allclose(spread.reset(), one.reset(), atol=1e-5)
+        actions = np.random.default_rng(0).uniform(-1, 1, (7, 4, 8)).astype(np.float32)
+        ended = []
+        for action in actions:
+            obs, rewards, dones, infos = spread.step(action)
+            o_obs, o_rewards, o_dones, o_infos = one.step(action)
+            np.testing.assert_allclose(obs, o_obs, atol=1e-5)
+            np.testing.assert_allclose(rewards, o_rewards, atol=1e-5)
+            assert np.array_equal(dones, o_dones)
+            assert [sorted(i) for i in infos] == [sorted(i) for i in o_infos]
+            ended.append(dones.all())
+        assert ended == [False] * 4 + [True, False, False]  # the 0.5 s time limit
+        assert spread.get_attr("num_envs") == [2, 2, 2, 2]
+    finally:
+        spread.close()

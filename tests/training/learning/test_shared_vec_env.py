@@ -18,7 +18,11 @@ from stable_baselines3.common.utils import check_for_correct_spaces
 from stable_baselines3.common.vec_env import VecCheckNan
 
 from mrcap_env import RobotFailure
-from training.learning.shared_vec_env import SharedPolicyVecEnv, make_shared_vec_env
+from training.learning.shared_vec_env import (
+    SharedBatchVecEnv,
+    SharedPolicyVecEnv,
+    make_shared_vec_env,
+)
 
 TINY = {"scenario": "open", "n_robots": 2}
 """Two robots, no obstacles: the tiny scenario for fast checks."""
@@ -150,3 +154,43 @@ def test_ppo_trains_one_policy_for_every_robot(one_torch_thread: None) -> None:
         commands = vec.envs[k // m].world_state.robot_commands[k % m]
         np.testing.assert_allclose(commands, wheel_commands_after_one_step(action, vec))
     assert len({tuple(a) for a in np.round(actions, 6)}) > 1
+
+
+@pytest.mark.parametrize("mode", ["detach", "unpowered"])
+def test_batched_slots_match_the_per_copy_vec_env(mode: str) -> None:
+    """The batched world's slots give `SharedPolicyVecEnv`'s observations, rewards, dones and
+    episode records, through a failed robot's idling and the restart of every team."""
+    failure = RobotFailure(time=0.3, robot=1, mode=mode)
+    kwargs = {"scenario": "random", "time_limit": 1.2, "events": (failure,)}
+    copies = make_shared_vec_env(n_envs=3, **kwargs)
+    batched = SharedBatchVecEnv(teams=3, **kwargs)
+    assert batched.num_envs == copies.num_envs
+    assert batched.observation_space == copies.observation_space
+    for vec in (copies, batched):
+        vec.seed(11)
+    obs, b_obs = copies.reset(), batched.reset()
+    np.testing.assert_allclose(b_obs, obs, atol=1e-5)
+    rng = np.random.default_rng(3)
+    steps = round(1.2 / copies.envs[0].scenario.control_period)
+    idle = episodes = 0
+    for t in range(2 * steps + 3):
+        actions = random_actions(copies, rng)
+        obs, rewards, dones, infos = copies.step(actions)
+        b_obs, b_rewards, b_dones, b_infos = batched.step(actions)
+        np.testing.assert_allclose(b_obs, obs, atol=1e-5, err_msg=f"step {t}")
+        np.testing.assert_allclose(b_rewards, rewards, atol=1e-5, err_msg=f"step {t}")
+        assert np.array_equal(b_dones, dones), t
+        idle += sum("idle" in info for info in b_infos)
+        episodes += sum("episode" in info for info in b_infos)
+        for k, (info, b_info) in enumerate(zip(infos, b_infos, strict=True)):
+            for key in ("idle", "is_success", "TimeLimit.truncated"):
+                assert b_info.get(key) == info.get(key), (t, k, key)
+            assert ("episode" in b_info) == ("episode" in info), (t, k)
+            if "episode" in info:
+                assert b_info["episode"]["l"] == info["episode"]["l"]
+                assert b_info["episode"]["r"] == pytest.approx(info["episode"]["r"], abs=1e-4)
+            if "terminal_observation" in info:
+                np.testing.assert_allclose(
+                    b_info["terminal_observation"], info["terminal_observation"], atol=1e-5
+                )
+    assert idle > 0 and episodes == 2 * batched.num_envs
