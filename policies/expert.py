@@ -419,3 +419,92 @@ class FactorGraphExpert:
             self._next("plan")
             return None
         return np.zeros((self.scenario.n_robots, 2))
+
+
+class BatchExpert:
+    """One `FactorGraphExpert` per team, acting on a batch of observations at once.
+
+    Each team plans on its own when its plan is due (`FactorGraphExpert`'s schedule); in the
+    continuous mode with wheel actions the tracking of every acting team (the payload twist to
+    each robot's wheels) is one NumPy call over all their robots. The actions equal those of
+    calling each team's expert on its own row.
+
+    Args:
+        experts: Team b's expert; every team has the same number of robots.
+    """
+
+    def __init__(self, experts: list[FactorGraphExpert]) -> None:
+        if not experts:
+            raise ValueError("BatchExpert needs at least one expert")
+        n = {e.scenario.n_robots for e in experts}
+        if len(n) != 1:
+            raise ValueError(f"the teams' experts have different robot counts {sorted(n)}")
+        self.experts = list(experts)
+        self.n_robots = n.pop()
+        robots = [e.scenario.robot for e in experts]
+        self._radius = np.repeat([r.wheel_radius for r in robots], self.n_robots)
+        self._track = np.repeat([r.track for r in robots], self.n_robots)
+        self._limit = np.repeat([r.max_wheel_speed for r in robots], self.n_robots)
+        self._vectorised = all(
+            e.mode == "continuous" and e.action_mode == "wheels" for e in experts
+        )
+
+    def __len__(self) -> int:
+        return len(self.experts)
+
+    def reset(self, b: int, seed: int | None = None) -> None:
+        """Forget team b's episode."""
+        self.experts[b].reset(seed=seed)
+
+    def plans(self, b: int) -> int:
+        """Plans team b's expert has made in its episode."""
+        return self.experts[b].stats["plans"]
+
+    def last_info(self, b: int) -> dict[str, Any]:
+        """Team b's latest solver information."""
+        return self.experts[b].last_info
+
+    def __call__(self, obs: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
+        """(B, A) float32 normalised actions for observations (B, D); rows not `active` are 0."""
+        obs = np.asarray(obs)
+        active = np.ones(len(obs), bool) if active is None else np.asarray(active, bool)
+        teams = np.flatnonzero(active)
+        out = None
+        if not self._vectorised:
+            for b in teams:
+                action = self.experts[b](obs[b])
+                out = np.zeros((len(obs), action.size), np.float32) if out is None else out
+                out[b] = action
+            return np.zeros((len(obs), 0), np.float32) if out is None else out
+        n = self.n_robots
+        out = np.zeros((len(obs), 2 * n), np.float32)
+        if not len(teams):
+            return out
+        headings, velocities, yaw, alive = [], [], [], []
+        for b in teams:
+            expert = self.experts[b]
+            view = expert._view(obs[b])
+            if expert._episode is None:
+                expert._start_episode(view)
+            twist = expert._continuous_twist(view)
+            velocities.append(
+                kinematics.attachment_velocities(
+                    view["heading"], twist, expert.scenario.formation_offsets
+                )
+            )
+            headings.append(view["robot_heading"])
+            yaw.append(np.full(n, twist[2]))
+            alive.append(view["alive"])
+        slots = (teams[:, None] * n + np.arange(n)).reshape(-1)
+        wheels = kinematics.track_point_velocity(
+            np.concatenate(headings),
+            np.concatenate(velocities),
+            np.concatenate(yaw),
+            self._radius[slots],
+            self._track[slots],
+            self._limit[slots][:, None],
+        )
+        wheels[~np.concatenate(alive)] = 0.0
+        limit = self._limit[slots][:, None]
+        out[teams] = np.clip(wheels / limit, -1.0, 1.0).reshape(len(teams), 2 * n)
+        return out

@@ -358,9 +358,7 @@ class TransportVectorEnv(VectorEnv):
         vectors[:, :, 0] = payload[:, None, :2] - xy
         vectors[:, :, 1] = (self.goal[:, :2] - payload[:, :2])[:, None]
         vectors[:, :, 2] = state.payload_twist[:, None, :2]
-        vectors[:, :, 3 : n + 2] = (xy[:, others] - xy[:, :, None]) * attached[:, others][
-            ..., None
-        ]
+        vectors[:, :, 3 : n + 2] = (xy[:, others] - xy[:, :, None]) * attached[:, others][..., None]
         if m:
             rel = obstacles[:, None, :, :2] - xy[:, :, None]
             gap = np.hypot(rel[..., 0], rel[..., 1]) - obstacles[:, None, :, 2]

@@ -135,3 +135,25 @@ def test_expert_goes_around_an_obstacle_on_the_straight_line(mode: str) -> None:
     scenario = make_scenario("open", obstacles=((2.5, 0.0, 0.2),))
     episode = run_episode(TransportEnv(scenario), FactorGraphExpert(scenario, mode=mode), seed=0)
     assert episode.metrics["success"] and episode.metrics["collisions"] == 0
+
+
+@pytest.mark.parametrize("mode", ["continuous", "paper"])
+def test_batch_expert_acts_as_each_teams_expert(mode: str) -> None:
+    """The batched expert's actions equal each team's own expert's, bit for bit, as teams
+    plan on their own schedules and one team sits out steps."""
+    from mrcap_env.envs.vector import TransportVectorEnv
+    from policies.batch import batch_policy
+
+    scenario = make_scenario("random")
+    env = TransportVectorEnv(3, scenario)
+    obs, _ = env.reset(seed=20)
+    batch = batch_policy([FactorGraphExpert(scenario, mode=mode) for _ in range(3)])
+    alone = [FactorGraphExpert(scenario, mode=mode) for _ in range(3)]
+    for step in range(40):
+        active = np.array([True, step % 3 != 0, True])
+        actions = batch(obs, active)
+        for b in range(3):
+            expected = alone[b](obs[b]) if active[b] else np.zeros(actions.shape[1])
+            assert np.array_equal(actions[b], expected), (step, b)
+        obs, *_ = env.step(actions)
+    assert all(batch.plans(b) == alone[b].stats["plans"] > 0 for b in range(3))

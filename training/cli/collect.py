@@ -35,7 +35,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="AR(1) correlation of the noise, one drawn per episode [0]",
     )
     options.add_set_option(p)
-    p.add_argument("--workers", type=options.positive_int, default=1, help="worker processes [1]")
+    p.add_argument(
+        "--batch",
+        type=options.positive_int,
+        default=16,
+        help="episodes run together as the teams of one batched world (1: the single env) [16]",
+    )
+    options.add_backend(
+        p,
+        default="local",
+        workers=None,
+        workers_help="local: worker processes [1]; ray: tasks at once [every CPU]",
+    )
     p.add_argument("--out", required=True, help="output folder (demos.npz, metadata.json)")
     options.add_quiet(p)
     p.set_defaults(func=run_collect)
@@ -53,12 +64,15 @@ def run_collect(args: argparse.Namespace) -> Demonstrations:
         mode=args.mode,
         noise=noise,
         overrides=tuple(scenario_overrides(args).items()),
+        batch=args.batch,
     )
     demos = collect(
         spec,
         range(args.seed, args.seed + args.episodes),
         workers=args.workers,
         progress=not args.quiet,
+        backend=args.backend,
+        address=args.address,
     )
     path = demos.save(args.out)
     meta = demos.metadata

@@ -41,11 +41,13 @@ import numpy as np
 from tqdm import tqdm
 
 from mrcap_env.envs.transport import TransportEnv
+from mrcap_env.envs.vector import TransportVectorEnv
 from mrcap_env.scenario.presets import make_scenario
+from policies.batch import BatchPolicy, batch_policy
 from policies.catalog import Policy, make_policy
 from policies.learned.loaders import ALGOS as LEARNED
 from training.common.atomic import atomic_write
-from training.common.backend import run_tasks
+from training.common.backend import Backend, run_tasks
 from training.common.provenance import provenance, scenario_config
 
 SCHEMA_VERSION = 1
@@ -243,6 +245,79 @@ def record_episode(
     )
 
 
+def record_batch(
+    env: TransportVectorEnv,
+    policy: BatchPolicy,
+    seeds: Sequence[int],
+    max_steps: int | None = None,
+    noise: Noise | None = None,
+) -> list[Demonstrations]:
+    """One episode per team of the batched world, team b from seed `seeds[b]`; each as
+    `record_episode` records it (the same noise draws per seed)."""
+    B = env.num_envs
+    if len(seeds) != B or len(policy) != B:
+        raise ValueError(f"record_batch: {len(seeds)} seeds, {len(policy)} policies, {B} teams")
+    obs, info = env.reset(seed=[int(s) for s in seeds])
+    codes = {name: i for i, name in enumerate(STATUS_NAMES)}
+    size = env.single_action_space.shape[0]
+    rngs, sigmas, rhos = [], np.zeros(B), np.zeros(B)
+    for b, seed in enumerate(seeds):
+        policy.reset(b, seed=int(seed))
+        rng = np.random.default_rng([int(seed), 0x6E6F697365])
+        if noise and noise.active:
+            sigmas[b] = rng.uniform(*noise.std)
+            rhos[b] = float(rng.choice(noise.correlation))
+        rngs.append(rng)
+    perturbation = np.zeros((B, size))
+    rows: list[dict[str, list]] = [{name: [] for name in _STEP_ARRAYS} for _ in range(B)]
+    final = np.zeros((B, obs.shape[1]), np.float32)
+    success = np.zeros(B, bool)
+    active = np.ones(B, bool)
+    while active.any():
+        teams = np.flatnonzero(active)
+        before = {b: policy.plans(b) for b in teams}
+        actions = np.asarray(policy(obs, active), dtype=np.float32)
+        executed = actions.copy()
+        for b in teams:
+            if sigmas[b] > 0.0:
+                rho = rhos[b]
+                perturbation[b] = rho * perturbation[b] + np.sqrt(1.0 - rho**2) * sigmas[b] * rngs[
+                    b
+                ].standard_normal(size)
+                executed[b] = np.clip(actions[b] + perturbation[b], -1.0, 1.0)
+        next_obs, reward, terminated, truncated, info = env.step(executed)
+        for b in teams:
+            planned = policy.plans(b) > before[b]
+            status = policy.last_info(b).get("status", "none") if planned else "none"
+            values = (obs[b], actions[b], executed[b], reward[b], terminated[b], truncated[b],
+                      codes.get(status, 0))  # fmt: skip
+            for name, value in zip(_STEP_ARRAYS, values, strict=True):
+                rows[b][name].append(value)
+            cut = max_steps is not None and len(rows[b]["rewards"]) >= max_steps
+            if terminated[b] or truncated[b] or cut:
+                active[b] = False
+                final[b] = next_obs[b]
+                success[b] = bool(info["is_success"][b])
+        obs = next_obs
+    return [
+        Demonstrations(
+            observations=np.asarray(r["observations"], dtype=np.float32),
+            actions=np.asarray(r["actions"], dtype=np.float32),
+            executed_actions=np.asarray(r["executed_actions"], dtype=np.float32),
+            rewards=np.asarray(r["rewards"], dtype=np.float32),
+            terminated=np.asarray(r["terminated"], dtype=bool),
+            truncated=np.asarray(r["truncated"], dtype=bool),
+            status=np.asarray(r["status"], dtype=np.int8),
+            episode_starts=np.zeros(1, dtype=np.int64),
+            episode_lengths=np.array([len(r["rewards"])], dtype=np.int64),
+            episode_seeds=np.array([int(seeds[b])], dtype=np.int64),
+            episode_success=np.array([success[b]]),
+            final_observations=final[b][None].copy(),
+        )
+        for b, r in enumerate(rows)
+    ]
+
+
 @dataclass(frozen=True)
 class CollectSpec:
     """What to roll out: a policy spec on a scenario (a preset name plus overrides)."""
@@ -253,11 +328,25 @@ class CollectSpec:
     mode: str = "continuous"
     overrides: tuple[tuple[str, Any], ...] = ()
     noise: Noise = Noise()
+    batch: int = 1
+    """Teams per batched world (one episode each); 1: the single env."""
 
     def build(self) -> tuple[TransportEnv, Policy]:
         scenario = make_scenario(self.scenario, **dict(self.overrides))
         env = TransportEnv(scenario, action_mode=self.action_mode)
         policy = make_policy(self.policy, scenario, action_mode=self.action_mode, mode=self.mode)
+        return env, policy
+
+    def build_batch(self, teams: int) -> tuple[TransportVectorEnv, BatchPolicy]:
+        """The batched world of `teams` teams and one policy per team."""
+        scenario = make_scenario(self.scenario, **dict(self.overrides))
+        env = TransportVectorEnv(teams, scenario, action_mode=self.action_mode)
+        policy = batch_policy(
+            [
+                make_policy(self.policy, scenario, action_mode=self.action_mode, mode=self.mode)
+                for _ in range(teams)
+            ]
+        )
         return env, policy
 
 
@@ -280,18 +369,33 @@ def _episode(spec: CollectSpec, seed: int) -> Demonstrations:
     return record_episode(*_BUILT[1], seed, noise=spec.noise)
 
 
+_BUILT_BATCH: list[tuple[CollectSpec, int, tuple[TransportVectorEnv, BatchPolicy]]] = []
+"""The batched world and policies this process built last, with their spec and team count."""
+
+
+def _chunk(spec: CollectSpec, seeds: tuple[int, ...]) -> list[Demonstrations]:
+    """The episodes of `seeds`, one team each of a batched world."""
+    if not _BUILT_BATCH or _BUILT_BATCH[0][:2] != (spec, len(seeds)):
+        _BUILT_BATCH[:] = [(spec, len(seeds), spec.build_batch(len(seeds)))]
+    return record_batch(*_BUILT_BATCH[0][2], seeds, noise=spec.noise)
+
+
 def collect(
     spec: CollectSpec,
     seeds: Iterable[int],
     *,
-    workers: int = 1,
+    workers: int | None = 1,
     budget_steps: int | None = None,
     progress: bool = True,
+    backend: Backend = "local",
+    address: str | None = None,
 ) -> Demonstrations:
-    """Roll out `spec` once per seed (in `workers` processes); episodes in seed order.
+    """Roll out `spec` once per seed (in `workers` processes or on Ray); episodes in seed order.
 
-    With `budget_steps`, stops after the first episode that brings the total to the budget.
-    The result does not depend on `workers`: each episode is a function of its seed.
+    With `spec.batch` > 1, consecutive seeds run `batch` at a time as the teams of one batched
+    world (a task each). With `budget_steps`, stops after the first episode that brings the
+    total to the budget. The result depends on the seeds and `spec` only, not on `workers` or
+    the backend: each episode (each batch) is a function of its seeds.
     """
     seeds = [int(s) for s in seeds]
     bar = tqdm(
@@ -313,16 +417,28 @@ def collect(
 
     global _BUILT
     learned = spec.policy.partition(":")[0] in LEARNED
-    tasks = run_tasks(_episode, spec, seeds, backend="local", workers=max(workers, 1),
+    if spec.batch > 1:
+        fn: Any = _chunk
+        items: list = [tuple(seeds[i : i + spec.batch]) for i in range(0, len(seeds), spec.batch)]
+    else:
+        fn, items = _episode, seeds
+    tasks = run_tasks(fn, spec, items, backend=backend, address=address,
+                      workers=max(workers or 1, 1) if backend == "local" else workers,
                       initializer=_one_torch_thread if learned else None,
                       ordered=True)  # fmt: skip
     try:
-        for _, part in tasks:
-            if take(part):
-                break  # later episodes are dropped: the data does not depend on timing
+        done = False
+        for _, result in tasks:
+            for part in result if spec.batch > 1 else [result]:
+                if take(part):
+                    done = True  # later episodes are dropped: the data does not depend on timing
+                    break
+            if done:
+                break
     finally:
         tasks.close()
         _BUILT = None
+        _BUILT_BATCH.clear()
         bar.close()
     if not parts:
         raise ValueError("collect: no seeds given")
@@ -338,6 +454,7 @@ def collect(
         "scenario": spec.scenario,
         "overrides": dict(spec.overrides),
         "noise": {"std": list(spec.noise.std), "correlation": list(spec.noise.correlation)},
+        "batch": spec.batch,
         "scenario_config": scenario_config(scenario),
         "seeds": seeds,
         "status_names": list(STATUS_NAMES),

@@ -143,3 +143,22 @@ def test_noise_spec_is_validated() -> None:
         Noise(std=(0.5, 0.1))
     with pytest.raises(ValueError, match="correlation"):
         Noise(correlation=(1.0,))
+
+
+@pytest.mark.parametrize("mode", ["continuous", "paper"])
+def test_batched_collection_matches_the_single_env(tiny_overrides, mode) -> None:
+    """Three seeds as the teams of one batched world, with noise: the single env's episodes
+    (to float32 rounding), and the same data again whatever the worker count."""
+    noise = Noise(std=(0.1, 0.3), correlation=(0.9,))
+    kwargs = {"scenario": "open", "mode": mode, "overrides": tiny_overrides, "noise": noise}
+    single = collect(CollectSpec(**kwargs), [4, 5, 6], progress=False)
+    batched = collect(CollectSpec(**kwargs, batch=2), [4, 5, 6], progress=False)
+    again = collect(CollectSpec(**kwargs, batch=2), [4, 5, 6], progress=False, workers=2)
+    assert batched.metadata["batch"] == 2
+    for name, array in batched.arrays().items():
+        assert np.array_equal(array, getattr(again, name)), name
+        if array.dtype.kind == "f":
+            np.testing.assert_allclose(array, getattr(single, name), atol=1e-4, err_msg=name)
+        else:
+            assert np.array_equal(array, getattr(single, name)), name
+    assert (batched.status > 0).any()  # the expert planned, and its statuses were recorded
