@@ -43,6 +43,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         workers=1,
         workers_help="worker processes, or Ray tasks at once with --backend ray [1]",
     )
+    p.add_argument(
+        "--batch",
+        type=options.positive_int,
+        default=10,
+        help="episodes run together as the teams of one batched world (1: the single env) [10]",
+    )
     p.add_argument("--out", default="results/scoreboard", help="output folder")
     options.add_quiet(p)
     p.set_defaults(func=scoreboard)
@@ -66,4 +72,5 @@ def scoreboard(args: argparse.Namespace) -> dict[str, Any]:
         address=args.address,
         out=args.out,
         quiet=args.quiet,
+        batch=args.batch,
     )

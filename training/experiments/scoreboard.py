@@ -39,7 +39,9 @@ from tqdm import tqdm
 import policies.baselines  # noqa: F401  (registers random, zero)
 import policies.learned.loaders  # noqa: F401  (registers the learned-policy specs)
 from mrcap_env.envs.transport import TransportEnv
+from mrcap_env.envs.vector import TransportVectorEnv
 from mrcap_env.scenario.presets import make_scenario
+from policies.batch import BatchPolicy, batch_policy
 from policies.catalog import Policy, make_policy
 from policies.learned.loaders import ALGOS as LEARNED
 from policies.learned.loaders import spec_action_mode
@@ -47,7 +49,7 @@ from training.common.atomic import atomic_write
 from training.common.backend import Backend, run_tasks
 from training.common.jsonio import write_json
 from training.common.plotting import write_animation
-from training.experiments.rollout import run_episode
+from training.experiments.rollout import run_batch_episodes, run_episode
 
 
 class TimedPolicy:
@@ -116,6 +118,31 @@ def episode(
     record["policy_ms_per_step"] = 1e3 * (policy.time_s - spent) / max(policy.calls - calls, 1)
     record["policy_max_ms_per_step"] = 1e3 * policy.max_s
     return record
+
+
+_BATCH_CACHE: list[tuple[tuple, tuple[TransportVectorEnv, BatchPolicy]]] = []
+
+
+def batch_episodes(
+    spec: str, scenario: str, action_mode: str, mode: str, overrides: tuple, seeds: tuple
+) -> list[dict[str, Any]]:
+    """Scored episodes of `seeds`, run together as the teams of one batched world."""
+    key = (spec, scenario, action_mode, mode, overrides, len(seeds))
+    if not _BATCH_CACHE or _BATCH_CACHE[0][0] != key:
+        sc = make_scenario(scenario, **dict(overrides))
+        mode_of_spec = spec_action_mode(spec) or action_mode
+        env = TransportVectorEnv(len(seeds), sc, action_mode=mode_of_spec)
+        team_policies = [make_policy(spec, sc, action_mode=mode_of_spec, mode=mode) for _ in seeds]
+        _BATCH_CACHE[:] = [(key, (env, batch_policy(team_policies)))]
+    env, policy = _BATCH_CACHE[0][1]
+    records = []
+    for ep in run_batch_episodes(env, policy, seeds):
+        record = dict(ep.metrics)
+        spent, peak = record.pop("policy_time_s"), record.pop("policy_max_s")
+        record["policy_ms_per_step"] = 1e3 * spent / max(record["steps"], 1)
+        record["policy_max_ms_per_step"] = 1e3 * peak
+        records.append(record)
+    return records
 
 
 def bootstrap(values: np.ndarray, rng: np.random.Generator, resamples: int) -> tuple[float, float]:
@@ -318,6 +345,11 @@ def _task(_: None, job: tuple) -> dict[str, Any]:
     return episode(*job)
 
 
+def _batch_task(_: None, job: tuple) -> list[dict[str, Any]]:
+    """A batch of scoreboard episodes as a task of `run_tasks`."""
+    return batch_episodes(*job)
+
+
 def run_scoreboard(
     *,
     policies: Sequence[str],
@@ -335,26 +367,35 @@ def run_scoreboard(
     address: str | None = None,
     out: str | Path = "results/scoreboard",
     quiet: bool = False,
+    batch: int = 1,
 ) -> dict[str, Any]:
     """Score `policies` against `reference` on seeds `seed .. seed + episodes - 1`.
 
     Writes `scoreboard.md`, `scoreboard.png` and `scoreboard.json` under `out` (and failure
     animations of the learned policies, `gifs` each); the results do not depend on `backend`
-    or `workers` (`training.common.backend.run_tasks`).
+    or `workers` (`training.common.backend.run_tasks`). `batch` > 1 runs consecutive seeds
+    that many at a time as the teams of one batched world (a task each).
     """
     specs = [s for s in policies if s]
     if reference not in specs:
         specs.insert(0, reference)
     seeds = list(range(seed, seed + episodes))
     fixed = tuple((overrides or {}).items())
-    jobs = [(spec, scenario, action_mode, mode, fixed, s) for spec in specs for s in seeds]
+    if batch > 1:
+        chunks = [tuple(seeds[i : i + batch]) for i in range(0, len(seeds), batch)]
+        jobs: list[tuple] = [
+            (spec, scenario, action_mode, mode, fixed, c) for spec in specs for c in chunks
+        ]
+    else:
+        jobs = [(spec, scenario, action_mode, mode, fixed, s) for spec in specs for s in seeds]
     for spec in specs:  # fail fast on a bad spec, before any episode runs
         build(spec, scenario, action_mode, mode, overrides=fixed)
     started = time.perf_counter()
-    results: list[dict[str, Any]] = [{}] * len(jobs)
-    with tqdm(total=len(jobs), unit="ep", desc="scoreboard", disable=quiet) as bar:
+    results: list[Any] = [{}] * len(jobs)
+    total = len(specs) * len(seeds)
+    with tqdm(total=total, unit="ep", desc="scoreboard", disable=quiet) as bar:
         for index, record in run_tasks(
-            _task,
+            _batch_task if batch > 1 else _task,
             None,
             jobs,
             backend=backend,
@@ -363,7 +404,9 @@ def run_scoreboard(
             initializer=_init,
         ):
             results[index] = record
-            bar.update()
+            bar.update(len(record) if batch > 1 else 1)
+    if batch > 1:
+        results = [record for part in results for record in part]
     records = {spec: results[i * len(seeds) : (i + 1) * len(seeds)] for i, spec in enumerate(specs)}
     rows = score(records, reference, resamples=bootstrap, seed=seed)
     title = (

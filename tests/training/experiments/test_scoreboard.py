@@ -164,3 +164,23 @@ def test_ray_backend_gives_the_local_results(tiny_set, tmp_path) -> None:
         rows = json.loads((out / "scoreboard.json").read_text())["rows"]
         tables[backend] = [(r["policy"], r["success_rate"], r["distance_to_goal_m"]) for r in rows]
     assert tables["ray"] == tables["local"]
+
+
+def test_batched_scoreboard_scores_what_the_single_env_scores(tiny_overrides, tmp_path) -> None:
+    """Seeds run as the teams of a batched world: the same episodes, metric for metric."""
+    from training.experiments.scoreboard import run_scoreboard
+
+    common = {"policies": ["zero", "random"], "scenario": "open", "episodes": 3,
+              "overrides": dict(tiny_overrides), "bootstrap": 50, "quiet": True}  # fmt: skip
+    single = run_scoreboard(**common, out=tmp_path / "single")
+    batched = run_scoreboard(**common, out=tmp_path / "batched", batch=2)
+    for spec, records in single["episodes"].items():
+        others = batched["episodes"][spec]
+        assert [r["seed"] for r in others] == [0, 1, 2]
+        for record, other in zip(records, others, strict=True):
+            for key in ("success", "steps", "collisions", "truncated"):
+                assert other[key] == record[key], (spec, key)
+            for key in ("path_length_m", "distance_to_goal_m", "peak_joint_force_n"):
+                assert other[key] == pytest.approx(record[key], rel=1e-4, abs=1e-6), (spec, key)
+            assert 0 < other["policy_ms_per_step"] <= other["policy_max_ms_per_step"]
+    assert single["rows"][0]["success_rate"] == batched["rows"][0]["success_rate"] == 1.0
