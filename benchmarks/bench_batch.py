@@ -1,20 +1,41 @@
 """Team-steps/s of the single env, the batched world and VMAS, side by side in one run.
 
-For each team size and batch size B: the single env (`gym.make`, one team) once per team size;
-the batched vector env (`gym.make_vec`, constant wheel action, `open`, grid formation above 8
-robots); the same world's `space.step` alone for the same physics steps (per-team cost ratio);
-VMAS `transport` and `joint_passage` with B worlds on the CPU (skipped with a message if
-`vmas` is not installed). VMAS `transport` has no joints (robots push a box); `joint_passage`
-has two robots jointed to a rod through a gap. Results go to a JSON file and a plot.
+What each world simulates:
+
+* MR.CAP (`mrcap/Transport-v0`): a rigid payload box pinned to I differential-drive robots
+  (pivot joints with a force limit), each driven through traction joints from its wheel
+  speeds, 5 Pymunk steps per env step, with the observation, reward terms, events and
+  termination of the env.
+* VMAS `transport`: 4 point-mass agents pushing a box (no joints; the agents touch the box),
+  one physics step per env step.
+* VMAS `joint_passage`: 2 agents jointed to a rod that must pass a gap in a wall, 10 physics
+  substeps per env step.
+
+Rows, for each team size and batch size B: the single env (`gym.make`, one team) once per
+team size; the batched vector env (`gym.make_vec`, constant wheel action, `open`, grid
+formation above 8 robots); the same world's `space.step` alone for the same physics steps
+(per-team cost against raw physics); VMAS `transport` and `joint_passage` with B worlds on the
+CPU at 4 robots (skipped with a message if `vmas` is not installed; torch on `--vmas-threads`
+threads). Then: the memory of 1024 teams of 4 robots (a fresh process), two worker processes
+against one (`SubprocBatchVecEnv`), and PPO's training steps/s with `mrcap train`'s defaults.
+Results go to a JSON file and a plot.
 
 Usage: `python benchmarks/bench_batch.py [--batch 1 16 64 256 1024] [--robots 4 16 64]
-[--steps 50] [--vmas/--no-vmas] [--out benchmarks/results/bench_batch.json]`.
+[--steps 50] [--vmas/--no-vmas] [--out docs/results/speed/bench_batch.json]
+[--plot docs/speed-batch.png]`.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
+import gc
 import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -22,7 +43,17 @@ import gymnasium as gym
 import numpy as np
 
 import mrcap_env
-from training.common.atomic import atomic_path, atomic_write
+from training.common.atomic import atomic_path
+from training.common.jsonio import write_json
+
+WORLDS = {
+    "mrcap": "payload box pinned to I differential-drive robots (pivot joints, traction "
+    "joints, contacts with obstacles), 5 physics steps per env step",
+    "vmas_transport": "4 point-mass agents pushing a box: no joints, contacts with the box, "
+    "1 physics step per env step",
+    "vmas_joint_passage": "2 agents jointed to a rod through a gap in a wall, 10 physics "
+    "substeps per env step",
+}
 
 
 def _scenario(n_robots: int) -> dict:
@@ -34,15 +65,28 @@ def _scenario(n_robots: int) -> dict:
     }
 
 
+def _rss_bytes() -> int:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+def _best(rates: list[float]) -> float:
+    """The median of the timed blocks (the machine is shared: single blocks are noisy)."""
+    return float(np.median(rates))
+
+
 def time_single(n_robots: int, steps: int) -> float:
     """Team-steps/s of the single env."""
     env = gym.make(mrcap_env.ENV_ID, **_scenario(n_robots))
     env.reset(seed=0)
     action = np.full(env.action_space.shape, 0.5, dtype=np.float32)
-    started = time.perf_counter()
-    for _ in range(steps):
-        env.step(action)
-    return steps / (time.perf_counter() - started)
+    rates = []
+    for _ in range(3):
+        started = time.perf_counter()
+        for _ in range(steps):
+            env.step(action)
+        rates.append(steps / (time.perf_counter() - started))
+    return _best(rates)
 
 
 def time_batch(n_robots: int, batch: int, steps: int) -> tuple[float, float]:
@@ -56,16 +100,19 @@ def time_batch(n_robots: int, batch: int, steps: int) -> tuple[float, float]:
     env.reset(seed=0)
     action = np.full(env.action_space.shape, 0.5, dtype=np.float32)
     env.step(action)
-    started = time.perf_counter()
-    for _ in range(steps):
-        env.step(action)
-    full = batch * steps / (time.perf_counter() - started)
     world = env.unwrapped.world
-    started = time.perf_counter()
-    for _ in range(steps * world.substeps):
-        world.space.step(world.dt)
-    raw = batch * steps / (time.perf_counter() - started)
-    return full, raw
+    full, raw = [], []
+    for _ in range(3):
+        started = time.perf_counter()
+        for _ in range(steps):
+            env.step(action)
+        full.append(batch * steps / (time.perf_counter() - started))
+        started = time.perf_counter()
+        for _ in range(steps * world.substeps):
+            world.space.step(world.dt)
+        raw.append(batch * steps / (time.perf_counter() - started))
+    env.close()
+    return _best(full), _best(raw)
 
 
 def time_vmas(name: str, batch: int, steps: int) -> float | None:
@@ -79,33 +126,141 @@ def time_vmas(name: str, batch: int, steps: int) -> float | None:
     env.reset()
     actions = [torch.full((batch, env.get_agent_action_size(a)), 0.5) for a in env.agents]
     env.step(actions)
-    started = time.perf_counter()
-    for _ in range(steps):
-        env.step(actions)
-    return batch * steps / (time.perf_counter() - started)
+    rates = []
+    for _ in range(3):
+        started = time.perf_counter()
+        for _ in range(steps):
+            env.step(actions)
+        rates.append(batch * steps / (time.perf_counter() - started))
+    return _best(rates)
 
 
-def plot(results: list[dict], path: Path) -> None:
+def memory_per_team(n_robots: int, batch: int) -> dict:
+    """Resident memory of `batch` teams after a reset, measured in a fresh process."""
+    code = (
+        "import gc, json, os, sys, gymnasium as gym, numpy as np, mrcap_env\n"
+        "sys.path.insert(0, os.getcwd())\n"
+        "from benchmarks.bench_batch import _rss_bytes, _scenario\n"
+        "n, b = int(sys.argv[1]), int(sys.argv[2])\n"
+        "gym.make_vec(mrcap_env.ENV_ID, num_envs=1, vectorization_mode='vector_entry_point',"
+        " **_scenario(n)).reset(seed=0)\n"
+        "gc.collect(); before = _rss_bytes()\n"
+        "env = gym.make_vec(mrcap_env.ENV_ID, num_envs=b, vectorization_mode='vector_entry_point',"
+        " **_scenario(n))\n"
+        "env.reset(seed=0); env.step(np.zeros(env.action_space.shape, np.float32))\n"
+        "gc.collect(); print(json.dumps({'rss_bytes': _rss_bytes() - before}))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code, str(n_robots), str(batch)],
+        capture_output=True,
+        text=True,
+        check=True,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)},
+    )
+    rss = json.loads(out.stdout.strip().splitlines()[-1])["rss_bytes"]
+    return {
+        "robots": n_robots,
+        "B": batch,
+        "total_mib": rss / 2**20,
+        "per_team_kib": rss / batch / 2**10,
+    }
+
+
+def _step_rate(venv, steps: int) -> float:
+    venv.seed(0)
+    venv.reset()
+    action = np.full((venv.num_envs, venv.action_space.shape[0]), 0.5, np.float32)
+    for _ in range(3):
+        venv.step(action)
+    rates = []
+    for _ in range(3):
+        started = time.perf_counter()
+        for _ in range(steps):
+            venv.step(action)
+        rates.append(venv.num_envs * steps / (time.perf_counter() - started))
+    return _best(rates)
+
+
+def time_processes(batch: int, steps: int) -> dict:
+    """SB3 VecEnv team-steps/s: `batch` teams in this process, in 1 and in 2 workers."""
+    from training.learning.batch_vec_env import BatchVecEnv, SubprocBatchVecEnv
+
+    make = functools.partial(BatchVecEnv, "open", batch, time_limit=1e4)
+    here = make()
+    in_process = _step_rate(here, steps)
+    here.close()
+    rates = {}
+    for processes in (1, 2):
+        venv = SubprocBatchVecEnv(make, processes)
+        rates[processes] = _step_rate(venv, steps)
+        venv.close()
+    return {
+        "robots": 4,
+        "B_per_process": batch,
+        "in_process": in_process,
+        "one_process": rates[1],
+        "two_processes": rates[2],
+        "ratio": rates[2] / rates[1],
+    }
+
+
+def time_ppo(timesteps: int) -> dict:
+    """`mrcap train --algo ppo` with the default hyperparameters on `open` (twist)."""
+    from training.cli.main import main
+    from training.learning.hyperparams import hyperparams
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "ppo"
+        hp = ["eval.freq=0", "eval.episodes=1", "checkpoint_freq=0"]
+        args = ["train", "--algo", "ppo", "--scenario", "open", "--action-mode", "twist",
+                "--timesteps", str(timesteps), "--out", str(out), "--quiet"]  # fmt: skip
+        args += [part for item in hp for part in ("--hp", item)]
+        if main(args) != 0:
+            raise RuntimeError("mrcap train failed")
+        result = json.loads((out / "result.json").read_text())
+    hp = hyperparams("ppo", "open")
+    return {
+        "timesteps": result["timesteps"],
+        "train_steps_per_s": result["train_steps_per_s"],
+        "env_only_steps_per_s": result["env_only_steps_per_s"],
+        "n_envs": hp["n_envs"],
+        **{k: hp["algo_kwargs"][k] for k in ("n_steps", "batch_size", "n_epochs")},
+    }
+
+
+def plot(results: dict, path: Path) -> None:
     """Team-steps/s against B, one line per world and team size (log-log)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    for key, label in (("batched", "MR.CAP batched"), ("raw_physics", "Pymunk space.step")):
-        for n in sorted({r["robots"] for r in results}):
-            rows = [r for r in results if r["robots"] == n]
-            ax.plot([r["B"] for r in rows], [r[key] for r in rows], "o-", label=f"{label}, {n} r")
-    for key in ("vmas_transport", "vmas_joint_passage"):
-        rows = [r for r in results if r["robots"] == 4 and r.get(key)]
-        if rows:
-            ax.plot([r["B"] for r in rows], [r[key] for r in rows], "s--", label=key)
+    rows = results["rows"]
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    styles = {"batched": ("o-", "MR.CAP batched"), "raw_physics": (":", "its space.step alone")}
+    for key, (style, label) in styles.items():
+        for n in sorted({r["robots"] for r in rows}):
+            sub = [r for r in rows if r["robots"] == n]
+            ax.plot(
+                [r["B"] for r in sub], [r[key] for r in sub], style, label=f"{label}, {n} robots"
+            )
+    peers = {
+        "vmas_transport": "VMAS transport (4 agents, no joints)",
+        "vmas_joint_passage": "VMAS joint_passage (2 agents, jointed)",
+    }
+    for key, label in peers.items():
+        sub = [r for r in rows if r["robots"] == 4 and r.get(key)]
+        if sub:
+            ax.plot([r["B"] for r in sub], [r[key] for r in sub], "s--", label=label)
+    for n in sorted({r["robots"] for r in rows}):
+        single = next(r["single"] for r in rows if r["robots"] == n)
+        ax.axhline(single, color="grey", lw=0.6, ls="-.")
     ax.set(xscale="log", yscale="log", xlabel="teams per process B", ylabel="team-steps/s")
-    ax.legend(fontsize=7)
+    ax.set_title("one process on a shared 2-core CPU (grey: the single env)", fontsize=9)
+    ax.legend(fontsize=6.5, ncol=2)
     fig.tight_layout()
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120)
+        fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
 
 
@@ -113,18 +268,35 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--batch", type=int, nargs="+", default=[1, 16, 64, 256, 1024])
     p.add_argument("--robots", type=int, nargs="+", default=[4, 16, 64])
-    p.add_argument("--steps", type=int, default=50, help="env steps per timed block")
+    p.add_argument("--steps", type=int, default=30, help="env steps per timed block (3 blocks)")
     p.add_argument("--vmas", action=argparse.BooleanOptionalAction, default=True)
-    p.add_argument("--out", default="benchmarks/results/bench_batch.json")
+    p.add_argument("--vmas-threads", type=int, default=1, help="torch threads for VMAS [1]")
+    p.add_argument("--ppo-steps", type=int, default=131_072, help="PPO timesteps (0: skip)")
+    p.add_argument("--out", default="docs/results/speed/bench_batch.json")
+    p.add_argument("--plot", default="docs/speed-batch.png")
     args = p.parse_args()
-    results = []
     have_vmas = args.vmas and time_vmas("transport", 1, 1) is not None
     if args.vmas and not have_vmas:
         print("vmas is not installed (pip install 'mrcap-gym[peers]'): VMAS columns skipped")
+    if have_vmas:
+        import torch
+
+        torch.set_num_threads(args.vmas_threads)
+    results: dict = {
+        "machine": {
+            "cpus": os.cpu_count(),
+            "load_average_at_start": list(os.getloadavg()),
+            "python": platform.python_version(),
+        },
+        "settings": {"steps_per_block": args.steps, "blocks": 3, "vmas_threads": args.vmas_threads},
+        "worlds": WORLDS,
+        "rows": [],
+    }
     for n in args.robots:
         single = time_single(n, max(args.steps, 200))
-        print(f"{n} robots: single env {single:,.0f} team-steps/s")
+        print(f"{n} robots: single env {single:,.0f} team-steps/s", flush=True)
         for batch in args.batch:
+            gc.collect()
             full, raw = time_batch(n, batch, args.steps)
             row = {"robots": n, "B": batch, "single": single, "batched": full, "raw_physics": raw}
             row["vs_single"] = full / single
@@ -139,13 +311,31 @@ def main() -> None:
                     row[f"vmas_{name}"] = rate
                     line += f"  {full / rate:6.2f}x VMAS {name}"
             print(line, flush=True)
-            results.append(row)
+            results["rows"].append(row)
+    results["memory"] = memory_per_team(4, 1024)
+    print(
+        f"memory: 1024 teams of 4 robots {results['memory']['total_mib']:.0f} MiB "
+        f"({results['memory']['per_team_kib']:.0f} KiB per team)",
+        flush=True,
+    )
+    results["processes"] = procs = time_processes(256, args.steps)
+    print(
+        f"processes (B=256 each): 1 {procs['one_process']:,.0f}, 2 {procs['two_processes']:,.0f}"
+        f" team-steps/s: x{procs['ratio']:.2f} (in-process {procs['in_process']:,.0f})",
+        flush=True,
+    )
+    if args.ppo_steps:
+        results["ppo"] = ppo = time_ppo(args.ppo_steps)
+        print(
+            f"PPO (defaults): {ppo['train_steps_per_s']:,.0f} env-steps/s "
+            f"(env alone {ppo['env_only_steps_per_s']:,.0f})",
+            flush=True,
+        )
+    results["machine"]["load_average_at_end"] = list(os.getloadavg())
     out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_write(out, "w") as f:
-        json.dump(results, f, indent=1)
-    plot(results, out.with_suffix(".png"))
-    print(f"wrote {out} and {out.with_suffix('.png')}")
+    write_json(out, results)
+    plot(results, Path(args.plot))
+    print(f"wrote {out} and {args.plot}")
 
 
 if __name__ == "__main__":

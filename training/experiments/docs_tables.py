@@ -220,6 +220,58 @@ def closed_loop(results: Path) -> str:
     return _table(["scenario", "mode", *(label for _, label, _ in CLOSED_LOOP_COLUMNS)], rows)
 
 
+SPEED_BATCH = "speed/bench_batch.json"
+
+
+def speed_batch(results: Path) -> str:
+    """Team-steps/s of the single env, the batched world and VMAS, from ``python
+    benchmarks/bench_batch.py --out docs/results/speed/bench_batch.json``."""
+    rows = []
+    for r in _load(results, SPEED_BATCH)["rows"]:
+        cells = [str(r["robots"]), str(r["B"]), _num(r["single"], ",.0f"),
+                 _num(r["batched"], ",.0f"), _num(r["vs_single"], ".1f"),
+                 _num(r["cost_vs_physics"], ".2f")]  # fmt: skip
+        for key in ("vmas_transport", "vmas_joint_passage"):
+            rate = r.get(key)
+            cells += [_num(rate, ",.0f"), _num(r["batched"] / rate if rate else None, ".2f")]
+        rows.append(cells)
+    header = ["robots", "B", "single env", "batched", "× single", "cost / raw physics",
+              "VMAS transport", "× transport", "VMAS joint_passage", "× joint_passage"]  # fmt: skip
+    return _table(header, rows)
+
+
+def speed_batch_extras(results: Path) -> str:
+    """Memory, worker processes and PPO from the same benchmark run as `speed_batch`."""
+    data = _load(results, SPEED_BATCH)
+    rows = []
+    memory = data.get("memory")
+    if memory:
+        rows.append(
+            [f"memory, {memory['B']} teams of {memory['robots']} robots",
+             f"{memory['total_mib']:.0f} MiB ({memory['per_team_kib']:.0f} KiB per team)"]
+        )  # fmt: skip
+    procs = data.get("processes")
+    if procs:
+        rows.append(
+            [f"2 worker processes against 1 (B = {procs['B_per_process']} each)",
+             f"{procs['ratio']:.2f}× ({procs['one_process']:,.0f} → "
+             f"{procs['two_processes']:,.0f} team-steps/s; in-process "
+             f"{procs['in_process']:,.0f})"]
+        )  # fmt: skip
+    ppo = data.get("ppo")
+    if ppo:
+        rows.append(
+            [f"PPO, `mrcap train` defaults (n_envs {ppo['n_envs']}, n_steps {ppo['n_steps']}, "
+             f"batch {ppo['batch_size']}, {ppo['n_epochs']} epochs)",
+             f"{ppo['train_steps_per_s']:,.0f} env-steps/s (env alone "
+             f"{ppo['env_only_steps_per_s']:,.0f})"]
+        )  # fmt: skip
+    machine = data["machine"]
+    load = machine["load_average_at_start"][0], machine["load_average_at_end"][0]
+    rows.append(["load average of the machine (start, end)", f"{load[0]:.1f}, {load[1]:.1f}"])
+    return _table(["measure", "value"], rows)
+
+
 def metric_reference(results: Path) -> str:
     """Every episode metric, from its declaration (`mrcap_env.metrics.spec.METRICS`)."""
     return markdown_reference().rstrip("\n")
@@ -234,6 +286,8 @@ TABLES: dict[str, Renderer] = {
     "hardware": hardware,
     "hardware-1cm": hardware_1cm,
     "closed-loop": closed_loop,
+    "speed-batch": speed_batch,
+    "speed-batch-extras": speed_batch_extras,
 }
 """Table name (the marker's NAME) -> renderer from the results folder."""
 
