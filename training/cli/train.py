@@ -43,6 +43,8 @@ def make_config(args: argparse.Namespace) -> dict[str, Any]:
     hp_overrides = parse_overrides(args.hp or [])
     if getattr(args, "n_envs", None) is not None:
         hp_overrides["n_envs"] = args.n_envs
+    if getattr(args, "processes", None) is not None:
+        hp_overrides["processes"] = args.processes
     hp = hyperparams(args.algo, args.scenario, hp_overrides)
     overrides = scenario_overrides(args)
     return {
@@ -157,6 +159,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "--n-envs",
         type=int,
         help="teams in the batched world (PPO/SAC; same as --hp n_envs=N) [the algo's default]",
+    )
+    p.add_argument(
+        "--processes",
+        type=options.positive_int,
+        help="worker processes, each stepping --n-envs teams (PPO/SAC; same as --hp "
+        "processes=P) [1]",
     )
     p.add_argument("--threads", type=int, default=1, help="torch threads [1]")
     options.add_quiet(p, help="no progress bars")

@@ -123,3 +123,19 @@ def test_hyperparams_merge_and_reject_unknown_keys() -> None:
     with pytest.raises(ValueError, match="unknown algorithm"):
         hyperparams("a2c", "open")
     assert parse_overrides(["a.b=[1, 2]", "c=text"]) == {"a": {"b": [1, 2]}, "c": "text"}
+
+
+def test_ppo_trains_across_worker_processes(tiny, train_args, tmp_path) -> None:
+    """`--processes 2`: two SB3 workers, each with its batch of teams, one model."""
+    out = tmp_path / "two"
+    assert train("ppo", out, train_args, 256, "--processes", "2") == 0
+    config = run_config(out)
+    assert config["hyperparams"]["processes"] == 2 and config["hyperparams"]["n_envs"] == 2
+    result = json.loads((out / "result.json").read_text())
+    assert result["timesteps"] >= 256
+
+
+def test_processes_need_the_batched_world(tiny, train_args, tmp_path, capsys) -> None:
+    hp = ["--hp", "batched=false", "--hp", "processes=2"]
+    assert train("ppo", tmp_path / "x", train_args, 256, *hp) == 2
+    assert "processes > 1 needs the batched world" in capsys.readouterr().err
