@@ -38,6 +38,7 @@ Keys (imitation: `bc`, `dagger`):
 | `rounds`, `max_episode_steps` | DAgger: rounds after round 0; cap on a learner rollout |
 | `expert_steps`, `expert_gradient_steps` | DAgger's round 0 (the expert acts): env steps (None: an even share of `--timesteps`) and gradient steps (None: `gradient_steps`) |
 | `workers` | processes for rollouts and labels |
+| `batch` | demonstrations and DAgger rollouts run this many episodes at a time as the teams of one batched world (1: the single env) |
 | `eval`, `checkpoint_freq` | as above, in gradient steps (BC) or rounds (DAgger); `eval.freq` 0: only the final evaluation (the default: each DAgger round already reports its rollouts' success) |
 """  # noqa: E501
 
@@ -81,6 +82,7 @@ _IMITATION = {
     "weight_decay": 0.0,
     "final_lr_fraction": 0.05,
     "workers": 2,
+    "batch": 16,
     "eval": {"freq": 0, "episodes": 10, "seed": EVAL_SEED},
 }
 

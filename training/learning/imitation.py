@@ -31,8 +31,10 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from tqdm import tqdm
 
 from mrcap_env.envs.transport import TransportEnv
+from mrcap_env.envs.vector import TransportVectorEnv
 from mrcap_env.scenario.config import Scenario
 from mrcap_env.scenario.presets import make_scenario
+from policies.batch import PerTeam, batch_policy
 from policies.expert import FactorGraphExpert
 from policies.learned.loaders import TorchActor
 from policies.learned.networks import imitation_policy, mean_action
@@ -43,6 +45,7 @@ from training.learning.demos import (
     STATUS_NAMES,
     Demonstrations,
     Noise,
+    record_batch,
     record_episode,
 )
 
@@ -336,6 +339,8 @@ class RolloutSpec:
     """`LABELERS` key: the closed-loop expert in the learner's shadow, or the stateless label."""
     takeover: float | None = None
     """Learner rounds: the expert acts where the actions differ by more (`TakeoverActor`)."""
+    batch: int = 1
+    """Rollouts run this many at a time as the teams of one batched world; 1: the single env."""
 
 
 _DAGGER: dict[str, Any] = {}
@@ -380,6 +385,52 @@ def _dagger_task(_: RolloutSpec, arguments: tuple) -> Demonstrations:
     return _dagger_episode(*arguments)
 
 
+def _learner(policy_file: str) -> ActorCriticPolicy:
+    """The learner saved at `policy_file` (loaded once per file in this process)."""
+    if _DAGGER.get("batch_policy_file") != policy_file:
+        policy = ActorCriticPolicy.load(policy_file, device="cpu")
+        policy.set_training_mode(False)
+        _DAGGER["batch_policy"], _DAGGER["batch_policy_file"] = policy, policy_file
+    return _DAGGER["batch_policy"]
+
+
+def _dagger_chunk(
+    policy_file: str | None, seeds: tuple[int, ...], max_steps: int | None
+) -> list[Demonstrations]:
+    """`_dagger_episode` for every seed of `seeds`, as the teams of one batched world."""
+    spec: RolloutSpec = _DAGGER["spec"]
+    scenario = make_scenario(spec.scenario, **dict(spec.overrides))
+    if _DAGGER.get("teams") != len(seeds):
+        _DAGGER["vector"] = TransportVectorEnv(len(seeds), scenario, action_mode=spec.action_mode)
+        _DAGGER["labelers"] = [LABELERS[spec.labels](scenario, spec.action_mode) for _ in seeds]
+        _DAGGER["teams"] = len(seeds)
+    env, labelers = _DAGGER["vector"], _DAGGER["labelers"]
+    if policy_file is None:  # the expert acts; its actions are the labels
+        actors = batch_policy([labeler.as_policy() for labeler in labelers])
+        return record_batch(env, actors, seeds, max_steps=max_steps, noise=spec.noise)
+    policy = _learner(policy_file)
+    view = LearnerView(env.layout, spec.action_mode, spec.frame, spec.inputs,
+                       spec.goal_scales, spec.obstacle_features)  # fmt: skip
+    learners = [TorchActor(policy, view=view) for _ in seeds]
+    if spec.takeover is not None:
+        gated = [
+            TakeoverActor(actor, labeler, spec.takeover)
+            for actor, labeler in zip(learners, labelers, strict=True)
+        ]
+        episodes = record_batch(env, PerTeam(gated), seeds, max_steps=max_steps)
+        for episode, gate in zip(episodes, gated, strict=True):
+            episode.actions = np.stack(gate.labels)
+        return episodes
+    episodes = record_batch(env, PerTeam(learners), seeds, max_steps=max_steps)
+    for episode, labeler in zip(episodes, labelers, strict=True):
+        episode.actions = labeler.label_episode(episode.observations)
+    return episodes
+
+
+def _dagger_chunk_task(_: RolloutSpec, arguments: tuple) -> list[Demonstrations]:
+    return _dagger_chunk(*arguments)
+
+
 def gather(
     spec: RolloutSpec,
     policy_file: str | None,
@@ -415,13 +466,25 @@ def gather(
 
     if workers <= 1:
         _init_dagger_worker(spec)  # this process is the worker
-    arguments = [(policy_file, s, max_steps) for s in seeds]
-    tasks = run_tasks(_dagger_task, spec, arguments, backend="local", workers=max(workers, 1),
+    if spec.batch > 1:
+        seeds = list(seeds)
+        fn: Any = _dagger_chunk_task
+        chunks = [tuple(seeds[i : i + spec.batch]) for i in range(0, len(seeds), spec.batch)]
+        arguments = [(policy_file, chunk, max_steps) for chunk in chunks]
+    else:
+        fn = _dagger_task
+        arguments = [(policy_file, s, max_steps) for s in seeds]
+    tasks = run_tasks(fn, spec, arguments, backend="local", workers=max(workers, 1),
                       initializer=_init_dagger_worker, ordered=True)  # fmt: skip
     try:
-        for _, part in tasks:
-            if take(part):
-                break  # later episodes are dropped: the result does not depend on timing
+        done = False
+        for _, result in tasks:
+            for part in result if spec.batch > 1 else [result]:
+                if take(part):
+                    done = True  # later episodes are dropped: the result does not depend on timing
+                    break
+            if done:
+                break
     finally:
         tasks.close()
         bar.close()

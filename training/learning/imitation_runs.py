@@ -142,6 +142,7 @@ def bc_demonstrations(run: RunFolder, config: dict[str, Any], progress: bool) ->
         mode="continuous",
         noise=noise,
         overrides=tuple((config.get("overrides") or {}).items()),
+        batch=int(hp.get("batch", 1)),
     )
     demos = collect(
         spec,
@@ -242,6 +243,7 @@ def run_dagger(
         Noise(std=tuple(hp["noise_std"]), correlation=tuple(hp["noise_correlation"])),
         hp["labels"],
         hp["takeover"],
+        int(hp.get("batch", 1)),
     )
     total = sum(grads_of_round)
     run_range = run_seeds(ROLLOUT_SEED, config["seed"])

@@ -250,3 +250,33 @@ def test_dagger_schedule_errors_come_before_the_run_folder(
     out = tmp_path / "d"
     assert main(train_args("dagger", out, 600, hp=["rounds=2", hp])) == 2
     assert hp.split("=")[0] in capsys.readouterr().err and not out.exists()
+
+
+@pytest.mark.parametrize("takeover", [None, 0.05])
+def test_batched_rollouts_gather_the_single_envs_labelled_episodes(
+    bc_run, tiny_overrides, takeover
+) -> None:
+    """DAgger's rollouts as the teams of a batched world: the single env's episodes and
+    labels, for the expert's round and for the learner's (relabelled or with takeover)."""
+    from policies.learned.loaders import model_files
+
+    policy_file = str(model_files(bc_run)["model"])
+    base = {"scenario": "open", "action_mode": "twist", "frame": "path", "inputs": "all",
+            "goal_scales": (0.05, 0.5), "overrides": tiny_overrides,
+            "takeover": takeover}  # fmt: skip
+    for acting in (None, policy_file):
+        parts = []
+        for batch in (1, 2):
+            spec = imitation.RolloutSpec(**base, batch=batch)
+            imitation._DAGGER.clear()
+            parts.append(
+                imitation.gather(
+                    spec, acting, [3, 4, 5], 200, max_steps=80, workers=1, progress=False
+                )
+            )
+        single, batched = parts
+        assert batched.n_episodes == single.n_episodes == 3
+        assert np.array_equal(batched.episode_lengths, single.episode_lengths)
+        np.testing.assert_allclose(batched.observations, single.observations, atol=1e-4)
+        np.testing.assert_allclose(batched.actions, single.actions, atol=1e-4)
+        np.testing.assert_allclose(batched.executed_actions, single.executed_actions, atol=1e-4)
