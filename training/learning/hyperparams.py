@@ -11,7 +11,9 @@ Keys (RL: `ppo`, `sac`, `ppo-shared`):
 
 | key | meaning |
 |---|---|
-| `n_envs` | env copies in a `DummyVecEnv` (`ppo-shared`: PettingZoo copies; slots = copies x robots) |
+| `n_envs` | teams of the batched world per process (`ppo-shared`: slots = teams x robots) |
+| `batched` | true: the batched world (one Pymunk space per process); false: SB3's `DummyVecEnv` of single envs (`ppo-shared`: PettingZoo copies) |
+| `processes` | worker processes, each stepping its own batch of `n_envs` teams (SB3's `SubprocVecEnv`); 1: in the training process |
 | `normalize` | `VecNormalize` arguments (`norm_obs`, `norm_reward`, `clip_obs`, `gamma`), or None |
 | `policy_kwargs` | SB3 `policy_kwargs` (`net_arch`, `log_std_init`, ...) |
 | `algo_kwargs` | SB3 algorithm arguments (`learning_rate`, `n_steps`, `batch_size`, ...) |
@@ -36,6 +38,7 @@ Keys (imitation: `bc`, `dagger`):
 | `rounds`, `max_episode_steps` | DAgger: rounds after round 0; cap on a learner rollout |
 | `expert_steps`, `expert_gradient_steps` | DAgger's round 0 (the expert acts): env steps (None: an even share of `--timesteps`) and gradient steps (None: `gradient_steps`) |
 | `workers` | processes for rollouts and labels |
+| `batch` | demonstrations and DAgger rollouts run this many episodes at a time as the teams of one batched world (1: the single env) |
 | `eval`, `checkpoint_freq` | as above, in gradient steps (BC) or rounds (DAgger); `eval.freq` 0: only the final evaluation (the default: each DAgger round already reports its rollouts' success) |
 """  # noqa: E501
 
@@ -79,16 +82,19 @@ _IMITATION = {
     "weight_decay": 0.0,
     "final_lr_fraction": 0.05,
     "workers": 2,
+    "batch": 16,
     "eval": {"freq": 0, "episodes": 10, "seed": EVAL_SEED},
 }
 
 _PPO: dict[str, Any] = {
-    "n_envs": 8,
+    "n_envs": 64,
+    "batched": True,
+    "processes": 1,
     "normalize": {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "gamma": 0.99},
     "policy_kwargs": {"net_arch": [64, 64]},
-    "algo_kwargs": {
-        "n_steps": 256,
-        "batch_size": 256,
+    "algo_kwargs": {  # 64 teams x 64 steps = 4096 per rollout, 80 gradient steps of 512
+        "n_steps": 64,
+        "batch_size": 512,
         "n_epochs": 10,
         "gamma": 0.99,
         "gae_lambda": 0.95,
@@ -125,6 +131,8 @@ DEFAULTS: dict[str, dict[str, Any]] = {
     "ppo": _PPO,
     "sac": {
         "n_envs": 1,
+        "batched": True,
+        "processes": 1,
         "normalize": {"norm_obs": True, "norm_reward": False, "clip_obs": 10.0, "gamma": 0.99},
         "policy_kwargs": {"net_arch": [256, 256]},
         "algo_kwargs": {
@@ -141,10 +149,9 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "eval": dict(_EVAL, freq=10_000),
         "checkpoint_freq": 10_000,
     },
-    "ppo-shared": {  # slots = copies x robots, so fewer copies and steps per rollout
+    "ppo-shared": {  # slots = teams x robots: 16 teams of 4 robots fill PPO's 64 slots
         **_PPO,
-        "n_envs": 4,
-        "algo_kwargs": {**_PPO["algo_kwargs"], "n_steps": 128},
+        "n_envs": 16,
     },
 }
 """Defaults per algorithm (any scenario)."""
