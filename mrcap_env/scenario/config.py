@@ -17,6 +17,21 @@ from mrcap_env.scenario import formations
 
 FormationSpec = str | tuple[tuple[float, float], ...]
 
+MAX_ROBOTS = 1024
+"""Largest team [robots]: the world, the planner and the metrics stay within seconds and a few
+hundred MiB per step up to here (docs/robustness.md)."""
+MAX_COORDINATE_M = 500.0
+"""Largest |x| or |y| of a start, goal, obstacle or layout area, and largest size of a robot,
+formation or payload [m]: the corridor grid (0.1 m cells) and the renderer's buffers grow with
+the square of the world's extent."""
+MAX_HEADING_RAD = 64.0 * math.pi
+"""Largest |heading| of a start or goal [rad] (32 turns): beyond it a float heading has lost
+the precision that the planner's angle differences need, so it cannot mean what it says."""
+MAX_ENV_STEPS = 10_000_000
+"""Largest episode length `time_limit / control_period` [env steps]."""
+MAX_SUBSTEPS = 10_000
+"""Largest number of physics steps per env step (`control_period / dt`)."""
+
 
 def _check(condition: bool, owner: str, name: str, value: Any, rule: str) -> None:
     if not condition:
@@ -52,6 +67,10 @@ class RobotSpec:
             _check(
                 math.isfinite(value) and value > 0, "robot", f.name, value, "must be finite and > 0"
             )
+        for name in ("wheel_radius", "track", "length", "width"):
+            value = getattr(self, name)
+            _check(value <= MAX_COORDINATE_M, "robot", name, value,
+                   f"must be <= {MAX_COORDINATE_M:g} m (MAX_COORDINATE_M)")  # fmt: skip
 
     @property
     def max_speed(self) -> float:
@@ -130,6 +149,13 @@ class RandomLayout:
         x0, y0, x1, y1 = self.area
         _check(
             x1 > x0 and y1 > y0, "layout", "area", self.area, "needs x_max > x_min, y_max > y_min"
+        )
+        _check(
+            _finite(self.area) and max(map(abs, self.area)) <= MAX_COORDINATE_M,
+            "layout",
+            "area",
+            self.area,
+            f"must lie within +-{MAX_COORDINATE_M:g} m (MAX_COORDINATE_M)",
         )
         _check(self.min_distance > 0, "layout", "min_distance", self.min_distance, "> 0")
         lo, hi = self.n_obstacles
@@ -227,6 +253,13 @@ class Scenario:
             self.n_robots,
             "must be an integer >= 1",
         )
+        _check(
+            self.n_robots <= MAX_ROBOTS,
+            own,
+            "n_robots",
+            self.n_robots,
+            f"must be <= {MAX_ROBOTS} (MAX_ROBOTS)",
+        )
         for name in ("start", "goal"):
             value = getattr(self, name)
             _check(
@@ -235,6 +268,20 @@ class Scenario:
                 name,
                 value,
                 "must be 3 finite numbers (x, y, heading)",
+            )
+            _check(
+                max(abs(value[0]), abs(value[1])) <= MAX_COORDINATE_M,
+                own,
+                name,
+                value,
+                f"x and y must be within +-{MAX_COORDINATE_M:g} m (MAX_COORDINATE_M)",
+            )
+            _check(
+                abs(value[2]) <= MAX_HEADING_RAD,
+                own,
+                name,
+                value,
+                f"the heading must be within +-{MAX_HEADING_RAD:.0f} rad (MAX_HEADING_RAD)",
             )
         for name in (
             "payload_mass",
@@ -248,8 +295,28 @@ class Scenario:
         ):
             value = getattr(self, name)
             _check(math.isfinite(value) and value > 0, own, name, value, "must be finite and > 0")
-        _check(self.start_jitter >= 0, own, "start_jitter", self.start_jitter, ">= 0")
+        _check(
+            0 <= self.start_jitter <= MAX_COORDINATE_M,
+            own,
+            "start_jitter",
+            self.start_jitter,
+            f"must be in [0, {MAX_COORDINATE_M:g}] m",
+        )
         ratio = self.control_period / self.dt
+        _check(
+            ratio <= MAX_SUBSTEPS + 0.5,
+            own,
+            "dt",
+            self.dt,
+            f"control_period / dt must be <= {MAX_SUBSTEPS} physics steps (MAX_SUBSTEPS)",
+        )
+        _check(
+            self.time_limit / self.control_period <= MAX_ENV_STEPS,
+            own,
+            "time_limit",
+            self.time_limit,
+            f"time_limit / control_period must be <= {MAX_ENV_STEPS:,} env steps (MAX_ENV_STEPS)",
+        )
         _check(
             abs(ratio - round(ratio)) < 1e-9,
             own,
@@ -257,26 +324,60 @@ class Scenario:
             self.control_period,
             f"must be a whole multiple of dt={self.dt}",
         )
-        _check(self.n_obstacle_obs >= 0, own, "n_obstacle_obs", self.n_obstacle_obs, ">= 0")
+        _check(
+            0 <= self.n_obstacle_obs <= 4096,
+            own,
+            "n_obstacle_obs",
+            self.n_obstacle_obs,
+            "must be in [0, 4096]",
+        )
         if self.payload_size is not None:
             _check(
-                len(self.payload_size) == 2 and min(self.payload_size) > 0,
+                len(self.payload_size) == 2
+                and _finite(self.payload_size)
+                and 0 < min(self.payload_size)
+                and max(self.payload_size) <= 2 * MAX_COORDINATE_M,
                 own,
                 "payload_size",
                 self.payload_size,
-                "must be two sizes > 0",
+                f"must be two finite sizes in (0, {2 * MAX_COORDINATE_M:g}] m",
             )
         if self.system_radius is not None:
-            _check(self.system_radius > 0, own, "system_radius", self.system_radius, "> 0")
+            _check(
+                math.isfinite(self.system_radius) and 0 < self.system_radius <= MAX_COORDINATE_M,
+                own,
+                "system_radius",
+                self.system_radius,
+                f"must be in (0, {MAX_COORDINATE_M:g}] m",
+            )
         for i, obstacle in enumerate(self.obstacles):
             _check(
-                len(obstacle) == 3 and _finite(obstacle) and obstacle[2] > 0,
+                len(obstacle) == 3
+                and _finite(obstacle)
+                and obstacle[2] > 0
+                and max(abs(obstacle[0]), abs(obstacle[1]), obstacle[2]) <= MAX_COORDINATE_M,
                 own,
                 f"obstacles[{i}]",
                 obstacle,
-                "must be (x, y, radius > 0)",
+                f"must be (x, y, radius > 0), each within {MAX_COORDINATE_M:g} m",
             )
         offsets = formations.resolve(self.formation, self.n_robots, self.robot.radius)
+        polar = np.asarray(offsets, dtype=float).reshape(-1, 2)
+        reach = float(np.max(np.abs(polar[:, 0]), initial=0.0))
+        _check(
+            bool(np.all(np.abs(polar[:, 1]) <= MAX_HEADING_RAD)),
+            own,
+            "formation",
+            "psi_i",
+            f"each angle must be within +-{MAX_HEADING_RAD:.0f} rad (MAX_HEADING_RAD)",
+        )
+        _check(
+            reach <= MAX_COORDINATE_M,
+            own,
+            "formation",
+            f"radius {reach:.3g} m",
+            f"a robot's distance from the centroid must be <= {MAX_COORDINATE_M:g} m",
+        )
         formations.check_no_overlap(offsets, self.robot.radius)
         for event in self.events:
             if isinstance(event, RobotFailure):

@@ -53,23 +53,35 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
     def common(parser: argparse.ArgumentParser, repeats: int, methods: Sequence[str]) -> None:
         parser.add_argument(
-            "--repeats", type=int, default=repeats, help=f"recorded repeats per case [{repeats}]"
+            "--repeats",
+            type=options.positive_int,
+            default=repeats,
+            help=f"recorded repeats per case [{repeats}]",
         )
         parser.add_argument(
-            "--warmup", type=int, default=1, help="unrecorded runs per case first [1]"
+            "--warmup",
+            type=options.nonnegative_int,
+            default=1,
+            help="unrecorded runs per case first [1]",
         )
-        parser.add_argument("--seed", type=int, default=0, help="seed of the run order [0]")
+        parser.add_argument(
+            "--seed", type=options.seed_value, default=0, help="seed of the run order [0]"
+        )
         parser.add_argument(
             "--methods",
             default=",".join(methods),
             help=f"comma-separated subset of {','.join(methods)}",
         )
-        parser.add_argument("--out", default="results/bench", help="output folder")
+        parser.add_argument(
+            "--out", type=options.output_dir, default="results/bench", help="output folder"
+        )
         options.add_quiet(parser)
 
     t1 = commands.add_parser("table1", help="Table I: Exp 1, pure simulation, every MPC variant")
     common(t1, 5, TABLE1_METHODS)
-    t1.add_argument("--robots", type=int, default=4, help="robots in the formation [4]")
+    t1.add_argument(
+        "--robots", type=options.positive_int, default=4, help="robots in the formation [4]"
+    )
     t1.set_defaults(func=table1)
 
     f4 = commands.add_parser(
@@ -80,7 +92,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     f4.add_argument(
         "--obstacles", default="0,1,2,5,7", help=f"obstacle sets, of {sorted(OBSTACLE_SETS)}"
     )
-    f4.add_argument("--base-robots", type=int, default=4, help="robots in the obstacle sweep [4]")
+    f4.add_argument(
+        "--base-robots",
+        type=options.positive_int,
+        default=4,
+        help="robots in the obstacle sweep [4]",
+    )
     f4.set_defaults(func=fig4)
 
     t3 = commands.add_parser("table3", help="Table III: exp2 on the physics world, closed loop")
@@ -93,7 +110,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         )
         parser.add_argument(
             "--goal-tolerance",
-            type=float,
+            type=options.positive_float,
             default=None,
             help="end episodes within this distance of the goal [m; preset's]",
         )
@@ -102,7 +119,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
     rp = commands.add_parser("report", help="tables (Markdown) and figures from the JSON files")
     rp.add_argument("--out", default="results/bench", help="folder of the JSON files")
-    rp.add_argument("--markdown", help="also write the Markdown here")
+    rp.add_argument("--markdown", type=options.output_file, help="also write the Markdown here")
     rp.set_defaults(func=report)
 
 

@@ -7,7 +7,6 @@ import argparse
 from mrcap_env.scenario.presets import PRESETS
 from training.cli import options
 from training.learning.demos import CollectSpec, Demonstrations, Noise, collect
-from training.learning.hyperparams import scenario_overrides
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -36,13 +35,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     options.add_set_option(p)
     p.add_argument("--workers", type=options.positive_int, default=1, help="worker processes [1]")
-    p.add_argument("--out", required=True, help="output folder (demos.npz, metadata.json)")
+    p.add_argument(
+        "--out",
+        type=options.output_dir,
+        required=True,
+        help="output folder (demos.npz, metadata.json)",
+    )
     options.add_quiet(p)
     p.set_defaults(func=run_collect)
 
 
 def run_collect(args: argparse.Namespace) -> Demonstrations:
     """Collect the episodes, write the folder, print one line."""
+    overrides = options.parse_set(args.set)
+    options.scenario_with_overrides(args.scenario, overrides)  # a bad value fails here
     noise = Noise(
         std=(args.noise_std[0], args.noise_std[-1]), correlation=tuple(args.noise_correlation)
     )
@@ -52,7 +58,7 @@ def run_collect(args: argparse.Namespace) -> Demonstrations:
         action_mode=args.action_mode,
         mode=args.mode,
         noise=noise,
-        overrides=tuple(scenario_overrides(args).items()),
+        overrides=tuple(overrides.items()),
     )
     demos = collect(
         spec,

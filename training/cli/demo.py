@@ -14,8 +14,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="run the expert on the default scenario, write results")
     p.add_argument("--scenario", default="exp1", help="preset name [exp1]")
     options.add_mode(p)
-    p.add_argument("--seed", type=int, default=0, help="seed of the episode [0]")
-    p.add_argument("--out", default="results", help="output folder [results]")
+    p.add_argument("--seed", type=options.seed_value, default=0, help="seed of the episode [0]")
+    p.add_argument(
+        "--out", type=options.output_dir, default="results", help="output folder [results]"
+    )
     p.set_defaults(func=demo)
 
 
@@ -31,6 +33,7 @@ def demo(args: argparse.Namespace) -> None:
         action_mode="wheels",
         quiet=False,
         reference="corridor",
+        set=None,
         json=str(out / "demo.json"),
         png=str(out / "demo.png"),
         gif=str(out / "demo.gif"),

@@ -9,7 +9,7 @@ from tqdm import tqdm
 
 from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.metrics.episode import summarize_many
-from mrcap_env.scenario.presets import PRESETS, make_scenario
+from mrcap_env.scenario.presets import PRESETS
 from policies.catalog import make_policy, names
 from training.cli import options
 from training.cli.tables import format_table, shown_metrics
@@ -22,21 +22,34 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     """Add `evaluate` to the `mrcap` parser."""
     p = sub.add_parser("evaluate", help="evaluate a policy on seeded episodes")
     p.add_argument("--policy", default="fg", help=f"policy spec, one of {names()} [fg]")
-    p.add_argument("--scenario", default="exp1", help=f"preset name, one of {sorted(PRESETS)}")
+    p.add_argument(
+        "--scenario",
+        default="exp1",
+        help=f"preset name, one of {sorted(PRESETS)}, or a scenario file [exp1]",
+    )
+    options.add_set_option(p)
     options.add_episodes(p, episodes=1, seed=0)
     options.add_mode(p)
     options.add_reference(p)
     options.add_action_mode(p)
-    p.add_argument("--json", help="write per-episode records and a summary here")
-    p.add_argument("--png", help="write a trajectory plot of the first episode here")
-    p.add_argument("--gif", help="write an animation of the first episode here (.gif/.mp4)")
+    p.add_argument(
+        "--json", type=options.output_file, help="write per-episode records and a summary here"
+    )
+    p.add_argument(
+        "--png", type=options.output_file, help="write a trajectory plot of the first episode here"
+    )
+    p.add_argument(
+        "--gif",
+        type=options.output_file,
+        help="write an animation of the first episode here (.gif/.mp4)",
+    )
     options.add_quiet(p)
     p.set_defaults(func=evaluate)
 
 
 def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     """Roll out a policy for several seeded episodes; print a table and write the files."""
-    scenario = make_scenario(args.scenario)
+    scenario = options.scenario_with_overrides(args.scenario, options.parse_set(args.set))
     render = "rgb_array" if (args.gif or args.png) else None
     env = TransportEnv(scenario, render_mode=render, action_mode=args.action_mode)
     policy = make_policy(

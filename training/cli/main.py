@@ -2,17 +2,25 @@
 
 Each module in `COMMANDS` defines `add_parser(subparsers)`, which adds its subcommand and sets
 ``func`` to the handler. A user error (`USER_ERRORS`: an invalid value, name or file the user
-gave) ends the command with a one-line message and exit status 2, as argparse's own errors do;
-any other exception is a programming error and raises with its traceback.
+gave, or a file system refusal of a path the user gave) ends the command with a one-line
+message and exit status 2, as argparse's own errors do (`options.Parser` keeps those to one line
+too). Ctrl-C (or SIGTERM) ends it with "interrupted" and exit status 130, after the command's own
+cleanup has run; a Ray started by the command is shut down on every exit path Python sees. Any
+other exception is a programming error and raises with its traceback.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 from mrcap_env.errors import UsageError
+from training.cli.options import Parser, one_line
+from training.common.backend import shutdown_ray
 
 COMMANDS = (
     "training.cli.evaluate",
@@ -32,14 +40,19 @@ DESCRIPTION = (
     "sweep parameters, collect demonstrations, train and score learned agents."
 )
 
-USER_ERRORS: tuple[type[Exception], ...] = (UsageError, ValueError, FileNotFoundError)
+USER_ERRORS: tuple[type[Exception], ...] = (UsageError, ValueError, OSError)
 """What a user can fix: `UsageError` (`ScenarioFileError`, `SpaceError`, ...), the `ValueError`
-that every config and argument validation raises, and a file the user named that is missing."""
+that every config and argument validation raises, and an `OSError` of the file system (a file the
+user named that is missing, a folder where a file is wanted, a name too long, no permission, a
+full disk)."""
+
+INTERRUPTED = 130
+"""Exit status after Ctrl-C or SIGTERM (128 + SIGINT, the shell's convention)."""
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The `mrcap` parser with every command of `COMMANDS`."""
-    parser = argparse.ArgumentParser(prog="mrcap", description=DESCRIPTION)
+    parser = Parser(prog="mrcap", description=DESCRIPTION)
     parser.add_argument("--debug", action="store_true", help="show tracebacks of user errors too")
     sub = parser.add_subparsers(dest="command", required=True)
     for name in COMMANDS:
@@ -51,13 +64,40 @@ def main(argv: list[str] | None = None) -> int:
     """Run `mrcap` with `argv` (default: the command line); the exit status."""
     args = build_parser().parse_args(argv)
     try:
-        args.func(args)
+        with _terminate_as_interrupt():
+            args.func(args)
     except USER_ERRORS as error:
         if args.debug:
             raise
-        print(f"mrcap: error: {error}", file=sys.stderr)
+        print(f"mrcap: error: {one_line(error)}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        if args.debug:
+            raise
+        print(f"\nmrcap {args.command}: interrupted", file=sys.stderr)
+        return INTERRUPTED
+    finally:
+        shutdown_ray()
     return 0
+
+
+@contextmanager
+def _terminate_as_interrupt() -> Iterator[None]:
+    """Inside the block, SIGTERM raises `KeyboardInterrupt` (as Ctrl-C does), so `finally`
+    blocks, atomic writes and the Ray shutdown run; outside the main thread it does nothing."""
+    try:
+        previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _raise_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
 
 
 if __name__ == "__main__":

@@ -8,18 +8,28 @@ text where it differs; an option name means the same thing in every command:
 | `--mode` | the expert's robot controller: `paper` or `continuous` | evaluate, demo, simulate, bench table3/hardware, collect, scoreboard |
 | `--reference` | the expert's reference path: `corridor` or `straight` | evaluate, simulate, bench table3/hardware |
 | `--action-mode` | the env's action mode: `wheels` or `twist` | evaluate, collect, train, scoreboard |
-| `--set FIELD=VALUE` | a scenario override | collect, train, scoreboard |
-| `--episodes`, `--seed` | episodes `seed .. seed + episodes - 1` | evaluate, collect, scoreboard |
+| `--scenario` | a preset name, or a scenario file for evaluate | evaluate, demo, collect, train, scoreboard |
+| `--set FIELD=VALUE` | a scenario override, checked against the field | evaluate, collect, train, scoreboard |
+| `--episodes`, `--seed` | episodes `seed .. seed + episodes - 1`; seeds are >= 0 | evaluate, collect, scoreboard |
 | `--backend`, `--workers`, `--address` | where tasks run (`training.common.backend`) | sweep, scoreboard |
+| `--out`, `--json`, `--png`, `--gif` | an output folder or file, checked before work starts | every command that writes |
+
+Every value is checked here, by the argparse type of its option, before a command starts: a
+bad one ends the command with one line and exit status 2 (`Parser.error`).
 """  # noqa: E501
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
+import os
 import sys
-from typing import Any, get_args
+from pathlib import Path
+from typing import Any, NoReturn, get_args
 
 from mrcap_env.envs.transport import ACTION_MODES
+from mrcap_env.errors import UsageError
 from policies.expert import Mode, Reference
 from training.common.backend import BACKENDS
 
@@ -27,12 +37,175 @@ MODES: tuple[str, ...] = get_args(Mode)
 REFERENCES: tuple[str, ...] = tuple(sorted(get_args(Reference)))
 
 
+TEMP_NAME_EXTRA = 18
+"""Characters the temporary sibling of an atomic write adds to a file name
+(`training.common.atomic`: ``.{stem}.{12 hex}.tmp{suffix}``)."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An `ArgumentParser` whose errors are one line (no usage block), exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")
+
+
+def one_line(message: object) -> str:
+    """`message` as one line: its lines joined with "; ", surrounding space removed."""
+    lines = [line.strip() for line in str(message).strip().splitlines()]
+    return "; ".join(line for line in lines if line) or type(message).__name__
+
+
+def _integer(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+
+
 def positive_int(text: str) -> int:
     """An argparse type: an integer >= 1."""
-    value = int(text)
+    value = _integer(text)
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
     return value
+
+
+def nonnegative_int(text: str) -> int:
+    """An argparse type: an integer >= 0."""
+    value = _integer(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be finite and > 0, got {text}")
+    return value
+
+
+def seed_value(text: str) -> int:
+    """An argparse type: a seed, an integer in [0, 2**63) (NumPy refuses negative seeds)."""
+    value = _integer(text)
+    if not 0 <= value < 2**63:
+        raise argparse.ArgumentTypeError(f"must be an integer in [0, 2**63), got {value}")
+    return value
+
+
+def _path_text(text: str) -> Path:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must name a path, got an empty string")
+    if "\0" in text:
+        raise argparse.ArgumentTypeError(f"{text!r}: a path cannot hold a NUL character")
+    return Path(text)
+
+
+def _exists(path: Path) -> bool:
+    try:
+        return path.exists()
+    except OSError:  # a name too long, or a loop of links
+        return False
+
+
+def _name_max(folder: Path) -> int:
+    """The longest file name [bytes] of the file system that holds (or would hold) `folder`."""
+    while not _exists(folder) and folder != folder.parent:
+        folder = folder.parent
+    try:
+        return os.pathconf(folder if _exists(folder) else ".", "PC_NAME_MAX")
+    except (OSError, ValueError, AttributeError):
+        return 255
+
+
+def _check_names(path: Path) -> None:
+    """Each part of `path` must fit the file system, and no existing parent be a file."""
+    limit = _name_max(path.parent)
+    for part in path.parts:
+        if len(os.fsencode(part)) > limit:
+            raise argparse.ArgumentTypeError(f"{path}: the name {part[:20]!r}... is longer than "
+                                             f"the file system's {limit} bytes")  # fmt: skip
+    for parent in path.parents:
+        if _exists(parent):
+            if not parent.is_dir():
+                raise argparse.ArgumentTypeError(f"{path}: {parent} is a file, not a folder")
+            break
+
+
+def output_file(text: str) -> str:
+    """An argparse type: a file to write (atomically): not a folder, its name short enough for
+    the temporary sibling, no parent that is a file."""
+    path = _path_text(text)
+    _check_names(path)
+    if path.is_dir() or text.endswith(("/", os.sep)):
+        raise argparse.ArgumentTypeError(f"{text}: is a folder; give a file name")
+    if len(os.fsencode(path.name)) + TEMP_NAME_EXTRA > _name_max(path.parent):
+        raise argparse.ArgumentTypeError(
+            f"{text}: the file name is too long to write atomically "
+            f"(at most {_name_max(path.parent) - TEMP_NAME_EXTRA} bytes)"
+        )
+    return text
+
+
+def output_dir(text: str) -> str:
+    """An argparse type: a folder to write into: not an existing file, no parent that is a
+    file, and names short enough for the atomic writes inside it."""
+    path = _path_text(text)
+    _check_names(path / "x")
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a file, not a folder")
+    return text
+
+
+def parse_set(items: list[str] | None) -> dict[str, Any]:
+    """`--set FIELD=VALUE` items as scenario overrides (values are JSON, else text).
+
+    Raises:
+        UsageError: An item without ``=`` or without a field name.
+    """
+    out: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise UsageError(f"--set {item!r}: expected FIELD=VALUE (e.g. n_robots=2)")
+        try:
+            value = json.loads(text)
+        except json.JSONDecodeError:
+            value = text
+        out[key.strip()] = value
+    return out
+
+
+def scenario_with_overrides(spec: str, overrides: dict[str, Any]) -> Any:
+    """The scenario of `spec` (a preset name or a scenario file) with `--set` overrides.
+
+    Each override is tried alone first, so a value of the wrong type or out of range is
+    reported with its field: ``--set goal=5: goal: expected 3 numbers``.
+
+    Raises:
+        UsageError: An unknown preset or field, or a value the field refuses.
+    """
+    from mrcap_env.scenario.config import with_overrides
+    from training.common.scenarios import read_scenario
+
+    base = read_scenario(spec)
+    for key, value in overrides.items():
+        try:
+            with_overrides(base, **{key: value})
+        except UsageError:
+            raise
+        except (TypeError, ValueError) as error:
+            raise UsageError(f"--set {key}={json.dumps(value)}: {one_line(error)}") from None
+    try:
+        return with_overrides(base, **overrides)
+    except UsageError:
+        raise
+    except (TypeError, ValueError) as error:
+        raise UsageError(f"--set: {one_line(error)}") from None
 
 
 def add_mode(
@@ -66,14 +239,14 @@ def add_episodes(parser: argparse.ArgumentParser, *, episodes: int, seed: int) -
     )
     parser.add_argument(
         "--seed",
-        type=int,
+        type=seed_value,
         default=seed,
         help=f"seed of the first episode; episode i uses seed + i [{seed}]",
     )
 
 
 def add_set_option(parser: argparse.ArgumentParser) -> None:
-    """`--set FIELD=VALUE` scenario overrides, read by `hyperparams.scenario_overrides`."""
+    """`--set FIELD=VALUE` scenario overrides, read by `parse_set`."""
     parser.add_argument(
         "--set",
         action="append",

@@ -11,7 +11,6 @@ from typing import Any
 from mrcap_env.scenario.presets import PRESETS
 from training.cli import options
 from training.experiments.scoreboard import run_scoreboard
-from training.learning.hyperparams import scenario_overrides
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -35,21 +34,29 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     options.add_mode(p, default="continuous", help="expert robot controller [continuous]")
     options.add_action_mode(p, help="action mode of the non-learned policies [wheels]")
     options.add_set_option(p)
-    p.add_argument("--bootstrap", type=int, default=2000, help="bootstrap resamples [2000]")
-    p.add_argument("--gifs", type=int, default=0, help="failure animations per policy [0]")
+    p.add_argument(
+        "--bootstrap", type=options.positive_int, default=2000, help="bootstrap resamples [2000]"
+    )
+    p.add_argument(
+        "--gifs", type=options.nonnegative_int, default=0, help="failure animations per policy [0]"
+    )
     options.add_backend(
         p,
         default="local",
         workers=1,
         workers_help="worker processes, or Ray tasks at once with --backend ray [1]",
     )
-    p.add_argument("--out", default="results/scoreboard", help="output folder")
+    p.add_argument(
+        "--out", type=options.output_dir, default="results/scoreboard", help="output folder"
+    )
     options.add_quiet(p)
     p.set_defaults(func=scoreboard)
 
 
 def scoreboard(args: argparse.Namespace) -> dict[str, Any]:
     """Run the scoreboard of the parsed arguments."""
+    overrides = options.parse_set(args.set)
+    options.scenario_with_overrides(args.scenario, overrides)  # a bad value fails here
     return run_scoreboard(
         policies=[s.strip() for s in args.policies.split(",") if s.strip()],
         scenario=args.scenario,
@@ -58,7 +65,7 @@ def scoreboard(args: argparse.Namespace) -> dict[str, Any]:
         reference=args.reference_policy,
         mode=args.mode,
         action_mode=args.action_mode,
-        overrides=scenario_overrides(args),
+        overrides=overrides,
         bootstrap=args.bootstrap,
         gifs=args.gifs,
         backend=args.backend,

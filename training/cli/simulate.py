@@ -13,7 +13,6 @@ from training.cli import options
 from training.cli.tables import format_record, shown_metrics
 from training.common.jsonio import write_json
 from training.common.plotting import plot_trajectory
-from training.common.scenarios import read_scenario
 from training.experiments.simulate import WORLDS, KinematicRun, run_kinematic, run_physics
 
 
@@ -30,19 +29,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--policy", default="fg", help="planner: fg, mpc-c or mpc-p (MPC: also :g or :gf) [fg]"
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of a random layout [0]")
+    p.add_argument("--seed", type=options.seed_value, default=0, help="seed of a random layout [0]")
     options.add_mode(p, default=None, help="physics world: the expert's robot controller [paper]")
     options.add_reference(
         p, default=None, help="physics world: the expert's reference path [corridor]"
     )
-    p.add_argument("--json", help="write the episode's record here")
-    p.add_argument("--png", help="write a trajectory plot here")
+    options.add_set_option(p)
+    p.add_argument("--json", type=options.output_file, help="write the episode's record here")
+    p.add_argument("--png", type=options.output_file, help="write a trajectory plot here")
     p.set_defaults(func=simulate_command)
 
 
 def simulate_command(args: argparse.Namespace) -> dict[str, Any]:
     """`mrcap simulate`: run, print the metrics, write the JSON record and the plot."""
-    scenario = read_scenario(args.file)
+    scenario = options.scenario_with_overrides(args.file, options.parse_set(args.set))
     head = {"file": args.file, "scenario": scenario.name, "world": args.world,
             "policy": args.policy, "seed": args.seed}  # fmt: skip
     if args.world == "kinematic":

@@ -19,7 +19,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "best parameters). Example spaces: examples/sweeps/table2-*.yaml.",
     )
     sw.add_argument("space", help="space file (YAML or JSON)")
-    sw.add_argument("--out", required=True, help="output folder, e.g. sweeps/NAME")
+    sw.add_argument(
+        "--out", type=options.output_dir, required=True, help="output folder, e.g. sweeps/NAME"
+    )
     sw.add_argument(
         "--resume",
         action="store_true",
@@ -32,7 +34,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         workers_help="trials at once: local processes, or Ray tasks (local Ray: its CPUs) "
         "[ray: every core; local: 1]",
     )
-    sw.add_argument("--limit", type=int, help="run at most this many trials now")
+    sw.add_argument("--limit", type=options.positive_int, help="run at most this many trials now")
     options.add_quiet(sw, help="no progress bar and no summary")
     sw.set_defaults(func=sweep)
 

@@ -18,19 +18,23 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import json
+import math
 import time
+import traceback
 from typing import Any
 
 import policies.baselines  # noqa: F401  (registers random, zero)
 import policies.learned.loaders  # noqa: F401  (registers bc:, dagger:, ppo:, sac:, ppo-shared:)
-from mrcap_env.scenario.presets import PRESETS, make_scenario
+from mrcap_env.envs.transport import TransportEnv
+from mrcap_env.errors import UsageError
+from mrcap_env.scenario.presets import PRESETS
 from policies.learned.loaders import ALGOS
 from training.cli import options
 from training.common.provenance import provenance, scenario_config
 from training.learning.hyperparams import (
     hyperparams,
     parse_overrides,
-    scenario_overrides,
 )
 from training.learning.runs import RunFolder
 
@@ -44,7 +48,8 @@ def make_config(args: argparse.Namespace) -> dict[str, Any]:
     if getattr(args, "n_envs", None) is not None:
         hp_overrides["n_envs"] = args.n_envs
     hp = hyperparams(args.algo, args.scenario, hp_overrides)
-    overrides = scenario_overrides(args)
+    _check_values(hp, hyperparams(args.algo, args.scenario), "")
+    overrides = options.parse_set(args.set)
     return {
         "algo": args.algo,
         "scenario": args.scenario,
@@ -58,11 +63,54 @@ def make_config(args: argparse.Namespace) -> dict[str, Any]:
         "goal_scales": hp.get("goal_scales", []),
         "obstacle_features": hp.get("obstacle_features", False),
         "hyperparams": hp,
-        "scenario_config": scenario_config(make_scenario(args.scenario, **overrides)),
+        "scenario_config": scenario_config(
+            options.scenario_with_overrides(args.scenario, overrides)
+        ),
         "tensorboard": importlib.util.find_spec("tensorboard") is not None,
         "torch_threads": args.threads,
         **provenance(),
     }
+
+
+def _check_values(merged: Any, base: Any, where: str) -> None:
+    """Each hyperparameter whose preset value is a positive number must stay one (of the same
+    kind): SB3 and the trainers would stop on an assertion or divide by zero otherwise."""
+    if isinstance(merged, dict) and isinstance(base, dict):
+        for key, value in merged.items():
+            if key in base:
+                _check_values(value, base[key], f"{where}.{key}" if where else key)
+        return
+    if isinstance(base, bool) or not isinstance(base, int | float) or base <= 0:
+        return
+    kind = "an integer" if isinstance(base, int) else "a number"
+    ok = isinstance(merged, int if isinstance(base, int) else int | float)
+    if isinstance(merged, bool) or not ok or not math.isfinite(merged) or merged <= 0:
+        raise UsageError(f"--hp {where}={json.dumps(merged)}: must be {kind} > 0")
+
+
+def _check_demos(config: dict[str, Any]) -> None:
+    """`--demos` must be a dataset of this run's observation and action sizes."""
+    from training.learning.demos import Demonstrations
+    from training.learning.runs import run_scenario
+
+    demos = Demonstrations.load(config["demos"])
+    env = TransportEnv(run_scenario(config), action_mode=config["action_mode"])
+    meta = demos.metadata
+    wanted = {"observation_size": env.observation_space.shape[0],
+              "action_size": env.action_space.shape[0]}  # fmt: skip
+    for key, size in wanted.items():
+        if meta.get(key) != size:
+            raise UsageError(
+                f"--demos {config['demos']}: {key} {meta.get(key)} (recorded on "
+                f"{meta.get('scenario')!r} with {meta.get('scenario_config', {}).get('n_robots')} "
+                f"robots, {meta.get('action_mode')} actions) but this run needs {size}"
+            )
+
+
+def _sb3_refusal(error: AssertionError) -> bool:
+    """Whether `error` is Stable-Baselines3 refusing an argument (raised in its own code)."""
+    frames = traceback.extract_tb(error.__traceback__)
+    return bool(frames) and "stable_baselines3" in frames[-1].filename
 
 
 def _check_resume(saved: dict[str, Any], config: dict[str, Any]) -> None:
@@ -89,6 +137,8 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         from training.learning.imitation_runs import dagger_schedule
 
         dagger_schedule(config["hyperparams"], config["timesteps"])
+    if config["demos"]:
+        _check_demos(config)
     if run.exists():
         if not args.resume:
             raise ValueError(
@@ -99,6 +149,31 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         _check_resume(saved, config)
         config["resumed_from"] = {k: saved.get(k) for k in ("created_utc", "timesteps")}
     run.write_config(config)
+    try:
+        result = _run(run, config, args)
+    except AssertionError as error:
+        if not _sb3_refusal(error):
+            raise
+        raise UsageError(f"--hp: stable-baselines3 refused the hyperparameters: {error}") from None
+    final = result["final_eval"]
+    rate = result.get("train_steps_per_s")
+    print(
+        f"{args.algo} on {args.scenario} ({args.action_mode}): final eval success "
+        f"{final['success_rate']:.0%} over {final['episodes']} episodes (seeds "
+        f"{final['first_seed']}+), distance to goal {final['distance_to_goal_m']:.3f} m; "
+        f"{result['command_wall_time_s']:.0f} s"
+        + (
+            f"; {rate:.0f} env steps/s (env alone {result['env_only_steps_per_s']:.0f})"
+            if rate
+            else ""
+        )
+        + f"; wrote {run.path}"
+    )
+    return result
+
+
+def _run(run: RunFolder, config: dict[str, Any], args: argparse.Namespace) -> dict[str, Any]:
+    """Train the run's learner; the result record, also written to `result.json`."""
     tensorboard = str(run.path / "tb") if config["tensorboard"] else None
     started = time.perf_counter()
     progress = not args.quiet
@@ -118,20 +193,6 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         )
     result["command_wall_time_s"] = time.perf_counter() - started
     run.write_result(result)
-    final = result["final_eval"]
-    rate = result.get("train_steps_per_s")
-    print(
-        f"{args.algo} on {args.scenario} ({args.action_mode}): final eval success "
-        f"{final['success_rate']:.0%} over {final['episodes']} episodes (seeds "
-        f"{final['first_seed']}+), distance to goal {final['distance_to_goal_m']:.3f} m; "
-        f"{result['command_wall_time_s']:.0f} s"
-        + (
-            f"; {rate:.0f} env steps/s (env alone {result['env_only_steps_per_s']:.0f})"
-            if rate
-            else ""
-        )
-        + f"; wrote {run.path}"
-    )
     return result
 
 
@@ -141,9 +202,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--algo", choices=ALGOS, required=True)
     p.add_argument("--scenario", default="random", help=f"one of {sorted(PRESETS)} [random]")
     options.add_action_mode(p)
-    p.add_argument("--timesteps", type=int, required=True, help="env-step budget")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", required=True, help="run folder, e.g. runs/NAME")
+    p.add_argument("--timesteps", type=options.positive_int, required=True, help="env-step budget")
+    p.add_argument("--seed", type=options.seed_value, default=0)
+    p.add_argument(
+        "--out", type=options.output_dir, required=True, help="run folder, e.g. runs/NAME"
+    )
     p.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
     options.add_set_option(p)
     p.add_argument("--demos", help="bc: train on this demonstrations folder (mrcap collect)")
@@ -155,9 +218,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--n-envs",
-        type=int,
+        type=options.positive_int,
         help="teams in the batched world (PPO/SAC; same as --hp n_envs=N) [the algo's default]",
     )
-    p.add_argument("--threads", type=int, default=1, help="torch threads [1]")
+    p.add_argument("--threads", type=options.positive_int, default=1, help="torch threads [1]")
     options.add_quiet(p, help="no progress bars")
     p.set_defaults(func=train)

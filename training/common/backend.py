@@ -37,6 +37,8 @@ R = TypeVar("R")
 Backend = Literal["local", "ray"]
 BACKENDS = ("local", "ray")
 _AUTH_LOGGER = "ray._private.authentication.authentication_token_setup"
+_started_here = False
+"""Whether `ray_session` started (or joined) the Ray this process is connected to."""
 
 
 class RayMissingError(UsageError, RuntimeError):
@@ -213,10 +215,12 @@ def ray_session(address: str | None = None, workers: int | None = None) -> Itera
             every core), without the dashboard.
         workers: CPUs of a local Ray.
     """
+    global _started_here
     ray = import_ray()
     if ray.is_initialized():
         yield
         return
+    _started_here = True
     if address is not None:
         ray.init(address=address, logging_level=logging.WARNING)
     else:
@@ -230,6 +234,22 @@ def ray_session(address: str | None = None, workers: int | None = None) -> Itera
     try:
         yield
     finally:
+        shutdown_ray()
+
+
+def shutdown_ray() -> None:
+    """Shut down the Ray that `ray_session` started, if it is still up; else do nothing.
+
+    `ray_session` does this when its block ends; a command calls it again on its way out, since
+    a generator interrupted mid-iteration runs its `finally` only when it is collected.
+    """
+    global _started_here
+    if not _started_here:
+        return
+    _started_here = False
+    import ray
+
+    if ray.is_initialized():
         ray.shutdown()
 
 
@@ -244,4 +264,12 @@ def import_ray() -> Any:
     return ray
 
 
-__all__ = ["BACKENDS", "Backend", "RayMissingError", "import_ray", "ray_session", "run_tasks"]
+__all__ = [
+    "BACKENDS",
+    "Backend",
+    "RayMissingError",
+    "import_ray",
+    "ray_session",
+    "run_tasks",
+    "shutdown_ray",
+]

@@ -1,6 +1,7 @@
 """Plain data for JSON and YAML, and the one JSON writer of every result file.
 
 `plain` turns what results hold (nested dicts, tuples, NumPy scalars) into Python's own types;
+`read_json` reads a JSON file with a message naming it when it is not JSON;
 `write_json` writes strict JSON (NaN and infinities as null) atomically.
 """
 
@@ -13,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from mrcap_env.errors import UsageError
 from training.common.atomic import atomic_write
 
 
@@ -38,10 +40,32 @@ def _key(key: Any) -> Any:
     return key.item() if isinstance(key, np.generic) else key
 
 
+def read_json(path: str | os.PathLike, what: str = "file") -> Any:
+    """The JSON document at `path`; a `UsageError` naming the file if it is not valid JSON.
+
+    Args:
+        path: The file.
+        what: What the file is, for the message (``"run config"``).
+    """
+    try:
+        text = open(path, encoding="utf-8").read()
+    except UnicodeDecodeError:
+        raise UsageError(f"{path}: the {what} is not text (a corrupted file?)") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as error:
+        raise UsageError(
+            f"{path}: the {what} is not valid JSON ({error.msg} at line {error.lineno} "
+            f"column {error.colno}; a corrupted or hand-edited file?)"
+        ) from None
+    except RecursionError:
+        raise UsageError(f"{path}: the {what} is nested too deeply") from None
+
+
 def write_json(path: str | os.PathLike, data: Any) -> None:
     """Write `data` as strict, indented JSON, atomically (`training.common.atomic`)."""
     with atomic_write(path, "w", encoding="utf-8") as f:
         json.dump(plain(data, strict=True), f, indent=2)
 
 
-__all__ = ["plain", "write_json"]
+__all__ = ["plain", "read_json", "write_json"]

@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import dataclasses
 import numbers
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from mrcap_env.errors import UsageError, did_you_mean
-from mrcap_env.scenario.config import Scenario
+from mrcap_env.scenario.config import Scenario, with_overrides
 from mrcap_env.scenario.files import SUFFIXES, ScenarioFileError, StepDisturbance, load_scenario
 from mrcap_env.scenario.presets import PRESETS, make_scenario
 from policies.expert import planner_params
@@ -70,14 +71,22 @@ def read_scenario(spec: str) -> Scenario:
     if not path.exists() and spec in PRESETS:
         return make_scenario(spec)
     if not path.exists() and path.suffix.lower() not in SUFFIXES:
-        raise ScenarioFileError(f"{spec}: no such scenario file or preset (presets: "
-                                f"{', '.join(PRESETS)})")  # fmt: skip
+        hint = did_you_mean(spec, list(PRESETS), list_known=True)
+        raise ScenarioFileError(
+            f"unknown scenario {spec!r} ({spec}: no such scenario file or preset){hint}"
+        )
     scenario = load_scenario(path)
     try:
         check_planner(scenario)
     except ValueError as error:
         raise ScenarioFileError(f"{path}: {error}") from None
     return scenario
+
+
+def scenario_from(spec: str, overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """`read_scenario(spec)` (a preset name or a scenario file) with field overrides."""
+    scenario = read_scenario(spec)
+    return with_overrides(scenario, **dict(overrides)) if overrides else scenario
 
 
 def _wrong_kind(value: Any, default: Any) -> str | None:
@@ -101,4 +110,4 @@ def _real(value: Any) -> bool:
     return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
-__all__ = ["check_planner", "read_scenario"]
+__all__ = ["check_planner", "read_scenario", "scenario_from"]

@@ -39,7 +39,6 @@ from tqdm import tqdm
 import policies.baselines  # noqa: F401  (registers random, zero)
 import policies.learned.loaders  # noqa: F401  (registers the learned-policy specs)
 from mrcap_env.envs.transport import TransportEnv
-from mrcap_env.scenario.presets import make_scenario
 from policies.catalog import Policy, make_policy
 from policies.learned.loaders import ALGOS as LEARNED
 from policies.learned.loaders import spec_action_mode
@@ -47,6 +46,7 @@ from training.common.atomic import atomic_write
 from training.common.backend import Backend, run_tasks
 from training.common.jsonio import write_json
 from training.common.plotting import write_animation
+from training.common.scenarios import scenario_from
 from training.experiments.rollout import run_episode
 
 
@@ -85,7 +85,7 @@ def build(
     render: bool = False,
 ) -> tuple[TransportEnv, TimedPolicy, str]:
     """Env and timed policy for `spec` (a learned policy in its own action mode)."""
-    scenario = make_scenario(scenario_name, **dict(overrides))
+    scenario = scenario_from(scenario_name, dict(overrides))
     mode_of_spec = spec_action_mode(spec) or action_mode
     env = TransportEnv(
         scenario, action_mode=mode_of_spec, render_mode="rgb_array" if render else None

@@ -32,6 +32,7 @@ from __future__ import annotations
 import io
 import json
 import time
+import zipfile
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,12 +42,13 @@ import numpy as np
 from tqdm import tqdm
 
 from mrcap_env.envs.transport import TransportEnv
-from mrcap_env.scenario.presets import make_scenario
+from mrcap_env.errors import UsageError
 from policies.catalog import Policy, make_policy
 from policies.learned.loaders import ALGOS as LEARNED
 from training.common.atomic import atomic_write
 from training.common.backend import run_tasks
 from training.common.provenance import provenance, scenario_config
+from training.common.scenarios import scenario_from
 
 SCHEMA_VERSION = 1
 STATUS_NAMES = ("none", "ok", "early_exit", "not_converged", "failed")
@@ -135,13 +137,21 @@ class Demonstrations:
         path = Path(path)
         if path.is_dir():
             path = path / DATA_FILE
-        with np.load(path, allow_pickle=False) as data:
-            metadata = json.loads(str(data["metadata"]))
-            version = metadata.get("schema_version")
-            if version != SCHEMA_VERSION:
-                raise ValueError(f"{path}: schema_version {version!r}, expected {SCHEMA_VERSION}")
-            names = (*_STEP_ARRAYS, "episode_starts", "episode_lengths", *_EPISODE_ARRAYS)
-            return cls(**{name: data[name] for name in names}, metadata=metadata)
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                metadata = json.loads(str(data["metadata"]))
+                version = metadata.get("schema_version")
+                if version != SCHEMA_VERSION:
+                    raise UsageError(
+                        f"{path}: schema_version {version!r}, expected {SCHEMA_VERSION}"
+                    )
+                names = (*_STEP_ARRAYS, "episode_starts", "episode_lengths", *_EPISODE_ARRAYS)
+                return cls(**{name: data[name] for name in names}, metadata=metadata)
+        except (OSError, UsageError):
+            raise
+        except (ValueError, KeyError, EOFError, zipfile.BadZipFile, AttributeError) as error:
+            raise UsageError(f"{path}: not a demonstrations file of `mrcap collect` "
+                             f"(corrupted or truncated?): {error}") from None  # fmt: skip
 
     @classmethod
     def concatenate(
@@ -255,7 +265,7 @@ class CollectSpec:
     noise: Noise = Noise()
 
     def build(self) -> tuple[TransportEnv, Policy]:
-        scenario = make_scenario(self.scenario, **dict(self.overrides))
+        scenario = scenario_from(self.scenario, dict(self.overrides))
         env = TransportEnv(scenario, action_mode=self.action_mode)
         policy = make_policy(self.policy, scenario, action_mode=self.action_mode, mode=self.mode)
         return env, policy
@@ -328,7 +338,7 @@ def collect(
         raise ValueError("collect: no seeds given")
     seeds = [int(p.episode_seeds[0]) for p in parts]
     wall = time.perf_counter() - started
-    scenario = make_scenario(spec.scenario, **dict(spec.overrides))
+    scenario = scenario_from(spec.scenario, dict(spec.overrides))
     env = TransportEnv(scenario, action_mode=spec.action_mode)
     metadata = {
         "schema_version": SCHEMA_VERSION,

@@ -32,12 +32,12 @@ from tqdm import tqdm
 
 from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.scenario.config import Scenario
-from mrcap_env.scenario.presets import make_scenario
 from policies.expert import FactorGraphExpert
 from policies.learned.loaders import TorchActor
 from policies.learned.networks import imitation_policy, mean_action
 from policies.learned.view import LearnerView
 from training.common.backend import run_tasks
+from training.common.scenarios import scenario_from
 from training.learning.demos import (
     SCHEMA_VERSION,
     STATUS_NAMES,
@@ -343,7 +343,7 @@ _DAGGER: dict[str, Any] = {}
 
 def _init_dagger_worker(spec: RolloutSpec) -> None:
     torch.set_num_threads(1)
-    scenario = make_scenario(spec.scenario, **dict(spec.overrides))
+    scenario = scenario_from(spec.scenario, dict(spec.overrides))
     _DAGGER.update(
         spec=spec,
         env=TransportEnv(scenario, action_mode=spec.action_mode),

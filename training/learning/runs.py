@@ -11,22 +11,25 @@ runs/NAME/
   tb/                     TensorBoard logs, only if `tensorboard` is importable
 ```
 
-Every file is written atomically, and a checkpoint folder is complete before `latest.json`
+A folder holds a run once it has a checkpoint (`latest.json`) or a result: a `config.json`
+alone is what a run that failed before its first checkpoint leaves (bad demonstrations, a
+hyperparameter the learner refuses), and a rerun into that folder starts afresh. Every file is
+written atomically, and a checkpoint folder is complete before `latest.json`
 points at it, so an interrupted run leaves the previous checkpoint loadable and `--resume`
 continues from it. The two newest checkpoint folders are kept (and the final one).
 """
 
 from __future__ import annotations
 
-import json
 import shutil
 from pathlib import Path
 from typing import Any
 
+from mrcap_env.errors import UsageError
 from mrcap_env.scenario.config import Scenario
-from mrcap_env.scenario.presets import make_scenario
 from training.common.atomic import atomic_write
-from training.common.jsonio import write_json
+from training.common.jsonio import read_json, write_json
+from training.common.scenarios import scenario_from
 
 CONFIG = "config.json"
 RESULT = "result.json"
@@ -41,7 +44,7 @@ def run_scenario(config: dict[str, Any], *, training: bool = False) -> Scenario:
     overrides = dict(config.get("overrides") or {})
     if training:
         overrides.update(config["hyperparams"].get("env_kwargs") or {})
-    return make_scenario(config["scenario"], **overrides)
+    return scenario_from(config["scenario"], overrides)
 
 
 class RunFolder:
@@ -54,10 +57,16 @@ class RunFolder:
     # Config ---------------------------------------------------------------------------------
 
     def exists(self) -> bool:
-        return (self.path / CONFIG).exists()
+        """Whether the folder holds a run that trained: a checkpoint or a result."""
+        return (self.path / CONFIG).exists() and (
+            (self.checkpoints / LATEST).exists() or (self.path / RESULT).exists()
+        )
 
     def read_config(self) -> dict[str, Any]:
-        return json.loads((self.path / CONFIG).read_text())
+        config = read_json(self.path / CONFIG, "run config")
+        if not isinstance(config, dict):
+            raise UsageError(f"{self.path / CONFIG}: the run config is not a JSON object")
+        return config
 
     def write_config(self, config: dict[str, Any]) -> None:
         write_json(self.path / CONFIG, config)
@@ -88,20 +97,25 @@ class RunFolder:
         pointer = self.checkpoints / LATEST
         if not pointer.exists():
             return None
-        info = json.loads(pointer.read_text())
+        info = read_json(pointer, "checkpoint pointer")
+        if not isinstance(info, dict) or not isinstance(info.get("folder"), str):
+            raise UsageError(f"{pointer}: the checkpoint pointer has no 'folder'")
         return self.checkpoints / info["folder"], info
 
     def final_checkpoint(self) -> Path | None:
         result = self.path / RESULT
         if not result.exists():
             return None
-        return self.path / json.loads(result.read_text())["checkpoint"]
+        info = read_json(result, "run result")
+        if not isinstance(info, dict) or not isinstance(info.get("checkpoint"), str):
+            raise UsageError(f"{result}: the run result has no 'checkpoint'")
+        return self.path / info["checkpoint"]
 
     # Evaluations and result -----------------------------------------------------------------
 
     def read_evaluations(self) -> list[dict[str, Any]]:
         path = self.path / EVALUATIONS
-        return json.loads(path.read_text()) if path.exists() else []
+        return read_json(path, "evaluations") if path.exists() else []
 
     def write_evaluations(self, records: list[dict[str, Any]]) -> None:
         write_json(self.path / EVALUATIONS, records)

@@ -198,8 +198,7 @@ def test_bc_is_deterministic_and_resumes_after_an_interruption(
         return fit(self, *args, **kwargs)
 
     monkeypatch.setattr(BCTrainer, "fit", interrupted)
-    with pytest.raises(KeyboardInterrupt):
-        main(_bc_args(train_args, demos, tmp_path / "c"))
+    assert main(_bc_args(train_args, demos, tmp_path / "c")) == 130  # "interrupted"
     latest = json.loads((tmp_path / "c" / "checkpoints" / "latest.json").read_text())
     assert latest["step"] == 100 and not (tmp_path / "c" / "result.json").exists()
     assert main(_bc_args(train_args, demos, tmp_path / "c")) == 2  # never overwrites a run
@@ -226,8 +225,7 @@ def test_dagger_relabels_learner_rollouts_and_resumes(
         return gather(*a, **k)
 
     monkeypatch.setattr("training.learning.imitation_runs.gather", interrupted)
-    with pytest.raises(KeyboardInterrupt):
-        main(args)
+    assert main(args) == 130  # "interrupted"
     monkeypatch.setattr("training.learning.imitation_runs.gather", gather)
     assert main([*args, "--resume"]) == 0
     result = json.loads((tmp_path / "d" / "result.json").read_text())

@@ -1,0 +1,180 @@
+"""Every subcommand's bad values: one line on stderr, exit status 2, before any work starts."""
+
+from __future__ import annotations
+
+import pytest
+
+from training.cli.main import main
+
+LONG = "x" * 250
+"""A file name that fits the file system alone but not with its temporary sibling's extra."""
+
+
+def _cases() -> list[tuple[str, list[str], str]]:
+    """(id, argv with FILE/DIR placeholders, a part of the message)."""
+    bad_values = [
+        ("--seed", "-1", "must be an integer in [0, 2**63)"),
+        ("--seed", "x", "expected an integer"),
+        ("--episodes", "0", "must be >= 1"),
+        ("--episodes", "-3", "must be >= 1"),
+        ("--episodes", "1.5", "expected an integer"),
+    ]
+    out: list[tuple[str, list[str], str]] = []
+    for command in (
+        ["evaluate"],
+        ["collect", "--out", "DIR/c"],
+        ["scoreboard", "--policies", "fg"],
+    ):
+        for option, value, message in bad_values:
+            out.append((f"{command[0]} {option} {value}", [*command, option, value], message))
+    set_cases = [
+        ("n_robots", "expected FIELD=VALUE"),
+        ("=3", "expected FIELD=VALUE"),
+        ("goal=5", "--set goal=5"),
+        ("n_robots=abc", "n_robots"),
+        ("n_robots=0", "n_robots"),
+        ("nrobots=2", "did you mean 'n_robots'"),
+        ("start=[0,0,1e17]", "start"),
+    ]
+    for command in (
+        ["evaluate"],
+        ["simulate", "exp1"],
+        ["collect", "--out", "DIR/c"],
+        ["scoreboard", "--policies", "fg"],
+        ["train", "--algo", "bc", "--timesteps", "10", "--out", "DIR/r"],
+    ):
+        for item, message in set_cases:
+            out.append((f"{command[0]} --set {item}", [*command, "--set", item], message))
+    files = [
+        (["evaluate", "--json", "DIR"], "is a folder"),
+        (["evaluate", "--json", ""], "empty string"),
+        (["evaluate", "--png", "DIR/"], "is a folder"),
+        (["evaluate", "--gif", f"DIR/{LONG}.gif"], "too long to write atomically"),
+        (["evaluate", "--json", "FILE/x.json"], "is a file, not a folder"),
+        (["evaluate", "--scenario", "nope"], "unknown scenario"),
+        (["evaluate", "--scenario", "DIR/missing.yaml"], "missing.yaml"),
+        (["simulate", "exp1", "--json", "DIR"], "is a folder"),
+        (["simulate", "exp1", "--png", ""], "empty string"),
+        (["simulate", "exp1", "--seed", "-1"], "must be an integer"),
+        (["simulate", "nope"], "unknown scenario"),
+        (["demo", "--out", "FILE"], "is a file, not a folder"),
+        (["demo", "--seed", "-2"], "must be an integer"),
+        (["collect", "--out", "FILE"], "is a file, not a folder"),
+        (["collect", "--out", "DIR/c", "--workers", "0"], "must be >= 1"),
+        (["collect", "--out", f"DIR/{LONG}x{LONG}"], "longer than the file system"),
+        (["train", "--algo", "bc", "--timesteps", "0", "--out", "DIR/r"], "must be >= 1"),
+        (["train", "--algo", "bc", "--timesteps", "-5", "--out", "DIR/r"], "must be >= 1"),
+        (["train", "--algo", "bc", "--timesteps", "10", "--out", "FILE"], "is a file"),
+        (
+            ["train", "--algo", "bc", "--timesteps", "10", "--out", "DIR/r", "--seed", "-1"],
+            "must be an integer",
+        ),
+        (
+            ["train", "--algo", "bc", "--timesteps", "10", "--out", "DIR/r", "--threads", "0"],
+            "must be >= 1",
+        ),
+        (
+            ["train", "--algo", "ppo", "--timesteps", "10", "--out", "DIR/r", "--n-envs", "0"],
+            "must be >= 1",
+        ),
+        (
+            ["train", "--algo", "ppo", "--timesteps", "10", "--out", "DIR/r", "--hp", "n_steps=0"],
+            "n_steps",
+        ),
+        (
+            [
+                "train",
+                "--algo",
+                "ppo",
+                "--timesteps",
+                "10",
+                "--out",
+                "DIR/r",
+                "--hp",
+                "algo_kwargs.n_steps=0",
+            ],
+            "must be an integer > 0",
+        ),
+        (
+            [
+                "train",
+                "--algo",
+                "ppo",
+                "--timesteps",
+                "10",
+                "--out",
+                "DIR/r",
+                "--hp",
+                "algo_kwargs.learning_rate=-1",
+            ],
+            "must be a number > 0",
+        ),
+        (
+            [
+                "train",
+                "--algo",
+                "bc",
+                "--timesteps",
+                "10",
+                "--out",
+                "DIR/r",
+                "--hp",
+                'batch_size="x"',
+            ],
+            "must be an integer > 0",
+        ),
+        (
+            ["train", "--algo", "ppo", "--timesteps", "10", "--out", "DIR/r", "--hp", "n_steps"],
+            "expected KEY=VALUE",
+        ),
+        (
+            ["train", "--algo", "bc", "--timesteps", "10", "--out", "DIR/r", "--demos", "DIR/none"],
+            "none",
+        ),
+        (["sweep", "DIR/missing.yaml", "--out", "DIR/s"], "missing.yaml"),
+        (["sweep", "FILE", "--out", "FILE"], "is a file"),
+        (["sweep", "FILE", "--out", "DIR/s", "--limit", "0"], "must be >= 1"),
+        (["sweep", "FILE", "--out", "DIR/s", "--workers", "0"], "must be >= 1"),
+        (["scoreboard", "--policies", "fg", "--out", "FILE"], "is a file"),
+        (["scoreboard", "--policies", "fg", "--bootstrap", "0"], "must be >= 1"),
+        (["scoreboard", "--policies", "fg", "--gifs", "-1"], "must be >= 0"),
+        (["scoreboard", "--policies", "fg", "--workers", "-1"], "must be >= 1"),
+        (["bench", "table1", "--repeats", "0"], "must be >= 1"),
+        (["bench", "table1", "--warmup", "-1"], "must be >= 0"),
+        (["bench", "table1", "--robots", "0"], "must be >= 1"),
+        (["bench", "table1", "--seed", "-1"], "must be an integer"),
+        (["bench", "fig4", "--out", "FILE"], "is a file"),
+        (["bench", "table3", "--goal-tolerance", "-1"], "must be finite and > 0"),
+        (["bench", "table3", "--goal-tolerance", "nan"], "must be finite and > 0"),
+        (["bench", "report", "--markdown", "DIR"], "is a folder"),
+        (["scenario", "validate", "DIR/missing.yaml"], "missing.yaml"),
+        (["scenario", "dump", "nope"], "unknown scenario"),
+    ]
+    out += [(" ".join(argv), argv, message) for argv, message in files]
+    return out
+
+
+CASES = _cases()
+
+
+@pytest.mark.parametrize("argv, message", [c[1:] for c in CASES], ids=[c[0][:60] for c in CASES])
+def test_bad_values_are_one_line_and_status_2(argv, message, tmp_path, capsys) -> None:
+    file = tmp_path / "file.yaml"
+    file.write_text("name: x\n")
+    argv = [a.replace("DIR", str(tmp_path)).replace("FILE", str(file)) for a in argv]
+    try:
+        code = main([*argv, "--quiet"] if _takes_quiet(argv) else argv)
+    except SystemExit as exit_:
+        code = exit_.code
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert message in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file.yaml"], "wrote before failing"
+
+
+def _takes_quiet(argv: list[str]) -> bool:
+    return argv[0] in ("evaluate", "collect", "train", "sweep", "scoreboard") or argv[:2] == [
+        "bench",
+        "table1",
+    ]
