@@ -160,17 +160,114 @@ def _is_text(source: str) -> bool:
     return "\n" in source or ": " in source or source.lstrip().startswith("{")
 
 
+MAX_DOCUMENT_NODES = 1_000_000
+"""Largest file a reader expands [values], aliases counted at every use: a few lines of YAML
+anchors can stand for billions of values."""
+MAX_DOCUMENT_DEPTH = 64
+"""Deepest nesting of lists and mappings a file may have."""
+
+
+def check_document(root: yaml.Node, origin: str) -> None:
+    """Refuse a composed YAML document that expands beyond `MAX_DOCUMENT_NODES` values, nests
+    deeper than `MAX_DOCUMENT_DEPTH` or holds an alias to itself; before anything is built.
+
+    Raises:
+        UsageError: Naming `origin` and the limit.
+    """
+    sizes: dict[int, tuple[int, int]] = {}
+    open_nodes: set[int] = set()
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        key = id(node)
+        children = _children(node)
+        if done:
+            open_nodes.discard(key)
+            inner = [sizes[id(c)] for c in children]
+            size = 1 + sum(n for n, _ in inner)
+            depth = 1 + max((d for _, d in inner), default=0)
+            if size > MAX_DOCUMENT_NODES:
+                raise UsageError(f"{origin}: expands to more than {MAX_DOCUMENT_NODES:,} values "
+                                 "(aliases counted at every use; MAX_DOCUMENT_NODES)")  # fmt: skip
+            if depth > MAX_DOCUMENT_DEPTH:
+                raise UsageError(f"{origin}: nested deeper than {MAX_DOCUMENT_DEPTH} levels "
+                                 "(MAX_DOCUMENT_DEPTH)")  # fmt: skip
+            sizes[key] = (size, depth)
+            continue
+        if key in sizes:
+            continue
+        if key in open_nodes:
+            raise UsageError(f"{origin}: an alias refers to a list or mapping that holds it")
+        open_nodes.add(key)
+        stack.append((node, True))
+        stack.extend((c, False) for c in children if id(c) not in sizes)
+
+
+def _children(node: yaml.Node) -> list[yaml.Node]:
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    if isinstance(node, yaml.MappingNode):
+        return [part for pair in node.value for part in pair]
+    return []
+
+
+def load_yaml(text: str, origin: str, loader: type[yaml.SafeLoader]) -> Any:
+    """YAML `text` read with `loader` (a SafeLoader), its size checked first (`check_document`).
+
+    Raises:
+        UsageError: The document is too large or too deep; `yaml.YAMLError`: it is not YAML.
+    """
+    reader = loader(text)
+    try:
+        try:
+            root = reader.get_single_node()
+        except RecursionError:
+            raise UsageError(f"{origin}: nested too deeply to read") from None
+        if root is None:
+            return None
+        check_document(root, origin)
+        return reader.construct_document(root)
+    finally:
+        reader.dispose()
+
+
+def load_json(text: str, origin: str, **kwargs: Any) -> Any:
+    """JSON `text` (`json.loads` with `kwargs`), nesting bounded by `MAX_DOCUMENT_DEPTH`.
+
+    Raises:
+        UsageError: Nested too deeply; `json.JSONDecodeError`: not JSON.
+    """
+    depth = deepest = 0
+    quoted = escaped = False
+    for char in text:  # brackets outside strings; cheaper than a parse that recurses
+        if quoted:
+            escaped, quoted = (False, True) if escaped else (char == "\\", char != '"')
+        elif char == '"':
+            quoted = True
+        elif char in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif char in "]}":
+            depth -= 1
+    if deepest > MAX_DOCUMENT_DEPTH:
+        raise UsageError(f"{origin}: nested deeper than {MAX_DOCUMENT_DEPTH} levels "
+                         "(MAX_DOCUMENT_DEPTH)")  # fmt: skip
+    return json.loads(text, **kwargs)
+
+
 def _parse(text: str, origin: str, as_json: bool) -> Any:
     if as_json:
         try:
-            return json.loads(text, object_pairs_hook=_unique_pairs)
+            return load_json(text, origin, object_pairs_hook=_unique_pairs)
+        except UsageError:
+            raise
         except json.JSONDecodeError as error:
             raise ScenarioFileError(f"{origin}: not valid JSON at line {error.lineno}, column "
                                     f"{error.colno}: {error.msg}") from None  # fmt: skip
         except ValueError as error:
             raise ScenarioFileError(f"{origin}: not valid JSON: {error}") from None
     try:
-        return yaml.load(text, Loader=_Loader)  # noqa: S506 (a SafeLoader)
+        return load_yaml(text, origin, _Loader)
     except yaml.MarkedYAMLError as error:
         mark = error.problem_mark or error.context_mark
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""

@@ -34,6 +34,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         workers_help="trials at once: local processes, or Ray tasks (local Ray: its CPUs) "
         "[ray: every core; local: 1]",
     )
+    sw.add_argument(
+        "--force",
+        action="store_true",
+        help="run a space of more trials than MAX_TRIALS (training.experiments.sweep.space)",
+    )
     sw.add_argument("--limit", type=options.positive_int, help="run at most this many trials now")
     options.add_quiet(sw, help="no progress bar and no summary")
     sw.set_defaults(func=sweep)
@@ -53,6 +58,7 @@ def sweep(args: argparse.Namespace) -> None:
             workers=args.workers,
             limit=args.limit,
             quiet=args.quiet,
+            force=args.force,
         )
     except KeyboardInterrupt:
         print(

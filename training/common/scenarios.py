@@ -54,10 +54,40 @@ def check_planner(scenario: Scenario) -> FactorGraphParams:
         params = planner_params(scenario)
     except ValueError as error:  # its messages start with the parameter's name
         raise ValueError(f"planner.{error}") from None
+    check_planner_size(params.N, scenario.n_robots, len(scenario.obstacles),
+                       int(getattr(params, "max_iterations", 0)))  # fmt: skip
     for event in scenario.events:
         if isinstance(event, StepDisturbance) and event.step >= params.N:
             raise ValueError(f"disturbance.step={event.step}: must be < planner N={params.N}")
     return params
+
+
+MAX_PLANNER_N = 1000
+"""Largest planning horizon N [steps]: a run replans N times over a horizon of up to N steps,
+so its time grows with N^2 (about 1.5 s at N = 200 here, minutes at N = 1000)."""
+MAX_PLAN_SIZE = 200_000
+"""Largest N x (robots + obstacles) [factors or variables]: the memory of one plan (the MPC
+holds every robot's states, the factor graph one factor per state and obstacle)."""
+MAX_ITERATIONS = 100_000
+"""Largest `max_iterations` of the planner's solver."""
+
+
+def check_planner_size(n: int, robots: int, obstacles: int, iterations: int = 0) -> None:
+    """Refuse a planner whose memory or time would explode, before it is built.
+
+    Raises:
+        UsageError: Naming the field and the limit.
+    """
+    if n > MAX_PLANNER_N:
+        raise UsageError(f"planner.N={n}: must be <= {MAX_PLANNER_N} (MAX_PLANNER_N: the run's "
+                         "time grows with N^2)")  # fmt: skip
+    size = n * (robots + obstacles)
+    if size > MAX_PLAN_SIZE:
+        raise UsageError(f"planner.N={n} with {robots} robots and {obstacles} obstacles: "
+                         f"N x (robots + obstacles) = {size:,} is above {MAX_PLAN_SIZE:,} "
+                         "(MAX_PLAN_SIZE)")  # fmt: skip
+    if iterations > MAX_ITERATIONS:
+        raise UsageError(f"planner.max_iterations={iterations}: must be <= {MAX_ITERATIONS}")
 
 
 def read_scenario(spec: str) -> Scenario:
@@ -110,4 +140,4 @@ def _real(value: Any) -> bool:
     return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
-__all__ = ["check_planner", "read_scenario", "scenario_from"]
+__all__ = ["check_planner", "check_planner_size", "read_scenario", "scenario_from"]

@@ -29,14 +29,16 @@ import math
 import os
 import socket
 import time
-from collections.abc import Mapping, Sequence
-from contextlib import nullcontext
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from filelock import FileLock, Timeout
 from tqdm import tqdm
 
+from mrcap_env.errors import UsageError
 from training.common.atomic import atomic_write
 from training.common.backend import Backend, ray_session, run_tasks
 from training.common.jsonio import write_json
@@ -49,11 +51,13 @@ from training.experiments.sweep.report import (
     plot_tradeoff,
     write_best,
 )
-from training.experiments.sweep.space import SpaceError, SweepSpace, Trial
+from training.experiments.sweep.space import MAX_TRIALS, SpaceError, SweepSpace, Trial
 from training.experiments.sweep.space_file import load_space
 from training.experiments.sweep.trials import METRIC_KEYS, run_trial, validate
 
 RESULTS = "results.csv"
+LOCK = ".sweep.lock"
+"""The output folder's lock file: one sweep at a time writes a folder."""
 ID_COLUMNS = ("trial_id", "config_id", "scenario", "seed")
 TAIL_COLUMNS = (
     "accepted",
@@ -101,6 +105,7 @@ def run_sweep(
     workers: int | None = None,
     limit: int | None = None,
     quiet: bool = False,
+    force: bool = False,
 ) -> SweepResult:
     """Run a sweep (see the module docstring); returns when every trial has run.
 
@@ -114,17 +119,55 @@ def run_sweep(
         workers: Trials at once (local Ray: its CPUs; default every core).
         limit: Run at most this many trials now (the rest with ``resume`` later).
         quiet: No progress bar and no printed summary.
+        force: Run a space of more than `MAX_TRIALS` trials.
 
     Raises:
-        SpaceError: A bad space file or parameter value (before anything runs).
+        SpaceError: A bad space file or parameter value, or more than `MAX_TRIALS` trials
+            without ``force`` (before anything runs).
         ValueError: An existing results file without ``resume``, or one of another space.
+        UsageError: Another sweep holds ``out`` (its lock file ``out/.sweep.lock``).
     """
     if not isinstance(space, SweepSpace):
         space = load_space(space, METRIC_KEYS["kinematic"] + METRIC_KEYS["physics"])
     _check_metrics(space)
+    count = space.trial_count
+    if count > MAX_TRIALS and not force:
+        raise SpaceError(f"{space.source}: lists {count:,} trials, above the {MAX_TRIALS:,} a "
+                         "sweep runs without --force (MAX_TRIALS)")  # fmt: skip
     out = Path(out)
     trials = space.trials()
     validate(space, trials)
+    with _locked(out):
+        return _run_locked(space, trials, out, resume, backend, address, workers, limit, quiet)
+
+
+@contextmanager
+def _locked(out: Path) -> Iterator[None]:
+    """Hold the lock file of the output folder; refuse at once if another sweep holds it."""
+    out.mkdir(parents=True, exist_ok=True)
+    lock = FileLock(out / LOCK, timeout=0)
+    try:
+        lock.acquire()
+    except Timeout:
+        raise UsageError(f"{out} is in use by another mrcap sweep (it holds {out / LOCK}); "
+                         "wait for it to finish or choose another --out") from None  # fmt: skip
+    try:
+        yield
+    finally:
+        lock.release()
+
+
+def _run_locked(
+    space: SweepSpace,
+    trials: list[Trial],
+    out: Path,
+    resume: bool,
+    backend: Backend,
+    address: str | None,
+    workers: int | None,
+    limit: int | None,
+    quiet: bool,
+) -> SweepResult:
     log = ResultsLog(out / RESULTS, columns(space), resume=resume)
     todo = [t for t in trials if t.trial_id not in log.finished]
     if limit is not None:
@@ -278,10 +321,18 @@ class ResultsLog:
                 f"{self.path} was written by a different space (its columns "
                 f"differ); use another --out"
             )
-        return [_decode_row(self.header, cells) for cells in reader if len(cells) == len(header)]
+        rows: dict[str, dict[str, Any]] = {}
+        for cells in reader:
+            if len(cells) == len(header):
+                row = _decode_row(self.header, cells)
+                rows.setdefault(row["trial_id"], row)  # a trial written twice counts once
+        return list(rows.values())
 
     def append(self, row: Mapping[str, Any]) -> None:
-        """Write one row and flush it to the OS (a killed sweep keeps it)."""
+        """Write one row and flush it to the OS (a killed sweep keeps it); a trial already in
+        the file is not written again."""
+        if row["trial_id"] in self.finished:
+            return
         line = io.StringIO()
         csv.writer(line).writerow([_encode(row.get(c)) for c in self.header])
         with open(self.path, "a", newline="", encoding="utf-8") as f:

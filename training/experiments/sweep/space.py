@@ -33,6 +33,10 @@ OPS: dict[str, Callable[[Any, Any], bool]] = {
 }
 
 
+MAX_TRIALS = 100_000
+"""Most trials a sweep runs without ``--force`` (a trial takes 0.05-10 s per core here)."""
+
+
 class SpaceError(UsageError):
     """A space file that cannot be used; the message names the file and the key."""
 
@@ -170,6 +174,17 @@ class SweepSpace:
         """Column names of the swept parameters, in file order."""
         return tuple(d.name for d in self.domains)
 
+    @property
+    def trial_count(self) -> int:
+        """Trials the space lists (parameter sets × scenarios × seeds), duplicates included;
+        counted without listing them."""
+        sets = (
+            math.prod(len(d.values) for d in self.domains)
+            if self.sampler == "grid"
+            else (self.samples if self.domains else 1)
+        )
+        return sets * len(self.scenarios) * len(self.seeds)
+
     def parameter_sets(self) -> list[dict[str, Any]]:
         """Swept values of every parameter set: the grid in file order, or seeded draws."""
         if not self.domains:
@@ -228,4 +243,4 @@ def _json_default(value: Any) -> Any:
     raise TypeError(f"not JSON-serialisable: {value!r}")
 
 
-__all__ = ["OPS", "Domain", "Objective", "Rule", "SpaceError", "SweepSpace", "Trial"]
+__all__ = ["MAX_TRIALS", "OPS", "Domain", "Objective", "Rule", "SpaceError", "SweepSpace", "Trial"]

@@ -45,10 +45,19 @@ import yaml
 
 from mrcap_env.errors import did_you_mean
 from mrcap_env.scenario.config import RewardWeights, Scenario
+from mrcap_env.scenario.files import load_json, load_yaml
 from policies.planning.factory import PLANNERS, canonical_method, method_choices
 from policies.planning.mpc_params import MPCParams
 from policies.planning.params import FactorGraphParams
-from training.experiments.sweep.space import OPS, Domain, Objective, Rule, SpaceError, SweepSpace
+from training.experiments.sweep.space import (
+    MAX_TRIALS,
+    OPS,
+    Domain,
+    Objective,
+    Rule,
+    SpaceError,
+    SweepSpace,
+)
 
 GROUPS: dict[str, type] = {
     "planner": FactorGraphParams,
@@ -107,7 +116,10 @@ def load_space(path: str | Path, metric_keys: Sequence[str] | None = None) -> Sw
         raise SpaceError(f"space file {path} does not exist")
     try:
         text = path.read_text(encoding="utf-8")
-        data = json.loads(text) if path.suffix == ".json" else yaml.load(text, Loader=_Loader)
+        if path.suffix == ".json":
+            data = load_json(text, str(path))
+        else:
+            data = load_yaml(text, str(path), _Loader)
     except json.JSONDecodeError as error:
         raise SpaceError(
             f"{path}: not valid JSON at line {error.lineno}, column {error.colno}: {error.msg}"
@@ -212,6 +224,10 @@ def _seeds(where: _Where, value: Any) -> tuple[int, ...]:
     if _is_int(value):
         if value < 1:
             raise where.error("seeds", f"a count must be >= 1, got {value}")
+        if value > MAX_TRIALS:
+            raise where.error(
+                "seeds", f"a count must be <= {MAX_TRIALS:,} (MAX_TRIALS), got {value}"
+            )
         return tuple(range(value))
     if isinstance(value, list) and value and all(_is_int(s) and s >= 0 for s in value):
         if len(set(value)) != len(value):
@@ -232,6 +248,10 @@ def _sampler(where: _Where, value: Any) -> tuple[str, int, int]:
     samples, seed = value.get("samples", 0), value.get("seed", 0)
     if kind == "random" and not (_is_int(samples) and samples >= 1):
         raise where.error("sampler.samples", f"random sampling needs a count >= 1, got {samples!r}")
+    if kind == "random" and samples > MAX_TRIALS:
+        raise where.error(
+            "sampler.samples", f"must be <= {MAX_TRIALS:,} (MAX_TRIALS), got {samples}"
+        )
     if kind == "grid" and "samples" in value:
         raise where.error("sampler.samples", "only for kind: random (a grid takes every point)")
     if not _is_int(seed):
@@ -335,6 +355,9 @@ def _spaced(where: _Where, key: str, kind: str, args: Any) -> list[float]:
     ):
         raise where.error(key, f"must be [low, high, count >= 1], got {args!r}")
     low, high, count = float(args[0]), float(args[1]), int(args[2])
+    if count > MAX_TRIALS:
+        raise where.error(key, f"{count:,} points is above the {MAX_TRIALS:,} trials a sweep "
+                          "may list (MAX_TRIALS)")  # fmt: skip
     if kind == "logspace":
         if not (low > 0 and high > 0):
             raise where.error(key, f"logspace needs positive end values, got {args!r}")
