@@ -38,6 +38,8 @@ __all__ = [
     "min_clearance",
     "min_obstacle_distance",
     "paper_collision",
+    "path_collision",
+    "path_obstacle_distance",
     "path_length",
     "peak_joint_force",
     "time_to_goal",
@@ -58,6 +60,12 @@ paper's kinematic reproduction and the rotation count use it, so they match the 
 # Upper bound on (time steps × pairs) per block in `max_inter_robot_error`: with I = 128
 # (8128 pairs) that is 129 steps, and the largest temporary, (chunk, pairs, 2), is 16 MiB.
 _PAIR_CHUNK_ELEMENTS = 1 << 20
+
+ALL_PAIRS_ROBOTS = 128
+"""Teams up to this size get `max_inter_robot_error` over every pair; larger ones over a fixed
+set of about `NEIGHBOUR_PAIRS` + 1 pairs per robot, so its cost stays near-linear in the team."""
+NEIGHBOUR_PAIRS = 8
+"""Pairs per robot of a large team in `max_inter_robot_error`: half by x order, half by y."""
 
 
 # --------------------------------------------------------------------------- paper metrics
@@ -146,6 +154,10 @@ def max_inter_robot_error(robot_xy: ArrayLike, alive: ArrayLike | None = None) -
     max over t and pairs i < j of | ||p_i(t) − p_j(t)|| − ||p_i(0) − p_j(0)|| |, over pairs
     alive both at t and at 0. A reconstruction: the authors' code does not compute it.
     Evaluated in time chunks so memory stays bounded (I = 128, T in the thousands is fine).
+    Teams of more than `ALL_PAIRS_ROBOTS` robots are checked over about `NEIGHBOUR_PAIRS` + 1
+    pairs per robot (`_bounded_pairs`: neighbours in x and in y order at t = 0, and one robot
+    half the team away), which keeps the cost near-linear in I but can miss a distortion that
+    only the unchecked pairs see.
 
     Args:
         robot_xy: (T, I, 2) robot positions, m. Entries of dead robots may be NaN.
@@ -159,7 +171,10 @@ def max_inter_robot_error(robot_xy: ArrayLike, alive: ArrayLike | None = None) -
     mask = np.ones((n_steps, n_robots), dtype=bool) if alive is None else np.asarray(alive, bool)
     check_shape("alive", mask, [(n_steps, n_robots)])
     nonempty("robot_xy", p)
-    i, j = np.triu_indices(n_robots, k=1)
+    if n_robots <= ALL_PAIRS_ROBOTS:
+        i, j = np.triu_indices(n_robots, k=1)
+    else:
+        i, j = _bounded_pairs(p[0])
     if i.size == 0:
         return math.nan
     d0 = np.linalg.norm(p[0, i] - p[0, j], axis=-1)
@@ -174,6 +189,71 @@ def max_inter_robot_error(robot_xy: ArrayLike, alive: ArrayLike | None = None) -
         err = np.abs(np.linalg.norm(pc[:, i] - pc[:, j], axis=-1) - d0)
         worst = max(worst, float(np.max(err[valid])))
     return worst if worst > -math.inf else math.nan
+
+
+def _bounded_pairs(xy0: NDArray[np.float64]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """(i, j), i < j: each robot with the `NEIGHBOUR_PAIRS` // 2 robots after it in x order
+    and in y order at t = 0 (near ones, found in O(I log I)), and one half the team away."""
+    n = len(xy0)
+    k = max(1, min(NEIGHBOUR_PAIRS // 2, n - 1))
+    finite = np.where(np.isfinite(xy0), xy0, 0.0)
+    pairs = [np.stack([np.arange(n), (np.arange(n) + n // 2) % n], axis=1)]
+    for axis in (0, 1):
+        order = np.lexsort((finite[:, 1 - axis], finite[:, axis]))
+        for shift in range(1, k + 1):
+            pairs.append(np.stack([order[:-shift], order[shift:]], axis=1))
+    both = np.sort(np.concatenate(pairs), axis=1)
+    both = np.unique(both[both[:, 0] != both[:, 1]], axis=0)
+    return both[:, 0], both[:, 1]
+
+
+def path_obstacle_distance(path_xy: ArrayLike, obstacles: ArrayLike) -> float:
+    """Smallest distance from the path's straight segments to any obstacle centre.
+
+    The pure kinematic simulation moves the centroid along the straight segment between two
+    plan samples, so a centre between the samples is closer than any sample is.
+
+    Args:
+        path_xy: (T, 2) positions, m, in order; one sample is a point.
+        obstacles: (M, 2) centres or (M, 3) rows (x, y, radius), m; the radius is ignored.
+
+    Returns:
+        Distance, m; inf when there are no obstacles.
+    """
+    c = as_array("path_xy", path_xy, (None, 2))
+    o = obstacle_xy(obstacles)
+    if len(o) == 0 or len(c) == 0:
+        return math.inf
+    a = c if len(c) == 1 else c[:-1]
+    b = c if len(c) == 1 else c[1:]
+    step = b - a
+    length2 = np.einsum("sd,sd->s", step, step)
+    block = max(1, _PAIR_CHUNK_ELEMENTS // len(o))
+    best = math.inf
+    for s0 in range(0, len(a), block):
+        sa, sd, sl = a[s0 : s0 + block], step[s0 : s0 + block], length2[s0 : s0 + block]
+        rel = o[None, :, :] - sa[:, None, :]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = np.where(sl[:, None] > 0, np.einsum("smd,sd->sm", rel, sd) / sl[:, None], 0.0)
+        t = np.clip(t, 0.0, 1.0)
+        gap = rel - t[..., None] * sd[:, None, :]
+        best = min(best, float(np.min(np.linalg.norm(gap, axis=-1))))
+    return best
+
+
+def path_collision(
+    path_xy: ArrayLike, obstacles: ArrayLike, system_radius: float = SYSTEM_RADIUS_M
+) -> bool:
+    """The paper's collision test along the whole path: some point of a segment between two
+    samples is strictly within `system_radius` of an obstacle centre (`paper_collision` tests
+    the samples alone).
+
+    Args:
+        path_xy: (T, 2) positions, m.
+        obstacles: (M, 2) or (M, 3) obstacle rows, m; only the centres are used.
+        system_radius: Radius of the check, m.
+    """
+    return path_obstacle_distance(path_xy, obstacles) < system_radius
 
 
 def min_obstacle_distance(centroid_xy: ArrayLike, obstacles: ArrayLike) -> float:

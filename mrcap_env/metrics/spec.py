@@ -153,11 +153,20 @@ METRICS: tuple[MetricSpec, ...] = (
           "The episode hit its time limit.", group="run", better="lower"),
     # kinematic: the pure simulation's own checks
     _spec("min_obstacle_distance_m", "min obstacle distance", "m", "{:.3f}",
-          "Smallest distance of a centroid sample to an obstacle centre (inf: no obstacle).",
-          better="higher", table=True, **_KINEMATIC),
-    _spec("collision", "collision (0.5 m check)", "", "{}",
-          "Some centroid sample is strictly within 0.5 m of an obstacle centre (the paper's "
-          "check).", better="lower", table=True, **_KINEMATIC),
+          "Smallest distance of the executed centroid path (the straight segments between "
+          "the plan samples, along which the centroid moves) to an obstacle centre (inf: no "
+          "obstacle).", better="higher", table=True, **_KINEMATIC),
+    _spec("collision", "collision (path, 0.5 m)", "", "{}",
+          "Some point of the executed centroid path (segments, not only samples) is strictly "
+          "within 0.5 m of an obstacle centre; sweeps accept on this one.", better="lower",
+          table=True, **_KINEMATIC),
+    _spec("paper_collision", "collision (samples, 0.5 m)", "", "{}",
+          "The paper's check, for Table I: some of the N + 1 centroid samples is strictly "
+          "within 0.5 m of an obstacle centre (a path between two samples is not checked).",
+          better="lower", **_KINEMATIC),
+    _spec("paper_min_obstacle_distance_m", "min sample obstacle distance", "m", "{:.3f}",
+          "Smallest distance of a centroid sample to an obstacle centre, the paper's "
+          "clearance (inf: no obstacle).", better="higher", **_KINEMATIC),
     _spec("formation_rotations", "formation rotations", "", "{:d}",
           "Plan steps whose centroid heading changes by more than 10 degrees.", table=True,
           **_KINEMATIC),
@@ -187,7 +196,8 @@ METRICS: tuple[MetricSpec, ...] = (
           "The planner calls alone, summed over the run.", **_BENCH),
     _spec("obstacle_free", "obstacle free", "", "{}",
           "No centroid sample within 0.5 m of an obstacle centre (the negation of "
-          "`collision`; the paper's Table I).", worlds=(), group="bench", better="higher"),
+          "`paper_collision`; the paper's Table I).", worlds=(), group="bench",
+          better="higher"),
     # timing: the scoreboard's per-step policy time
     _spec("policy_ms_per_step", "policy time per step", "ms", "{:.3f}",
           "Mean wall-clock time of one policy call.", **_TIMING),

@@ -35,11 +35,13 @@ from policies.planning.factory import scenario_planner
 from policies.planning.params import FactorGraphParams, factor_graph_overrides
 from policies.planning.protocol import Planner
 
-KINEMATIC_KEYS = ("min_obstacle_distance_m", "collision", "formation_rotations",
+KINEMATIC_KEYS = ("min_obstacle_distance_m", "collision", "paper_collision",
+                  "paper_min_obstacle_distance_m", "formation_rotations",
                   "lm_iterations", "centroid_xy", "solve_time_s", "solver_iterations",
                   "statuses")  # fmt: skip
-"""Keys a kinematic record has beyond `mrcap evaluate`'s: clearance to the centres and the
-paper's 0.5 m collision check, payload turns, per-step solver iterations, the centroid path
+"""Keys a kinematic record has beyond `mrcap evaluate`'s: clearance of the executed path to the
+centres and the 0.5 m collision check along it, the paper's same check on the samples alone
+(Table I), payload turns, per-step solver iterations, the centroid path
 (N+1, 2) [m], the planner calls' summed time [s] and iterations, and the count of each
 planner status."""
 
@@ -235,8 +237,10 @@ def _record(result: KinematicResult, task: KinematicTask, Ts: float) -> dict[str
     record.update(
         steps=N, sim_time_s=float(trace.times[-1]),
         solver_failures=result.statuses.count("failed"), solver_plans=N, truncated=False,
-        min_obstacle_distance_m=metrics.min_obstacle_distance(xy, centres),
-        collision=metrics.paper_collision(xy, centres),
+        min_obstacle_distance_m=metrics.path_obstacle_distance(xy, centres),
+        collision=metrics.path_collision(xy, centres),
+        paper_collision=metrics.paper_collision(xy, centres),
+        paper_min_obstacle_distance_m=metrics.min_obstacle_distance(xy, centres),
         formation_rotations=metrics.formation_rotations(heading),
         lm_iterations=result.lm_iterations.tolist(), centroid_xy=xy.tolist(),
         solve_time_s=float(np.sum(result.solve_times_s)),
