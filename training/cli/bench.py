@@ -54,7 +54,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     def common(parser: argparse.ArgumentParser, repeats: int, methods: Sequence[str]) -> None:
         parser.add_argument(
             "--repeats",
-            type=options.positive_int,
+            type=int,
             default=repeats,
             help=f"recorded repeats per case [{repeats}]",
         )
