@@ -34,6 +34,10 @@ def check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
     return array
 
 
+REPLAY_LIMIT = 10_000_000
+"""Most wheel values (steps x robots x 2) a running env keeps so that a copy can replay them."""
+
+
 class TransportEnv(gym.Env):
     """A team of differential-drive robots carries a pinned payload to a goal past obstacles.
 
@@ -125,6 +129,7 @@ class TransportEnv(gym.Env):
         self._weights = tuple(getattr(self.scenario.reward, k) for k in REWARD_TERMS)
         self._offsets = self.scenario.formation_offsets
         self.world: World | None = None
+        self._wheel_log: list[np.ndarray] | None = []
         self.planned_path: np.ndarray | None = None
         self._renderer = None
 
@@ -138,6 +143,7 @@ class TransportEnv(gym.Env):
         start, goal, obstacles = episode_layout(sc, self.np_random)
         self.start, self.goal, self.obstacles = start, goal, obstacles
         self.world = World(sc, start, obstacles)
+        self._wheel_log: list[np.ndarray] | None = []
         self.planned_path = None
         self._state = self.world.state()
         self._distance = self._distance_to_goal(self._state)
@@ -157,6 +163,10 @@ class TransportEnv(gym.Env):
             action = np.clip(action, -1.0, 1.0)
         wheels = self.wheel_commands(action)
         self.world.step(wheels)
+        if self._wheel_log is not None:  # replayed by a copy (`__setstate__`)
+            self._wheel_log.append(wheels)
+            if len(self._wheel_log) * wheels.size > REPLAY_LIMIT:
+                self._wheel_log = None
         self._steps += 1
         state = self.world.state()
         self._state = state
@@ -202,6 +212,33 @@ class TransportEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+    def __getstate__(self) -> dict:
+        """Pickling and `copy.deepcopy` of a running env: the copy continues bit-identically.
+
+        Pymunk does not copy its solver's warm-start impulses, so the world itself is not
+        pickled: the copy rebuilds it from the episode's layout and replays the wheel commands
+        of every step so far (`__setstate__`), which the deterministic world repeats exactly.
+        An episode longer than `REPLAY_LIMIT` wheel values cannot be copied.
+        """
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        if state.get("world") is not None:
+            if self._wheel_log is None:
+                raise TypeError(
+                    f"cannot copy this running TransportEnv: its episode holds more than "
+                    f"{REPLAY_LIMIT:,} wheel commands to replay (REPLAY_LIMIT); copy it earlier"
+                )
+            state["world"] = "replay"
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if state.get("world") == "replay":
+            self.world = World(self.scenario, self.start, self.obstacles)
+            for wheels in self._wheel_log:
+                self.world.step(wheels)
+            self._wheel_log = list(self._wheel_log)
 
     # Helpers ----------------------------------------------------------------------------------
 
