@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from mrcap_env.scenario.presets import PRESETS
 from training.cli import options
-from training.learning.demos import CollectSpec, Demonstrations, Noise, collect
+from training.learning.demos import DATA_FILE, CollectSpec, Demonstrations, Noise, collect_to_folder
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -41,6 +42,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         required=True,
         help="output folder (demos.npz, metadata.json)",
     )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue an interrupted collection in --out (or add seeds to a finished one)",
+    )
     options.add_quiet(p)
     p.set_defaults(func=run_collect)
 
@@ -60,13 +66,15 @@ def run_collect(args: argparse.Namespace) -> Demonstrations:
         noise=noise,
         overrides=tuple(overrides.items()),
     )
-    demos = collect(
+    demos = collect_to_folder(
         spec,
         range(args.seed, args.seed + args.episodes),
+        args.out,
+        resume=args.resume,
         workers=args.workers,
         progress=not args.quiet,
     )
-    path = demos.save(args.out)
+    path = Path(args.out) / DATA_FILE
     meta = demos.metadata
     print(
         f"{demos.n_episodes} episodes, {demos.n_steps} steps, success "

@@ -3,8 +3,9 @@
 `mrcap collect --policy fg --scenario random --episodes 100 --seed 1000 --out demos/NAME`
 writes `demos/NAME/demos.npz` (the data, with its metadata inside) and
 `demos/NAME/metadata.json` (a readable copy of the metadata). Both are written atomically,
-and only after the last episode: an interrupted collection leaves the previous files as they
-were and never a half-written file.
+and only after the last episode: an interrupted collection never leaves a half-written file.
+Each finished episode is kept at once in `demos/NAME/episodes/` (`collect_to_folder`), so
+`mrcap collect ... --resume` continues an interrupted collection with the seeds still missing.
 
 ## Schema (version 1)
 T steps in E episodes, D = observation size, A = action size; episode `e` is the rows
@@ -31,9 +32,10 @@ from __future__ import annotations
 
 import io
 import json
+import shutil
 import time
 import zipfile
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -297,11 +299,13 @@ def collect(
     workers: int = 1,
     budget_steps: int | None = None,
     progress: bool = True,
+    on_episode: Callable[[Demonstrations], None] | None = None,
 ) -> Demonstrations:
     """Roll out `spec` once per seed (in `workers` processes); episodes in seed order.
 
     With `budget_steps`, stops after the first episode that brings the total to the budget.
     The result does not depend on `workers`: each episode is a function of its seed.
+    `on_episode` is called with each episode, in seed order, as soon as it is taken.
     """
     seeds = [int(s) for s in seeds]
     bar = tqdm(
@@ -317,6 +321,8 @@ def collect(
     def take(part: Demonstrations) -> bool:
         nonlocal steps
         parts.append(part)
+        if on_episode is not None:
+            on_episode(part)
         steps += part.n_steps
         bar.update(part.n_steps if budget_steps else 1)
         return budget_steps is not None and steps >= budget_steps
@@ -336,8 +342,14 @@ def collect(
         bar.close()
     if not parts:
         raise ValueError("collect: no seeds given")
+    return with_metadata(spec, parts, time.perf_counter() - started)
+
+
+def with_metadata(
+    spec: CollectSpec, parts: Sequence[Demonstrations], wall: float
+) -> Demonstrations:
+    """The episodes `parts` of `spec` as one dataset, with its metadata (`wall`: seconds)."""
     seeds = [int(p.episode_seeds[0]) for p in parts]
-    wall = time.perf_counter() - started
     scenario = scenario_from(spec.scenario, dict(spec.overrides))
     env = TransportEnv(scenario, action_mode=spec.action_mode)
     metadata = {
@@ -360,4 +372,114 @@ def collect(
     demos = Demonstrations.concatenate(parts, metadata)
     demos.metadata["steps"] = demos.n_steps
     demos.metadata["success_rate"] = float(np.mean(demos.episode_success))
+    return demos
+
+
+# --------------------------------------------------------------------------- resumable folder
+
+EPISODES = "episodes"
+"""Subfolder of a collection in progress: one ``<seed>.npz`` per finished episode."""
+SPEC_FILE = "spec.json"
+"""What the collection in progress rolls out (checked on resume)."""
+
+
+def _spec_record(spec: CollectSpec) -> dict[str, Any]:
+    return json.loads(json.dumps({
+        "scenario": spec.scenario, "policy": spec.policy, "action_mode": spec.action_mode,
+        "mode": spec.mode, "overrides": dict(spec.overrides),
+        "noise": {"std": list(spec.noise.std), "correlation": list(spec.noise.correlation)},
+    }))  # fmt: skip
+
+
+def _episode_file(folder: Path, seed: int) -> Path:
+    return folder / EPISODES / f"{seed}.npz"
+
+
+def _save_episode(folder: Path, part: Demonstrations) -> None:
+    buffer = io.BytesIO()
+    np.savez(buffer, **part.arrays())
+    with atomic_write(_episode_file(folder, int(part.episode_seeds[0]))) as f:
+        f.write(buffer.getvalue())
+
+
+def _load_episode(path: Path) -> Demonstrations | None:
+    """A saved episode, or None if the file is damaged (it is then collected again)."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return Demonstrations(**{name: data[name] for name in data.files})
+    except (OSError, ValueError, KeyError, EOFError, TypeError, zipfile.BadZipFile):
+        return None
+
+
+def _episodes_of(demos: Demonstrations) -> list[Demonstrations]:
+    """The episodes of a dataset, one dataset each."""
+    out = []
+    for e in range(demos.n_episodes):
+        rows = demos.episode(e)
+        steps = {name: getattr(demos, name)[rows] for name in _STEP_ARRAYS}
+        each = {name: getattr(demos, name)[e : e + 1] for name in _EPISODE_ARRAYS}
+        out.append(Demonstrations(**steps, **each, episode_starts=np.zeros(1, np.int64),
+                                  episode_lengths=demos.episode_lengths[e : e + 1]))  # fmt: skip
+    return out
+
+
+def collect_to_folder(
+    spec: CollectSpec,
+    seeds: Iterable[int],
+    folder: str | Path,
+    *,
+    resume: bool = False,
+    workers: int = 1,
+    progress: bool = True,
+) -> Demonstrations:
+    """`collect` into `folder`, each finished episode kept at once, so an interrupted
+    collection continues with ``resume`` where it stopped.
+
+    Episodes are written to ``folder/episodes/<seed>.npz`` as they finish (atomically); the
+    dataset (`Demonstrations.save`) is written once every seed is in, then the episode files
+    are removed. With ``resume``, the episodes already in the folder (in its episode files, or
+    in a finished dataset) are kept and only the other seeds are rolled out: the arrays are
+    those of an uninterrupted collection.
+
+    Raises:
+        UsageError: The folder holds a collection and ``resume`` is not given, or it holds
+            one of another spec.
+    """
+    folder = Path(folder)
+    seeds = [int(s) for s in seeds]
+    record = _spec_record(spec)
+    spec_path = folder / EPISODES / SPEC_FILE
+    started = folder / DATA_FILE
+    if (spec_path.exists() or started.exists()) and not resume:
+        raise UsageError(f"{folder} already holds demonstrations; pass --resume to continue "
+                         "that collection, or choose another --out")  # fmt: skip
+    done: dict[int, Demonstrations] = {}
+    if started.exists():
+        previous = Demonstrations.load(folder)
+        saved = {k: previous.metadata.get(k) for k in record}
+        if json.loads(json.dumps(saved)) != record:
+            raise UsageError(f"--resume: {folder} holds a collection of another spec "
+                             f"({saved} != {record})")  # fmt: skip
+        done = {int(p.episode_seeds[0]): p for p in _episodes_of(previous)}
+    if spec_path.exists():
+        saved = json.loads(spec_path.read_text(encoding="utf-8"))
+        if saved != record:
+            raise UsageError(f"--resume: {folder} holds a collection of another spec "
+                             f"({saved} != {record})")  # fmt: skip
+        for path in sorted((folder / EPISODES).glob("*.npz")):
+            part = _load_episode(path)
+            if part is not None:
+                done[int(part.episode_seeds[0])] = part
+    with atomic_write(spec_path, "w") as f:
+        json.dump(record, f)
+    todo = [s for s in seeds if s not in done]
+    clock = time.perf_counter()
+    if todo:
+        new = collect(spec, todo, workers=workers, progress=progress,
+                      on_episode=lambda part: _save_episode(folder, part))  # fmt: skip
+        done.update({int(p.episode_seeds[0]): p for p in _episodes_of(new)})
+    parts = [done[s] for s in seeds]
+    demos = with_metadata(spec, parts, time.perf_counter() - clock)
+    demos.save(folder)
+    shutil.rmtree(folder / EPISODES, ignore_errors=True)
     return demos
