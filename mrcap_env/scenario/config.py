@@ -27,6 +27,9 @@ the square of the world's extent."""
 MAX_HEADING_RAD = 64.0 * math.pi
 """Largest |heading| of a start or goal [rad] (32 turns): beyond it a float heading has lost
 the precision that the planner's angle differences need, so it cannot mean what it says."""
+MAX_IMPULSE_NS = 1e4
+"""Largest disturbance impulse on the payload [N s]: it is spread over one physics step, and
+beyond this the joints and the solver blow up rather than model a push."""
 MAX_ENV_STEPS = 10_000_000
 """Largest episode length `time_limit / control_period` [env steps]."""
 MAX_SUBSTEPS = 10_000
@@ -106,6 +109,20 @@ class Disturbance:
             "dx/dy/impulse",
             (self.dx, self.dy, self.impulse),
             "must be finite",
+        )
+        _check(
+            max(abs(self.dx), abs(self.dy)) <= MAX_COORDINATE_M,
+            "disturbance",
+            "dx/dy",
+            (self.dx, self.dy),
+            f"a shift must be within +-{MAX_COORDINATE_M:g} m (MAX_COORDINATE_M)",
+        )
+        _check(
+            float(np.hypot(*self.impulse)) <= MAX_IMPULSE_NS,
+            "disturbance",
+            "impulse",
+            self.impulse,
+            f"must be at most {MAX_IMPULSE_NS:g} N s (MAX_IMPULSE_NS)",
         )
 
 
@@ -379,6 +396,7 @@ class Scenario:
             f"a robot's distance from the centroid must be <= {MAX_COORDINATE_M:g} m",
         )
         formations.check_no_overlap(offsets, self.robot.radius)
+        failed: set[int] = set()
         for event in self.events:
             if isinstance(event, RobotFailure):
                 _check(
@@ -388,6 +406,14 @@ class Scenario:
                     event,
                     f"robot index must be < n_robots={self.n_robots}",
                 )
+                _check(
+                    event.robot not in failed,
+                    own,
+                    "events",
+                    event,
+                    f"robot {event.robot} already fails in an earlier event; a robot fails once",
+                )
+                failed.add(event.robot)
         if self.layout is None:
             self.check_layout(
                 np.asarray(self.start),

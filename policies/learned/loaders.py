@@ -17,12 +17,14 @@ from __future__ import annotations
 
 import json
 import pickle
+import zipfile
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 
+from mrcap_env.errors import UsageError
 from mrcap_env.observation.agent import AgentObservationLayout
 from mrcap_env.observation.layout import ObservationLayout
 from mrcap_env.scenario.config import Scenario
@@ -33,6 +35,20 @@ IMITATION_ALGOS = ("bc", "dagger")
 SB3_ALGOS = {"ppo": "PPO", "sac": "SAC", "ppo-shared": "PPO"}
 ALGOS = (*IMITATION_ALGOS, *SB3_ALGOS)
 CONFIG_FILE = "config.json"
+
+
+UNREADABLE: tuple[type[Exception], ...] = (
+    json.JSONDecodeError,
+    pickle.UnpicklingError,
+    zipfile.BadZipFile,
+    EOFError,
+    UnicodeDecodeError,
+    KeyError,
+    TypeError,
+    RuntimeError,
+)
+"""What reading a damaged run folder raises (JSON, pickle, zip and torch readers; a config
+without a key or of the wrong shape)."""
 
 
 def checkpoint_folder(run: str | Path) -> Path:
@@ -223,7 +239,14 @@ def _factory(algo: str) -> Factory:
     def make(scenario: Scenario, action_mode: str, mode: str, arg: str | None, **_: Any) -> Policy:
         if not arg:
             raise ValueError(f"policy {algo!r} needs a run folder: --policy {algo}:runs/NAME")
-        return load_policy(algo, arg, scenario, action_mode)
+        try:
+            return load_policy(algo, arg, scenario, action_mode)
+        except UNREADABLE as error:
+            text = " ".join(str(error).split())[:300] or type(error).__name__
+            raise UsageError(
+                f"{algo}:{arg}: a file of the run folder cannot be read (corrupted, truncated "
+                f"or hand-edited?): {type(error).__name__}: {text}"
+            ) from None
 
     make.__doc__ = f"`{algo}:RUN`: the {algo} agent of a `mrcap train` run folder."
     return make

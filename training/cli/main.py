@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import pickle
 import signal
 import sys
+import zipfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -46,6 +48,15 @@ that every config and argument validation raises, and an `OSError` of the file s
 user named that is missing, a folder where a file is wanted, a name too long, no permission, a
 full disk)."""
 
+UNREADABLE_FILES: tuple[type[Exception], ...] = (
+    pickle.UnpicklingError,
+    zipfile.BadZipFile,
+    EOFError,
+    RuntimeError,
+)
+"""What the pickle, zip and torch readers raise on a damaged file (a checkpoint, a dataset);
+a `RuntimeError` only when its message says so (`_unreadable`)."""
+
 INTERRUPTED = 130
 """Exit status after Ctrl-C or SIGTERM (128 + SIGINT, the shell's convention)."""
 
@@ -71,6 +82,12 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"mrcap: error: {one_line(error)}", file=sys.stderr)
         return 2
+    except UNREADABLE_FILES as error:
+        if args.debug or not _unreadable(error):
+            raise
+        print(f"mrcap: error: a file could not be read (corrupted or truncated?): "
+              f"{type(error).__name__}: {one_line(error)}", file=sys.stderr)  # fmt: skip
+        return 2
     except KeyboardInterrupt:
         if args.debug:
             raise
@@ -94,6 +111,13 @@ def _terminate_as_interrupt() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+def _unreadable(error: Exception) -> bool:
+    if not isinstance(error, RuntimeError) or isinstance(error, EOFError):
+        return True
+    text = str(error)
+    return "PytorchStreamReader" in text or "corrupt" in text.lower()
 
 
 def _raise_interrupt(signum: int, frame: object) -> None:

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from mrcap_env.envs.transport import TransportEnv
+from mrcap_env.errors import UsageError
 from mrcap_env.metrics.episode import EpisodeTrace, summarize_episode
 from policies.catalog import Policy
 
@@ -55,6 +56,12 @@ def run_episode(
     wall = time.perf_counter()
     while True:
         action = policy(obs)
+        if not np.all(np.isfinite(np.asarray(action, dtype=float))):
+            raise UsageError(
+                f"the policy ({type(policy).__name__}) returned a non-finite action at step "
+                f"{steps} (t = {env.state.time:.2f} s, seed {seed}): it diverged, e.g. after "
+                "a disturbance or failure larger than it can recover from"
+            )
         plan = getattr(policy, "last_plan", None)
         if plan is not None:
             env.planned_path = plan + offset
