@@ -93,6 +93,8 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"\nmrcap {args.command}: interrupted", file=sys.stderr)
         return INTERRUPTED
+    except SystemExit as exit_:  # a command that printed its own message
+        return exit_.code if isinstance(exit_.code, int) else 1
     finally:
         shutdown_ray()
     return 0

@@ -200,7 +200,9 @@ def _ray_tasks(
                     index = pending.pop(ref)
                     yield index, ray.get(ref)
         finally:
-            for ref in pending:  # interrupted, or a task raised: drop what is queued
+            # interrupted, or a task raised: drop what is queued (unless Ray is down already,
+            # when a cancel would start a new Ray)
+            for ref in pending if ray.is_initialized() else ():
                 ray.cancel(ref)
 
 

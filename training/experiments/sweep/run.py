@@ -185,12 +185,15 @@ def _run_locked(
         accepted = 0
         with bar:
             tasks = run_tasks(_task, space, todo, backend=backend, address=address, workers=workers)
-            for index, result in tasks:
-                row = _row(space, todo[index], result)
-                log.append(row)
-                accepted += bool(row["accepted"])
-                bar.set_postfix(accepted=accepted, refresh=False)
-                bar.update()
+            try:
+                for index, result in tasks:
+                    row = _row(space, todo[index], result)
+                    log.append(row)
+                    accepted += bool(row["accepted"])
+                    bar.set_postfix(accepted=accepted, refresh=False)
+                    bar.update()
+            finally:
+                tasks.close()  # cancel what is queued while Ray is still up
         wall = time.perf_counter() - start
     ids = {t.trial_id for t in trials}
     rows = [r for r in log.rows() if r["trial_id"] in ids]
