@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import logging
 import os
+import signal
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from contextlib import contextmanager
@@ -211,6 +213,8 @@ def ray_session(address: str | None = None, workers: int | None = None) -> Itera
     """Be connected to Ray inside the block; start (or join) it here only if not connected.
 
     Ray started (or joined) here is shut down at the end; a connection made before is kept.
+    The SIGTERM handler from before `ray.init` is put back, so that a command's own handling
+    (`training.cli.main`: SIGTERM as Ctrl-C) shuts Ray down too.
 
     Args:
         address: Cluster address; None starts a local Ray with ``workers`` CPUs (default:
@@ -223,6 +227,7 @@ def ray_session(address: str | None = None, workers: int | None = None) -> Itera
         yield
         return
     _started_here = True
+    handler = signal.getsignal(signal.SIGTERM)  # ray.init replaces it with a hard exit
     if address is not None:
         ray.init(address=address, logging_level=logging.WARNING)
     else:
@@ -233,6 +238,8 @@ def ray_session(address: str | None = None, workers: int | None = None) -> Itera
             include_dashboard=False,
             logging_level=logging.WARNING,
         )
+    if handler is not None and threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, handler)
     try:
         yield
     finally:
