@@ -20,10 +20,10 @@ FormationSpec = str | tuple[tuple[float, float], ...]
 MAX_ROBOTS = 1024
 """Largest team [robots]: the world, the planner and the metrics stay within seconds and a few
 hundred MiB per step up to here (docs/robustness.md)."""
-MAX_COORDINATE_M = 500.0
+MAX_COORDINATE_M = 100.0
 """Largest |x| or |y| of a start, goal, obstacle or layout area, and largest size of a robot,
-formation or payload [m]: the corridor grid (0.1 m cells) and the renderer's buffers grow with
-the square of the world's extent."""
+formation or payload [m]: the expert's corridor grid (0.1 m cells over the world's extent) grows
+with the square of the extent, to about 4 million cells (100 MiB) here."""
 MAX_HEADING_RAD = 64.0 * math.pi
 """Largest |heading| of a start or goal [rad] (32 turns): beyond it a float heading has lost
 the precision that the planner's angle differences need, so it cannot mean what it says."""

@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import heapq
+import math
 
 import numpy as np
 
 Area = tuple[float, float, float, float]
+
+MAX_CELLS = 250_000
+"""Most grid cells of one search; a larger area gets cells larger than the requested size."""
 
 
 def _free_grid(obstacles: np.ndarray, radius: float, area: Area, cell: float):
@@ -37,8 +41,12 @@ def grid_path(
     """Shortest 8-connected grid path (P, 2) [m] for a disc of `radius` [m], or None.
 
     The start and goal cells are always treated as free, so a start that is already too close
-    to an obstacle still gets a way out. The path is shortened by line-of-sight pruning.
+    to an obstacle still gets a way out. The path is shortened by line-of-sight pruning. An
+    area of more than `MAX_CELLS` cells is searched on coarser cells, so the search stays
+    within a few seconds and megabytes whatever the world's extent.
     """
+    x0, y0, x1, y1 = area
+    cell = max(cell, math.sqrt((x1 - x0) * (y1 - y0) / MAX_CELLS))
     free = _free_grid(obstacles, radius, area, cell)
     src = _cell(np.asarray(start_xy), area, cell, free.shape)
     dst = _cell(np.asarray(goal_xy), area, cell, free.shape)
