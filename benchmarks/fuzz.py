@@ -26,6 +26,7 @@ import argparse
 import json
 import os
 import random
+import re
 import resource
 import subprocess
 import sys
@@ -98,6 +99,9 @@ VALUES = [
     {"count": 10**6},
 ]
 """Hostile leaf values of a file."""
+
+DEEP = "DEEP-NESTING-"
+"""A leaf that `_write` replaces by that many nested lists."""
 
 ARG_VALUES = ["-1", "0", "", "-0", "nan", "inf", "-inf", "1e309", "1e17", "x", "9" * 40,
               "/", "..", "--", "é", "1.5", "FILE", "DIR", "LONG", "FILE/child"]  # fmt: skip
@@ -180,11 +184,8 @@ def _mutate(data: object, rng: random.Random) -> object:
         parent[trail[-1]] = rng.choice(VALUES)  # type: ignore[index]
     elif choice < 0.85 and isinstance(parent, dict):
         parent[rng.choice(["nmae", "N", "robots", "", "1", "planner"]) + "x"] = 1
-    elif choice < 0.95:
-        deep: object = 1
-        for _ in range(rng.choice([70, 500, 5000])):
-            deep = [deep]
-        parent[trail[-1]] = deep  # type: ignore[index]
+    elif choice < 0.95:  # written out as text by `_write` (the dumpers recurse)
+        parent[trail[-1]] = f"{DEEP}{rng.choice([70, 500, 5000])}"  # type: ignore[index]
     elif isinstance(parent, dict):
         del parent[trail[-1]]
     return data
@@ -213,10 +214,14 @@ def _write(folder: Path, name: str, data: object, rng: random.Random, garbage: f
     path = folder / name
     if rng.random() < garbage:
         path.write_text(_garbage(rng), encoding="utf-8", errors="surrogatepass")
-    elif path.suffix == ".json":
-        path.write_text(json.dumps(data), encoding="utf-8")
     else:
-        path.write_text(yaml.safe_dump(data, allow_unicode=True, width=2**16), encoding="utf-8")
+        if path.suffix == ".json":
+            text = json.dumps(data)
+        else:
+            text = yaml.safe_dump(data, allow_unicode=True, width=2**16)
+        text = re.sub(rf"['\"]?{DEEP}(\d+)['\"]?",
+                      lambda m: "[" * int(m[1]) + "1" + "]" * int(m[1]), text)  # fmt: skip
+        path.write_text(text, encoding="utf-8")
     return path
 
 
