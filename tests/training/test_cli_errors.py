@@ -178,3 +178,27 @@ def _takes_quiet(argv: list[str]) -> bool:
         "bench",
         "table1",
     ]
+
+
+TINY_FILE = ("name: tinyfile\nstart: [0, 0, 0]\ngoal: [1, 0, 0]\nrobots: {count: 2}\n"
+             "time_limit: 20\nplanner: {N: 5, Ts: 2.0}\n")  # fmt: skip
+SCENARIO_COMMANDS = [
+    ["evaluate", "--scenario", "FILE", "--mode", "continuous", "--json", "DIR/e.json"],
+    ["simulate", "FILE", "--json", "DIR/s.json"],
+    ["collect", "--scenario", "FILE", "--episodes", "1", "--out", "DIR/c"],
+    ["train", "--algo", "bc", "--scenario", "FILE", "--timesteps", "100", "--out", "DIR/t",
+     "--action-mode", "twist", "--hp", "gradient_steps=20", "--hp", "eval.episodes=1",
+     "--hp", "workers=1", "--hp", "checkpoint_freq=20"],
+    ["scoreboard", "--policies", "zero", "--scenario", "FILE", "--episodes", "1",
+     "--bootstrap", "10", "--out", "DIR/b"],
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("argv", SCENARIO_COMMANDS, ids=[a[0] for a in SCENARIO_COMMANDS])
+def test_every_scenario_command_takes_a_file_and_set_overrides(argv, tmp_path) -> None:
+    file = tmp_path / "tiny.yaml"
+    file.write_text(TINY_FILE)
+    argv = [a.replace("DIR", str(tmp_path)).replace("FILE", str(file)) for a in argv]
+    argv += ["--set", "time_limit=15"]
+    assert main([*argv, "--quiet"] if _takes_quiet(argv) else argv) == 0
+    assert main([*argv, "--set", "goal=[1e17, 0, 0]"]) == 2

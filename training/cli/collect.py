@@ -14,7 +14,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     """Add `collect` to the `mrcap` parser."""
     p = sub.add_parser("collect", help="roll out a policy and save demonstrations (NPZ)")
     p.add_argument("--policy", default="fg", help="policy spec [fg]")
-    p.add_argument("--scenario", default="random", help=f"one of {sorted(PRESETS)} [random]")
+    p.add_argument(
+        "--scenario",
+        default="random",
+        help=f"a preset ({', '.join(sorted(PRESETS))}) or a scenario file [random]",
+    )
     options.add_episodes(p, episodes=10, seed=1000)
     options.add_action_mode(p)
     options.add_mode(p, default="continuous", help="expert robot controller [continuous]")

@@ -8,7 +8,7 @@ text where it differs; an option name means the same thing in every command:
 | `--mode` | the expert's robot controller: `paper` or `continuous` | evaluate, demo, simulate, bench table3/hardware, collect, scoreboard |
 | `--reference` | the expert's reference path: `corridor` or `straight` | evaluate, simulate, bench table3/hardware |
 | `--action-mode` | the env's action mode: `wheels` or `twist` | evaluate, collect, train, scoreboard |
-| `--scenario` | a preset name, or a scenario file for evaluate | evaluate, demo, collect, train, scoreboard |
+| `--scenario` | a preset name or a scenario file | evaluate, simulate (FILE), collect, train, scoreboard |
 | `--set FIELD=VALUE` | a scenario override, checked against the field | evaluate, collect, train, scoreboard |
 | `--episodes`, `--seed` | episodes `seed .. seed + episodes - 1`; seeds are >= 0 | evaluate, collect, scoreboard |
 | `--backend`, `--workers`, `--address` | where tasks run (`training.common.backend`) | sweep, scoreboard |

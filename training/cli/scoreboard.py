@@ -17,7 +17,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     """Add `scoreboard` to the `mrcap` parser."""
     p = sub.add_parser("scoreboard", help="score policies against the expert on the same seeds")
     p.add_argument("--policies", required=True, help="comma-separated specs, e.g. fg,bc:runs/X")
-    p.add_argument("--scenario", default="random", help=f"one of {sorted(PRESETS)} [random]")
+    p.add_argument(
+        "--scenario",
+        default="random",
+        help=f"a preset ({', '.join(sorted(PRESETS))}) or a scenario file [random]",
+    )
     options.add_episodes(p, episodes=50, seed=0)
     p.add_argument(
         "--reference-policy",

@@ -200,7 +200,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     """Add `train` to the `mrcap` parser."""
     p = sub.add_parser("train", help="train a learned agent (bc, dagger, ppo, sac, ppo-shared)")
     p.add_argument("--algo", choices=ALGOS, required=True)
-    p.add_argument("--scenario", default="random", help=f"one of {sorted(PRESETS)} [random]")
+    p.add_argument(
+        "--scenario",
+        default="random",
+        help=f"a preset ({', '.join(sorted(PRESETS))}) or a scenario file [random]",
+    )
     options.add_action_mode(p)
     p.add_argument("--timesteps", type=options.positive_int, required=True, help="env-step budget")
     p.add_argument("--seed", type=options.seed_value, default=0)
