@@ -202,3 +202,30 @@ def test_every_scenario_command_takes_a_file_and_set_overrides(argv, tmp_path) -
     argv += ["--set", "time_limit=15"]
     assert main([*argv, "--quiet"] if _takes_quiet(argv) else argv) == 0
     assert main([*argv, "--set", "goal=[1e17, 0, 0]"]) == 2
+
+
+def _interrupt(*args, **kwargs):
+    raise KeyboardInterrupt
+
+
+INTERRUPTS = [
+    (["evaluate", "--scenario", "open", "--quiet"], "training.cli.evaluate.run_episode"),
+    (["simulate", "exp1"], "training.cli.simulate.run_kinematic"),
+    (["simulate", "open", "--world", "physics"], "training.cli.simulate.run_physics"),
+    (["collect", "--scenario", "open", "--episodes", "2", "--out", "DIR/c", "--quiet"],
+     "training.learning.demos.record_episode"),
+    (["train", "--algo", "bc", "--scenario", "open", "--timesteps", "50", "--out", "DIR/t",
+      "--quiet"], "training.learning.imitation_runs.bc_demonstrations"),
+    (["scoreboard", "--policies", "zero", "--scenario", "open", "--episodes", "1", "--out",
+      "DIR/b", "--quiet"], "training.experiments.scoreboard.run_episode"),
+    (["demo", "--out", "DIR/d"], "training.cli.evaluate.run_episode"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("argv, target", INTERRUPTS, ids=[" ".join(a[:2]) for a, _ in INTERRUPTS])
+def test_ctrl_c_is_a_clean_interruption(argv, target, tmp_path, monkeypatch, capsys) -> None:
+    monkeypatch.setattr(target, _interrupt)
+    argv = [a.replace("DIR", str(tmp_path)) for a in argv]
+    assert main(argv) == 130
+    err = capsys.readouterr().err
+    assert "interrupted" in err and "Traceback" not in err
