@@ -156,11 +156,11 @@ METRICS: tuple[MetricSpec, ...] = (
           "Smallest distance of the executed centroid path (the straight segments between "
           "the plan samples, along which the centroid moves) to an obstacle centre (inf: no "
           "obstacle).", better="higher", table=True, **_KINEMATIC),
-    _spec("collision", "collision (path, 0.5 m)", "", "{}",
+    _spec("collision", "collision (0.5 m check)", "", "{}",
           "Some point of the executed centroid path (segments, not only samples) is strictly "
           "within 0.5 m of an obstacle centre; sweeps accept on this one.", better="lower",
           table=True, **_KINEMATIC),
-    _spec("paper_collision", "collision (samples, 0.5 m)", "", "{}",
+    _spec("paper_collision", "collision (paper's sample check)", "", "{}",
           "The paper's check, for Table I: some of the N + 1 centroid samples is strictly "
           "within 0.5 m of an obstacle centre (a path between two samples is not checked).",
           better="lower", **_KINEMATIC),

@@ -128,6 +128,9 @@ def scenarios(draw) -> Scenario:
         )
     )
     events.sort(key=lambda e: isinstance(e, RobotFailure))  # the order a file keeps
+    failing = [e.robot for e in events if isinstance(e, RobotFailure)]
+    if len(failing) != len(set(failing)):  # a robot fails once
+        events = events[:-1]
     return make_scenario("open", name=draw(st.text(max_size=12)), n_robots=n,
                          formation=formation, obstacles=tuple(far), start=(0.0, -20.0, 1.0),
                          goal=(draw(coordinate), -20.0, 0.0), events=tuple(events),
