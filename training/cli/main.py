@@ -88,6 +88,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"mrcap: error: a file could not be read (corrupted or truncated?): "
               f"{type(error).__name__}: {one_line(error)}", file=sys.stderr)  # fmt: skip
         return 2
+    except MemoryError:
+        if args.debug:
+            raise
+        print(f"mrcap: error: out of memory in mrcap {args.command}; ask for a smaller "
+              "team, horizon, world or dataset", file=sys.stderr)  # fmt: skip
+        return 2
     except KeyboardInterrupt:
         if args.debug:
             raise
@@ -116,7 +122,7 @@ def _terminate_as_interrupt() -> Iterator[None]:
 
 
 def _unreadable(error: Exception) -> bool:
-    if not isinstance(error, RuntimeError) or isinstance(error, EOFError):
+    if not isinstance(error, RuntimeError):
         return True
     text = str(error)
     return "PytorchStreamReader" in text or "corrupt" in text.lower()
