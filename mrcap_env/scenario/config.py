@@ -23,6 +23,24 @@ CHECKS = ("physical", "kinematic")
 obstacle at start and goal), so the layouts the paper's pure simulation runs are accepted;
 a physics world then refuses such a scenario with the check's own message."""
 
+MAX_ROBOTS = 1024
+"""Largest team [robots]: the world, the planner and the metrics stay within seconds and a few
+hundred MiB per step up to here (docs/robustness.md)."""
+MAX_COORDINATE_M = 100.0
+"""Largest |x| or |y| of a start, goal, obstacle or layout area, and largest size of a robot,
+formation or payload [m]: the expert's corridor grid (0.1 m cells over the world's extent) grows
+with the square of the extent, to about 4 million cells (100 MiB) here."""
+MAX_HEADING_RAD = 64.0 * math.pi
+"""Largest |heading| of a start or goal [rad] (32 turns): beyond it a float heading has lost
+the precision that the planner's angle differences need, so it cannot mean what it says."""
+MAX_IMPULSE_NS = 1e4
+"""Largest disturbance impulse on the payload [N s]: it is spread over one physics step, and
+beyond this the joints and the solver blow up rather than model a push."""
+MAX_ENV_STEPS = 10_000_000
+"""Largest episode length `time_limit / control_period` [env steps]."""
+MAX_SUBSTEPS = 10_000
+"""Largest number of physics steps per env step (`control_period / dt`)."""
+
 
 def _check(condition: bool, owner: str, name: str, value: Any, rule: str) -> None:
     if not condition:
@@ -58,6 +76,10 @@ class RobotSpec:
             _check(
                 math.isfinite(value) and value > 0, "robot", f.name, value, "must be finite and > 0"
             )
+        for name in ("wheel_radius", "track", "length", "width"):
+            value = getattr(self, name)
+            _check(value <= MAX_COORDINATE_M, "robot", name, value,
+                   f"must be <= {MAX_COORDINATE_M:g} m (MAX_COORDINATE_M)")  # fmt: skip
 
     @property
     def max_speed(self) -> float:
@@ -93,6 +115,20 @@ class Disturbance:
             "dx/dy/impulse",
             (self.dx, self.dy, self.impulse),
             "must be finite",
+        )
+        _check(
+            max(abs(self.dx), abs(self.dy)) <= MAX_COORDINATE_M,
+            "disturbance",
+            "dx/dy",
+            (self.dx, self.dy),
+            f"a shift must be within +-{MAX_COORDINATE_M:g} m (MAX_COORDINATE_M)",
+        )
+        _check(
+            float(np.hypot(*self.impulse)) <= MAX_IMPULSE_NS,
+            "disturbance",
+            "impulse",
+            self.impulse,
+            f"must be at most {MAX_IMPULSE_NS:g} N s (MAX_IMPULSE_NS)",
         )
 
 
@@ -136,6 +172,13 @@ class RandomLayout:
         x0, y0, x1, y1 = self.area
         _check(
             x1 > x0 and y1 > y0, "layout", "area", self.area, "needs x_max > x_min, y_max > y_min"
+        )
+        _check(
+            _finite(self.area) and max(map(abs, self.area)) <= MAX_COORDINATE_M,
+            "layout",
+            "area",
+            self.area,
+            f"must lie within +-{MAX_COORDINATE_M:g} m (MAX_COORDINATE_M)",
         )
         _check(self.min_distance > 0, "layout", "min_distance", self.min_distance, "> 0")
         lo, hi = self.n_obstacles
@@ -338,6 +381,13 @@ class Scenario:
             self.n_robots,
             "must be an integer >= 1",
         )
+        _check(
+            self.n_robots <= MAX_ROBOTS,
+            own,
+            "n_robots",
+            self.n_robots,
+            f"must be <= {MAX_ROBOTS} (MAX_ROBOTS)",
+        )
         for name in ("start", "goal"):
             value = getattr(self, name)
             _check(
@@ -346,6 +396,20 @@ class Scenario:
                 name,
                 value,
                 "must be 3 finite numbers (x, y, heading)",
+            )
+            _check(
+                max(abs(value[0]), abs(value[1])) <= MAX_COORDINATE_M,
+                own,
+                name,
+                value,
+                f"x and y must be within +-{MAX_COORDINATE_M:g} m (MAX_COORDINATE_M)",
+            )
+            _check(
+                abs(value[2]) <= MAX_HEADING_RAD,
+                own,
+                name,
+                value,
+                f"the heading must be within +-{MAX_HEADING_RAD:.0f} rad (MAX_HEADING_RAD)",
             )
         for name in (
             "payload_mass",
@@ -359,8 +423,28 @@ class Scenario:
         ):
             value = getattr(self, name)
             _check(math.isfinite(value) and value > 0, own, name, value, "must be finite and > 0")
-        _check(self.start_jitter >= 0, own, "start_jitter", self.start_jitter, ">= 0")
+        _check(
+            0 <= self.start_jitter <= MAX_COORDINATE_M,
+            own,
+            "start_jitter",
+            self.start_jitter,
+            f"must be in [0, {MAX_COORDINATE_M:g}] m",
+        )
         ratio = self.control_period / self.dt
+        _check(
+            ratio <= MAX_SUBSTEPS + 0.5,
+            own,
+            "dt",
+            self.dt,
+            f"control_period / dt must be <= {MAX_SUBSTEPS} physics steps (MAX_SUBSTEPS)",
+        )
+        _check(
+            self.time_limit / self.control_period <= MAX_ENV_STEPS,
+            own,
+            "time_limit",
+            self.time_limit,
+            f"time_limit / control_period must be <= {MAX_ENV_STEPS:,} env steps (MAX_ENV_STEPS)",
+        )
         _check(
             abs(ratio - round(ratio)) < 1e-9,
             own,
@@ -368,24 +452,42 @@ class Scenario:
             self.control_period,
             f"must be a whole multiple of dt={self.dt}",
         )
-        _check(self.n_obstacle_obs >= 0, own, "n_obstacle_obs", self.n_obstacle_obs, ">= 0")
+        _check(
+            0 <= self.n_obstacle_obs <= 4096,
+            own,
+            "n_obstacle_obs",
+            self.n_obstacle_obs,
+            "must be in [0, 4096]",
+        )
         if self.payload_size is not None:
             _check(
-                len(self.payload_size) == 2 and min(self.payload_size) > 0,
+                len(self.payload_size) == 2
+                and _finite(self.payload_size)
+                and 0 < min(self.payload_size)
+                and max(self.payload_size) <= 2 * MAX_COORDINATE_M,
                 own,
                 "payload_size",
                 self.payload_size,
-                "must be two sizes > 0",
+                f"must be two finite sizes in (0, {2 * MAX_COORDINATE_M:g}] m",
             )
         if self.system_radius is not None:
-            _check(self.system_radius > 0, own, "system_radius", self.system_radius, "> 0")
+            _check(
+                math.isfinite(self.system_radius) and 0 < self.system_radius <= MAX_COORDINATE_M,
+                own,
+                "system_radius",
+                self.system_radius,
+                f"must be in (0, {MAX_COORDINATE_M:g}] m",
+            )
         for i, obstacle in enumerate(self.obstacles):
             _check(
-                len(obstacle) == 3 and _finite(obstacle) and obstacle[2] > 0,
+                len(obstacle) == 3
+                and _finite(obstacle)
+                and obstacle[2] > 0
+                and max(abs(obstacle[0]), abs(obstacle[1]), obstacle[2]) <= MAX_COORDINATE_M,
                 own,
                 f"obstacles[{i}]",
                 obstacle,
-                "must be (x, y, radius > 0)",
+                f"must be (x, y, radius > 0), each within {MAX_COORDINATE_M:g} m",
             )
         _check(isinstance(self.noise, Noise), own, "noise", self.noise, "must be a Noise")
         steps = self.noise.delay / self.control_period
@@ -398,8 +500,25 @@ class Scenario:
         )
         _check(self.checks in CHECKS, own, "checks", self.checks, f"must be one of {CHECKS}")
         offsets = formations.resolve(self.formation, self.n_robots, self.robot.radius)
+        polar = np.asarray(offsets, dtype=float).reshape(-1, 2)
+        reach = float(np.max(np.abs(polar[:, 0]), initial=0.0))
+        _check(
+            bool(np.all(np.abs(polar[:, 1]) <= MAX_HEADING_RAD)),
+            own,
+            "formation",
+            "psi_i",
+            f"each angle must be within +-{MAX_HEADING_RAD:.0f} rad (MAX_HEADING_RAD)",
+        )
+        _check(
+            reach <= MAX_COORDINATE_M,
+            own,
+            "formation",
+            f"radius {reach:.3g} m",
+            f"a robot's distance from the centroid must be <= {MAX_COORDINATE_M:g} m",
+        )
         if self.checks == "physical":
             formations.check_no_overlap(offsets, self.robot.radius)
+        failed: set[int] = set()
         for event in self.events:
             if isinstance(event, RobotFailure):
                 _check(
@@ -409,6 +528,14 @@ class Scenario:
                     event,
                     f"robot index must be < n_robots={self.n_robots}",
                 )
+                _check(
+                    event.robot not in failed,
+                    own,
+                    "events",
+                    event,
+                    f"robot {event.robot} already fails in an earlier event; a robot fails once",
+                )
+                failed.add(event.robot)
         if self.layout is None and self.checks == "physical":
             self.check_layout(
                 np.asarray(self.start),

@@ -3,18 +3,22 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from mrcap_env.scenario.presets import PRESETS
 from training.cli import options
-from training.learning.demos import CollectSpec, Demonstrations, Noise, collect
-from training.learning.hyperparams import scenario_overrides
+from training.learning.demos import DATA_FILE, CollectSpec, Demonstrations, Noise, collect_to_folder
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Add `collect` to the `mrcap` parser."""
     p = sub.add_parser("collect", help="roll out a policy and save demonstrations (NPZ)")
     p.add_argument("--policy", default="fg", help="policy spec [fg]")
-    p.add_argument("--scenario", default="random", help=f"one of {sorted(PRESETS)} [random]")
+    p.add_argument(
+        "--scenario",
+        default="random",
+        help=f"a preset ({', '.join(sorted(PRESETS))}) or a scenario file [random]",
+    )
     options.add_episodes(p, episodes=10, seed=1000)
     options.add_action_mode(p)
     options.add_mode(p, default="continuous", help="expert robot controller [continuous]")
@@ -47,13 +51,25 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         workers=None,
         workers_help="local: worker processes [1]; ray: tasks at once [every CPU]",
     )
-    p.add_argument("--out", required=True, help="output folder (demos.npz, metadata.json)")
+    p.add_argument(
+        "--out",
+        type=options.output_dir,
+        required=True,
+        help="output folder (demos.npz, metadata.json)",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue an interrupted collection in --out (or add seeds to a finished one)",
+    )
     options.add_quiet(p)
     p.set_defaults(func=run_collect)
 
 
 def run_collect(args: argparse.Namespace) -> Demonstrations:
     """Collect the episodes, write the folder, print one line."""
+    overrides = options.parse_set(args.set)
+    options.scenario_with_overrides(args.scenario, overrides)  # a bad value fails here
     noise = Noise(
         std=(args.noise_std[0], args.noise_std[-1]), correlation=tuple(args.noise_correlation)
     )
@@ -63,18 +79,20 @@ def run_collect(args: argparse.Namespace) -> Demonstrations:
         action_mode=args.action_mode,
         mode=args.mode,
         noise=noise,
-        overrides=tuple(scenario_overrides(args).items()),
+        overrides=tuple(overrides.items()),
         batch=args.batch,
     )
-    demos = collect(
+    demos = collect_to_folder(
         spec,
         range(args.seed, args.seed + args.episodes),
+        args.out,
+        resume=args.resume,
         workers=args.workers,
         progress=not args.quiet,
         backend=args.backend,
         address=args.address,
     )
-    path = demos.save(args.out)
+    path = Path(args.out) / DATA_FILE
     meta = demos.metadata
     print(
         f"{demos.n_episodes} episodes, {demos.n_steps} steps, success "

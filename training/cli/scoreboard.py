@@ -11,14 +11,17 @@ from typing import Any
 from mrcap_env.scenario.presets import PRESETS
 from training.cli import options
 from training.experiments.scoreboard import run_scoreboard
-from training.learning.hyperparams import scenario_overrides
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Add `scoreboard` to the `mrcap` parser."""
     p = sub.add_parser("scoreboard", help="score policies against the expert on the same seeds")
     p.add_argument("--policies", required=True, help="comma-separated specs, e.g. fg,bc:runs/X")
-    p.add_argument("--scenario", default="random", help=f"one of {sorted(PRESETS)} [random]")
+    p.add_argument(
+        "--scenario",
+        default="random",
+        help=f"a preset ({', '.join(sorted(PRESETS))}) or a scenario file [random]",
+    )
     options.add_episodes(p, episodes=50, seed=0)
     p.add_argument(
         "--reference-policy",
@@ -35,8 +38,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     options.add_mode(p, default="continuous", help="expert robot controller [continuous]")
     options.add_action_mode(p, help="action mode of the non-learned policies [wheels]")
     options.add_set_option(p)
-    p.add_argument("--bootstrap", type=int, default=2000, help="bootstrap resamples [2000]")
-    p.add_argument("--gifs", type=int, default=0, help="failure animations per policy [0]")
+    p.add_argument(
+        "--bootstrap", type=options.positive_int, default=2000, help="bootstrap resamples [2000]"
+    )
+    p.add_argument(
+        "--gifs", type=options.nonnegative_int, default=0, help="failure animations per policy [0]"
+    )
     options.add_backend(
         p,
         default="local",
@@ -49,13 +56,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         default=10,
         help="episodes run together as the teams of one batched world (1: the single env) [10]",
     )
-    p.add_argument("--out", default="results/scoreboard", help="output folder")
+    p.add_argument(
+        "--out", type=options.output_dir, default="results/scoreboard", help="output folder"
+    )
     options.add_quiet(p)
     p.set_defaults(func=scoreboard)
 
 
 def scoreboard(args: argparse.Namespace) -> dict[str, Any]:
     """Run the scoreboard of the parsed arguments."""
+    overrides = options.parse_set(args.set)
+    options.scenario_with_overrides(args.scenario, overrides)  # a bad value fails here
     return run_scoreboard(
         policies=[s.strip() for s in args.policies.split(",") if s.strip()],
         scenario=args.scenario,
@@ -64,7 +75,7 @@ def scoreboard(args: argparse.Namespace) -> dict[str, Any]:
         reference=args.reference_policy,
         mode=args.mode,
         action_mode=args.action_mode,
-        overrides=scenario_overrides(args),
+        overrides=overrides,
         bootstrap=args.bootstrap,
         gifs=args.gifs,
         backend=args.backend,

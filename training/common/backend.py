@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import logging
 import os
+import signal
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from contextlib import contextmanager
@@ -37,6 +39,8 @@ R = TypeVar("R")
 Backend = Literal["local", "ray"]
 BACKENDS = ("local", "ray")
 _AUTH_LOGGER = "ray._private.authentication.authentication_token_setup"
+_started_here = False
+"""Whether `ray_session` started (or joined) the Ray this process is connected to."""
 
 
 class RayMissingError(UsageError, RuntimeError):
@@ -198,7 +202,9 @@ def _ray_tasks(
                     index = pending.pop(ref)
                     yield index, ray.get(ref)
         finally:
-            for ref in pending:  # interrupted, or a task raised: drop what is queued
+            # interrupted, or a task raised: drop what is queued (unless Ray is down already,
+            # when a cancel would start a new Ray)
+            for ref in pending if ray.is_initialized() else ():
                 ray.cancel(ref)
 
 
@@ -207,16 +213,21 @@ def ray_session(address: str | None = None, workers: int | None = None) -> Itera
     """Be connected to Ray inside the block; start (or join) it here only if not connected.
 
     Ray started (or joined) here is shut down at the end; a connection made before is kept.
+    The SIGTERM handler from before `ray.init` is put back, so that a command's own handling
+    (`training.cli.main`: SIGTERM as Ctrl-C) shuts Ray down too.
 
     Args:
         address: Cluster address; None starts a local Ray with ``workers`` CPUs (default:
             every core), without the dashboard.
         workers: CPUs of a local Ray.
     """
+    global _started_here
     ray = import_ray()
     if ray.is_initialized():
         yield
         return
+    _started_here = True
+    handler = signal.getsignal(signal.SIGTERM)  # ray.init replaces it with a hard exit
     if address is not None:
         ray.init(address=address, logging_level=logging.WARNING)
     else:
@@ -227,9 +238,27 @@ def ray_session(address: str | None = None, workers: int | None = None) -> Itera
             include_dashboard=False,
             logging_level=logging.WARNING,
         )
+    if handler is not None and threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, handler)
     try:
         yield
     finally:
+        shutdown_ray()
+
+
+def shutdown_ray() -> None:
+    """Shut down the Ray that `ray_session` started, if it is still up; else do nothing.
+
+    `ray_session` does this when its block ends; a command calls it again on its way out, since
+    a generator interrupted mid-iteration runs its `finally` only when it is collected.
+    """
+    global _started_here
+    if not _started_here:
+        return
+    _started_here = False
+    import ray
+
+    if ray.is_initialized():
         ray.shutdown()
 
 
@@ -244,4 +273,12 @@ def import_ray() -> Any:
     return ray
 
 
-__all__ = ["BACKENDS", "Backend", "RayMissingError", "import_ray", "ray_session", "run_tasks"]
+__all__ = [
+    "BACKENDS",
+    "Backend",
+    "RayMissingError",
+    "import_ray",
+    "ray_session",
+    "run_tasks",
+    "shutdown_ray",
+]

@@ -40,7 +40,6 @@ import policies.baselines  # noqa: F401  (registers random, zero)
 import policies.learned.loaders  # noqa: F401  (registers the learned-policy specs)
 from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.envs.vector import TransportVectorEnv
-from mrcap_env.scenario.presets import make_scenario
 from policies.batch import BatchPolicy, batch_policy
 from policies.catalog import Policy, make_policy
 from policies.learned.loaders import ALGOS as LEARNED
@@ -49,6 +48,7 @@ from training.common.atomic import atomic_write
 from training.common.backend import Backend, run_tasks
 from training.common.jsonio import write_json
 from training.common.plotting import write_animation
+from training.common.scenarios import scenario_from
 from training.experiments.rollout import run_batch_episodes, run_episode
 
 
@@ -87,7 +87,7 @@ def build(
     render: bool = False,
 ) -> tuple[TransportEnv, TimedPolicy, str]:
     """Env and timed policy for `spec` (a learned policy in its own action mode)."""
-    scenario = make_scenario(scenario_name, **dict(overrides))
+    scenario = scenario_from(scenario_name, dict(overrides))
     mode_of_spec = spec_action_mode(spec) or action_mode
     env = TransportEnv(
         scenario, action_mode=mode_of_spec, render_mode="rgb_array" if render else None
@@ -129,7 +129,7 @@ def batch_episodes(
     """Scored episodes of `seeds`, run together as the teams of one batched world."""
     key = (spec, scenario, action_mode, mode, overrides, len(seeds))
     if not _BATCH_CACHE or _BATCH_CACHE[0][0] != key:
-        sc = make_scenario(scenario, **dict(overrides))
+        sc = scenario_from(scenario, dict(overrides))
         mode_of_spec = spec_action_mode(spec) or action_mode
         env = TransportVectorEnv(len(seeds), sc, action_mode=mode_of_spec)
         team_policies = [make_policy(spec, sc, action_mode=mode_of_spec, mode=mode) for _ in seeds]

@@ -33,13 +33,13 @@ from tqdm import tqdm
 from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.envs.vector import TransportVectorEnv
 from mrcap_env.scenario.config import Scenario
-from mrcap_env.scenario.presets import make_scenario
 from policies.batch import PerTeam, batch_policy
 from policies.expert import FactorGraphExpert
 from policies.learned.loaders import TorchActor
 from policies.learned.networks import imitation_policy, mean_action
 from policies.learned.view import LearnerView
 from training.common.backend import run_tasks
+from training.common.scenarios import scenario_from
 from training.learning.demos import (
     SCHEMA_VERSION,
     STATUS_NAMES,
@@ -348,7 +348,7 @@ _DAGGER: dict[str, Any] = {}
 
 def _init_dagger_worker(spec: RolloutSpec) -> None:
     torch.set_num_threads(1)
-    scenario = make_scenario(spec.scenario, **dict(spec.overrides))
+    scenario = scenario_from(spec.scenario, dict(spec.overrides))
     _DAGGER.update(
         spec=spec,
         env=TransportEnv(scenario, action_mode=spec.action_mode),
@@ -399,7 +399,7 @@ def _dagger_chunk(
 ) -> list[Demonstrations]:
     """`_dagger_episode` for every seed of `seeds`, as the teams of one batched world."""
     spec: RolloutSpec = _DAGGER["spec"]
-    scenario = make_scenario(spec.scenario, **dict(spec.overrides))
+    scenario = scenario_from(spec.scenario, dict(spec.overrides))
     if _DAGGER.get("teams") != len(seeds):
         _DAGGER["vector"] = TransportVectorEnv(len(seeds), scenario, action_mode=spec.action_mode)
         _DAGGER["labelers"] = [LABELERS[spec.labels](scenario, spec.action_mode) for _ in seeds]
