@@ -547,8 +547,10 @@ def collect_to_folder(
     folder: str | Path,
     *,
     resume: bool = False,
-    workers: int = 1,
+    workers: int | None = 1,
     progress: bool = True,
+    backend: Backend = "local",
+    address: str | None = None,
 ) -> Demonstrations:
     """`collect` into `folder`, each finished episode kept at once, so an interrupted
     collection continues with ``resume`` where it stopped.
@@ -556,8 +558,8 @@ def collect_to_folder(
     Episodes are written to ``folder/episodes/<seed>.npz`` as they finish (atomically); the
     dataset (`Demonstrations.save`) is written once every seed is in, then the episode files
     are removed. With ``resume``, the episodes already in the folder (in its episode files, or
-    in a finished dataset) are kept and only the other seeds are rolled out: the arrays are
-    those of an uninterrupted collection.
+    in a finished dataset) are kept and only the other seeds are rolled out (whole batches of
+    `spec.batch` seeds): the arrays are those of an uninterrupted collection.
 
     Raises:
         UsageError: The folder holds a collection and ``resume`` is not given, or it holds
@@ -590,10 +592,16 @@ def collect_to_folder(
                 done[int(part.episode_seeds[0])] = part
     with atomic_write(spec_path, "w") as f:
         json.dump(record, f)
-    todo = [s for s in seeds if s not in done]
+    # A batched collection runs consecutive seeds `batch` at a time, and a team's numbers
+    # depend (at the rounding level) on its place in the batch: rerun every batch that is not
+    # complete, so that the batches are those of an uninterrupted collection.
+    size = max(spec.batch, 1)
+    batches = [seeds[i : i + size] for i in range(0, len(seeds), size)]
+    todo = [s for batch in batches if not all(s in done for s in batch) for s in batch]
     clock = time.perf_counter()
     if todo:
-        new = collect(spec, todo, workers=workers, progress=progress,
+        new = collect(spec, todo, workers=workers, progress=progress, backend=backend,
+                      address=address,
                       on_episode=lambda part: _save_episode(folder, part))  # fmt: skip
         done.update({int(p.episode_seeds[0]): p for p in _episodes_of(new)})
     parts = [done[s] for s in seeds]

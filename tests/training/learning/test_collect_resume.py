@@ -10,9 +10,10 @@ from training.learning import demos as demos_module
 from training.learning.demos import Demonstrations
 
 
-def _argv(out, tiny_set, episodes=4, *extra):
+def _argv(out, tiny_set, episodes=4, *extra, batch=1):
     return ["collect", "--scenario", "open", *tiny_set, "--episodes", str(episodes), "--seed",
-            "7", "--action-mode", "twist", "--out", str(out), "--quiet", *extra]  # fmt: skip
+            "7", "--action-mode", "twist", "--out", str(out), "--quiet", "--batch", str(batch),
+            *extra]  # fmt: skip
 
 
 def _same(a: Demonstrations, b: Demonstrations) -> None:
@@ -51,6 +52,39 @@ def test_interrupted_collection_resumes_to_the_same_dataset(
     assert main(_argv(out, tiny_set, 4, "--resume")) == 0
     _same(Demonstrations.load(out), uninterrupted)
     assert not (out / "episodes").exists()
+
+
+@pytest.mark.parametrize("stop_after", [0, 1])
+def test_an_interrupted_batched_collection_resumes_to_the_same_dataset(
+    stop_after, tiny_set, tmp_path, monkeypatch, capsys
+) -> None:
+    whole = tmp_path / "whole"
+    assert main(_argv(whole, tiny_set, 5, batch=2)) == 0
+    chunk = demos_module._chunk
+    calls = []
+
+    def interrupted(*args, **kwargs):
+        if len(calls) == stop_after:
+            raise KeyboardInterrupt
+        calls.append(1)
+        return chunk(*args, **kwargs)
+
+    monkeypatch.setattr(demos_module, "_chunk", interrupted)
+    out = tmp_path / "d"
+    assert main(_argv(out, tiny_set, 5, batch=2)) == 130
+    assert len(list((out / "episodes").glob("*.npz"))) == 2 * stop_after
+    monkeypatch.setattr(demos_module, "_chunk", chunk)
+    assert main(_argv(out, tiny_set, 3, batch=2)) == 2  # never mixes two collections silently
+    assert main(_argv(out, tiny_set, 5, "--resume", batch=2)) == 0
+    _same(Demonstrations.load(out), Demonstrations.load(whole))
+
+
+def test_a_batched_collection_grows_to_the_same_dataset(tiny_set, tmp_path) -> None:
+    whole, out = tmp_path / "whole", tmp_path / "d"
+    assert main(_argv(whole, tiny_set, 4, batch=4)) == 0
+    assert main(_argv(out, tiny_set, 2, batch=4)) == 0
+    assert main(_argv(out, tiny_set, 4, "--resume", batch=4)) == 0
+    _same(Demonstrations.load(out), Demonstrations.load(whole))
 
 
 def test_resume_adds_seeds_and_refuses_another_spec(uninterrupted, tiny_set, tmp_path) -> None:
