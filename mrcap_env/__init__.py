@@ -1,7 +1,13 @@
 """MR.CAP Gym: multi-robot cooperative object transport on a Pymunk world.
 
-Importing the package registers the Gymnasium env `mrcap/Transport-v0`.
+Importing the package registers the Gymnasium env `mrcap/Transport-v0` (any scenario by
+keyword, the scenario's own time limit) and one id per use in `ENV_IDS`, each with a finite
+`max_episode_steps`, for tools that take only an id (`gym.pprint_registry()` lists them).
 """
+
+from __future__ import annotations
+
+from typing import Any
 
 from gymnasium.envs.registration import register, registry
 
@@ -11,18 +17,55 @@ from mrcap_env.scenario.presets import PRESETS, make_scenario
 
 ENV_ID = "mrcap/Transport-v0"
 
+TRAINING_TIME_LIMITS = {"open": 60.0, "random": 150.0}
+"""Short horizons [s] of the training ids: about three times the time the team needs at full
+speed for `open`'s 5 m and for `random`'s longest start-to-goal distances."""
+
+
+def _registered_ids() -> dict[str, dict[str, Any]]:
+    """Id -> `register` arguments: one id per preset, the training presets also in twist mode.
+
+    A preset of `TRAINING_TIME_LIMITS` has a short horizon (`time_limit` overridden), every
+    other one its own `time_limit`; `max_episode_steps` is the horizon in env steps, so the
+    env's own truncation and Gymnasium's `TimeLimit` end the episode on the same step.
+    """
+    ids: dict[str, dict[str, Any]] = {}
+    for name, scenario in PRESETS.items():
+        kwargs: dict[str, Any] = {"scenario": name}
+        horizon = scenario.time_limit
+        if name in TRAINING_TIME_LIMITS:
+            horizon = TRAINING_TIME_LIMITS[name]
+            kwargs["time_limit"] = horizon
+        steps = round(horizon / scenario.control_period)
+        ids[f"mrcap/Transport-{name}-v0"] = {"kwargs": kwargs, "max_episode_steps": steps}
+        if name in TRAINING_TIME_LIMITS:
+            ids[f"mrcap/Transport-{name}-twist-v0"] = {
+                "kwargs": {**kwargs, "action_mode": "twist"},
+                "max_episode_steps": steps,
+            }
+    return ids
+
+
+ENV_IDS: dict[str, dict[str, Any]] = _registered_ids()
+"""Every registered id but `ENV_ID`, with its `kwargs` and `max_episode_steps`."""
+
 if ENV_ID not in registry:
     register(
         id=ENV_ID,
         entry_point="mrcap_env.envs.transport:TransportEnv",
         vector_entry_point="mrcap_env.envs.vector:TransportVectorEnv",
     )
+for _id, _args in ENV_IDS.items():  # `gym.make_vec` of these: Gymnasium's sync/async vector envs
+    if _id not in registry:
+        register(id=_id, entry_point="mrcap_env.envs.transport:TransportEnv", **_args)
 
-from mrcap_env.envs.parallel import parallel_env  # noqa: E402  (after registration)
+from mrcap_env import parallel_env  # noqa: E402  (after registration; a callable module)
 
 __all__ = [
     "ENV_ID",
+    "ENV_IDS",
     "PRESETS",
+    "TRAINING_TIME_LIMITS",
     "Disturbance",
     "ObservationLayout",
     "RandomLayout",

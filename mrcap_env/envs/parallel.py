@@ -49,7 +49,11 @@ class TransportParallelEnv(ParallelEnv):
     ## Action Space
     Each agent sends its own left, right wheel speed / `max_wheel_speed`. Finite values outside
     [-1, 1] are clipped (counted in `info["clipped"]`). `ValueError` for NaN, inf, a wrong
-    shape, a missing live agent, or an action for an unknown agent or one that has left.
+    shape, a missing live agent, or an action for an agent name that never existed. Actions
+    for agents that have left (a failed robot, or everyone once the episode is over) are
+    ignored without being checked, as PettingZoo's own envs and wrappers (SuperSuit's
+    `black_death_v3`, TorchRL's `PettingZooWrapper`) expect; `step({})` or any step after the
+    last agent left returns five empty dicts and does not advance the world.
 
     ## Observation Space
     A local, fixed-shape vector in the robot's own frame built by `AgentObservationLayout`
@@ -62,15 +66,16 @@ class TransportParallelEnv(ParallelEnv):
     ## Rewards
     Shared: every agent that acted gets the same team reward, the Gymnasium env's weighted
     sum of `progress`, `collision`, `joint_stress`, `effort` and `success`. Each agent's
-    `info` is its own copy of the Gymnasium env's info: the same keys and values
-    (`reward_terms`, `is_success`, ...).
+    `info` is its own copy of the Gymnasium env's info, flat (`agent_info`): every value a
+    number or an array, so tools can stack them (`reward_progress`, ..., `is_success`,
+    `alive`; the nested `reward_terms` is left out).
 
     ## Episode End
     A robot that fails (a `RobotFailure` event, `detach` or `unpowered`) gets
     `terminations[agent] = True` on that step and leaves `agents`; the others carry on, and
     the failed robot's wheels are held at zero. Success terminates every live agent. The time
     limit truncates every live agent (`truncations`, never `terminations`). After either,
-    `agents == []`; call `reset()`.
+    `agents == []`; call `reset()` (until then, steps return empty dicts).
 
     ## Arguments
     `parallel_env(scenario="exp1", render_mode=None, **overrides)` with the arguments of
@@ -129,7 +134,7 @@ class TransportParallelEnv(ParallelEnv):
         local = self._observe()
         return (
             {a: local[i] for a, i in self._index.items()},
-            {a: _copy_info(info) for a in self.agents},
+            {a: agent_info(info) for a in self.agents},
         )
 
     def step(
@@ -141,8 +146,10 @@ class TransportParallelEnv(ParallelEnv):
         dict[str, bool],
         dict[str, dict[str, Any]],
     ]:
-        acting = self.agents
         joint = self._joint_action(actions)
+        acting = self.agents
+        if not acting:  # the episode is over: nothing steps, as PettingZoo's own envs do
+            return {}, {}, {}, {}, {}
         self._global, reward, terminated, truncated, info = self.core.step(joint.reshape(-1))
         alive = self.core.state.robot_alive
         local = self._observe()
@@ -153,7 +160,7 @@ class TransportParallelEnv(ParallelEnv):
             dict.fromkeys(acting, reward),
             {a: bool(terminated or not alive[index[a]]) for a in acting},
             dict.fromkeys(acting, truncated),
-            {a: _copy_info(info) for a in acting},
+            {a: agent_info(info) for a in acting},
         )
 
     def state(self) -> np.ndarray:
@@ -181,8 +188,6 @@ class TransportParallelEnv(ParallelEnv):
             raise RuntimeError("call reset() before step()")
         if not isinstance(actions, Mapping):
             raise TypeError(f"actions must be a dict {{agent: action}}, not {type(actions)}")
-        if not self.agents:
-            raise RuntimeError("the episode is over (no agents left); call reset()")
         unknown = sorted(str(a) for a in actions if a not in self._index)
         if unknown:
             raise ValueError(
@@ -190,12 +195,6 @@ class TransportParallelEnv(ParallelEnv):
                 f"{self.possible_agents[0]} ... {self.possible_agents[-1]}"
             )
         live = set(self.agents)
-        gone = sorted(a for a in actions if a not in live)
-        if gone:
-            raise ValueError(
-                f"actions for agent(s) {gone} that left the episode (failed "
-                f"robots take no actions); live agents: {self.agents}"
-            )
         missing = [a for a in self.agents if a not in actions]
         if missing:
             raise ValueError(
@@ -203,6 +202,8 @@ class TransportParallelEnv(ParallelEnv):
             )
         joint = np.zeros((self.scenario.n_robots, 2))
         for agent, action in actions.items():
+            if agent not in live:  # it has left: its action is ignored, unchecked
+                continue
             try:
                 joint[self._index[agent]] = check_action(action, (2,))
             except ValueError as err:
@@ -220,9 +221,13 @@ class TransportParallelEnv(ParallelEnv):
         )
 
 
-def _copy_info(info: dict[str, Any]) -> dict[str, Any]:
-    """Each agent's own copy of the team info (its dicts and arrays too, one level deep)."""
-    return {k: v.copy() if isinstance(v, dict | np.ndarray) else v for k, v in info.items()}
+def agent_info(info: dict[str, Any]) -> dict[str, Any]:
+    """An agent's own copy of the Gymnasium env's `info`, flat: numbers and arrays only.
+
+    The nested `reward_terms` is left out; its terms are already there as `reward_<term>`.
+    """
+    return {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in info.items()
+            if k != "reward_terms"}  # fmt: skip
 
 
 def parallel_env(

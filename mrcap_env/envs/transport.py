@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -11,6 +12,7 @@ from gymnasium import spaces
 from mrcap_env import kinematics
 from mrcap_env.observation.layout import ObservationLayout
 from mrcap_env.scenario.config import Scenario
+from mrcap_env.scenario.files import scenario_from_mapping
 from mrcap_env.scenario.layout import episode_layout
 from mrcap_env.scenario.presets import make_scenario
 from mrcap_env.state import WorldState
@@ -64,15 +66,18 @@ class TransportEnv(gym.Env):
     left. `env.unwrapped.layout.decode(obs)` names every slice.
 
     ## Rewards
-    Sum of weighted terms (`Scenario.reward`); `info["reward_terms"]` has them unweighted:
+    Sum of weighted terms (`Scenario.reward`); `info["reward_terms"]` has them unweighted (and
+    `info["reward_<term>"]` each, flat, for tools that stack infos):
     `progress` (decrease of the distance to goal [m]), `collision` (1 while touching an
     obstacle), `joint_stress` (largest payload-joint force [N], the peak over the control
     period's physics steps), `effort` (sum of squared normalised wheel commands of the powered
     robots), `success` (1 on the step the goal is reached).
 
     ## Info
-    `reward_terms`, `is_success`, `time` [s], `distance_to_goal` [m], `clearance` (smallest
-    body-obstacle distance [m], inf without obstacles), `contact` (clearance <= 1 mm),
+    `reward_terms` (a dict), the same flat as `reward_progress`, `reward_collision`,
+    `reward_joint_stress`, `reward_effort`, `reward_success`, `is_success`, `time` [s],
+    `distance_to_goal` [m], `clearance` (smallest body-obstacle distance [m], inf without
+    obstacles), `contact` (clearance <= 1 mm),
     `max_joint_force` [N], `max_lateral_slip` [m/s], `alive` ((I,) bool), `clipped` (number
     of action entries clipped to [-1, 1]). `env.unwrapped.state` is the full `WorldState`.
 
@@ -88,8 +93,13 @@ class TransportEnv(gym.Env):
 
     ## Arguments
     `gym.make("mrcap/Transport-v0", scenario="exp1", render_mode=None, action_mode="wheels",
-    **overrides)`: `scenario` is a preset name or a `Scenario`; any `Scenario` or `RobotSpec`
-    field can be overridden by keyword (`n_robots=8`); unknown names raise `ValueError`.
+    **overrides)`: `scenario` is a preset name, a `Scenario`, or a plain mapping (the
+    scenario-file schema of `mrcap_env.scenario.files`, or the fields of a `Scenario` as
+    `dataclasses.asdict` gives them, which is what a JSON round trip of `env.spec` holds); any
+    `Scenario` or `RobotSpec` field can be overridden by keyword (`n_robots=8`); an unknown
+    name raises a `TypeError` ("unexpected keyword argument", with the closest field) that is
+    also a `ValueError`. Registered ids with a finite `max_episode_steps`, one per preset and
+    short-horizon training variants, are listed in `mrcap_env.ENV_IDS`.
 
     ## Version History
     * v0: initial release.
@@ -99,11 +109,13 @@ class TransportEnv(gym.Env):
 
     def __init__(
         self,
-        scenario: str | Scenario = "exp1",
+        scenario: str | Scenario | Mapping[str, Any] = "exp1",
         render_mode: str | None = None,
         action_mode: str = "wheels",
         **overrides: Any,
     ) -> None:
+        if isinstance(scenario, Mapping):
+            scenario = scenario_from_mapping(scenario)
         self.scenario = make_scenario(scenario, **overrides)
         if action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode={action_mode!r}: must be one of {ACTION_MODES}")
@@ -247,6 +259,7 @@ class TransportEnv(gym.Env):
     ) -> dict[str, Any]:
         return {
             "reward_terms": terms,
+            **{f"reward_{k}": v for k, v in terms.items()},
             "is_success": bool(success),
             "time": state.time,
             "distance_to_goal": distance,

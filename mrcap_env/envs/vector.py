@@ -50,7 +50,8 @@ class TransportVectorEnv(VectorEnv):
     Team b behaves as `TransportEnv` with seed `seed + b` (or the b-th of a list of seeds):
     the same observations, rewards, terminations and info values (to 1e-6 where the single env
     is not chaotic). Spaces are the single env's, batched. Infos are dicts of (B, ...) arrays
-    with `_key` masks; `reward_terms` is a dict of such arrays.
+    with `_key` masks; `reward_terms` is a dict of such arrays, also given flat as
+    `reward_<term>`.
 
     Autoreset: `AutoresetMode.NEXT_STEP` (Gymnasium's default: the step after a team's episode
     ends resets that team and ignores its action) or `SAME_STEP` (the ending step returns the
@@ -341,6 +342,7 @@ class TransportVectorEnv(VectorEnv):
         full = np.ones(self.num_envs, dtype=bool)
         values = {
             "reward_terms": {k: np.asarray(v, dtype=float).copy() for k, v in terms.items()},
+            **{f"reward_{k}": np.asarray(v, dtype=float).copy() for k, v in terms.items()},
             "is_success": np.zeros(self.num_envs, bool) if success is None else success.copy(),
             "time": state.time.copy(),
             "distance_to_goal": self._distance.copy(),

@@ -18,6 +18,10 @@ from mrcap_env.scenario import formations
 FormationSpec = str | tuple[tuple[float, float], ...]
 
 
+class UnknownFieldError(UsageError, TypeError):
+    """An unknown keyword argument: a `TypeError` worded as Python's own, and a `UsageError`."""
+
+
 def _check(condition: bool, owner: str, name: str, value: Any, rule: str) -> None:
     if not condition:
         raise ValueError(f"{owner}.{name}={value!r}: {rule}")
@@ -361,7 +365,9 @@ def with_overrides(base: Scenario, **overrides: Any) -> Scenario:
     for key in overrides:
         if key not in names:
             hint = did_you_mean(key, names + robot_names)
-            raise UsageError(f"unknown scenario field {key!r}{hint}")
+            raise UnknownFieldError(
+                f"unknown scenario field {key!r} (got an unexpected keyword argument {key!r}){hint}"
+            )
     if robot_overrides:
         overrides["robot"] = dataclasses.replace(
             overrides.get("robot", base.robot), **robot_overrides

@@ -156,6 +156,50 @@ def scenario_from_dict(
         raise ScenarioFileError(f"{origin}: {_file_names(str(error))}") from None
 
 
+def scenario_from_mapping(data: Mapping[str, Any]) -> Scenario:
+    """Build a `Scenario` from a plain mapping, as `scenario=` of the envs accepts it.
+
+    Two forms: a scenario file's data (`scenario_from_dict`, the schema of this module), or
+    every field of a `Scenario` as `dataclasses.asdict` gives them, with tuples possibly turned
+    into lists (what a JSON round trip of a Gymnasium `EnvSpec` holding a `Scenario` yields).
+    The second form is recognised by having exactly the `Scenario` field names as keys.
+
+    Raises:
+        ScenarioFileError: As `load_scenario`, for either form.
+    """
+    fields = {f.name for f in dataclasses.fields(Scenario)}
+    if set(data) != fields:
+        return scenario_from_dict(dict(data), origin="scenario mapping")
+    try:
+        return _from_fields(data)
+    except (TypeError, ValueError) as error:
+        raise ScenarioFileError(f"scenario mapping (Scenario fields): {error}") from None
+
+
+def _from_fields(data: Mapping[str, Any]) -> Scenario:
+    values = dict(data)
+    for key in ("start", "goal", "payload_size"):
+        if values[key] is not None:
+            values[key] = tuple(float(v) for v in values[key])
+    values["obstacles"] = tuple(tuple(float(v) for v in o) for o in values["obstacles"])
+    if not isinstance(values["formation"], str):
+        values["formation"] = tuple(tuple(float(v) for v in p) for p in values["formation"])
+    values["robot"] = RobotSpec(**values["robot"])
+    values["reward"] = RewardWeights(**values["reward"])
+    values["planner"] = {k: _tuples(v) for k, v in values["planner"].items()}
+    if values["layout"] is not None:
+        values["layout"] = RandomLayout(**{k: _tuples(v) for k, v in values["layout"].items()})
+    events: list[Disturbance | RobotFailure] = []
+    for event in values["events"]:
+        item = {k: _tuples(v) for k, v in event.items()}
+        if "robot" in item:
+            events.append(RobotFailure(**item))
+        else:
+            events.append((StepDisturbance if "step" in item else Disturbance)(**item))
+    values["events"] = tuple(events)
+    return Scenario(**values)
+
+
 def _is_text(source: str) -> bool:
     return "\n" in source or ": " in source or source.lstrip().startswith("{")
 

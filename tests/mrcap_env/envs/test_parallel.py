@@ -17,7 +17,7 @@ from pettingzoo.test import (
 from pettingzoo.utils.conversions import parallel_to_aec
 
 from mrcap_env import ENV_ID, PRESETS, RobotFailure, make_scenario
-from mrcap_env.envs.parallel import TransportParallelEnv, parallel_env
+from mrcap_env.envs.parallel import TransportParallelEnv, agent_info, parallel_env
 from mrcap_env.observation.agent import agent_names
 from policies.per_agent import PerAgentExpert, split_joint_action
 
@@ -161,7 +161,7 @@ def test_parity_with_gymnasium_env(name: str, steps: int) -> None:
     gym_obs, gym_info = gym_env.reset(seed=11)
     _, infos = env.reset(seed=11)
     assert env.state().tobytes() == gym_obs.tobytes()
-    assert all(data_equivalence(info, gym_info) for info in infos.values())
+    assert all(data_equivalence(info, agent_info(gym_info)) for info in infos.values())
     left: set[str] = set()
     for _ in range(steps):
         joint = rng.uniform(-1.0, 1.0, (n, 2)).astype(np.float32)
@@ -174,7 +174,7 @@ def test_parity_with_gymnasium_env(name: str, steps: int) -> None:
         assert env.state().tobytes() == gym_obs.tobytes()
         assert set(rewards) == set(acting)
         assert all(r == gym_reward for r in rewards.values())
-        assert all(data_equivalence(info, gym_info) for info in infos.values())
+        assert all(data_equivalence(info, agent_info(gym_info)) for info in infos.values())
         assert all(t == gym_trunc for t in truncs.values())
         dead = ~gym_info["alive"]
         for agent in acting:
@@ -202,10 +202,9 @@ def test_failed_robot_leaves_and_the_rest_carry_on() -> None:
     assert env.agents == [a for a in acting if a != failed]
     view = env.local_layout.decode(obs[failed])
     assert view["alive"] == 0.0 and env.observation_space(failed).contains(obs[failed])
-    with pytest.raises(ValueError, match="left the episode"):
-        env.step({a: np.zeros(2) for a in env.possible_agents})
-    obs, *_ = env.step(zeros(env))
-    assert failed not in obs
+    # An action for the robot that left is ignored, unchecked (PettingZoo wrappers send one).
+    obs, *_ = env.step({**zeros(env), failed: np.array([np.nan, 5.0])})
+    assert failed not in obs and env.agents == [a for a in acting if a != failed]
 
 
 def test_unpowered_robot_leaves_but_stays_in_view() -> None:
@@ -226,8 +225,12 @@ def test_time_limit_is_truncation_not_termination() -> None:
         _, _, terms, truncs, _ = env.step(zeros(env))
     assert all(truncs.values()) and not any(terms.values())
     assert env.agents == []
-    with pytest.raises(RuntimeError, match="reset"):
-        env.step({})
+    time = env.world_state.time
+    assert env.step({}) == ({}, {}, {}, {}, {})
+    assert env.step({a: np.zeros(2) for a in env.possible_agents}) == ({}, {}, {}, {}, {})
+    assert env.world_state.time == time
+    with pytest.raises(ValueError, match="unknown agent"):
+        env.step({"robot_9": np.zeros(2)})
 
 
 def _with(agent: str, action: object) -> object:

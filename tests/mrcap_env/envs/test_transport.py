@@ -21,6 +21,7 @@ from mrcap_env.state import WorldState
 ENV_ID = mrcap_env.ENV_ID
 INFO_KEYS = {
     "reward_terms",
+    *(f"reward_{k}" for k in REWARD_TERMS),
     "is_success",
     "time",
     "distance_to_goal",
@@ -76,6 +77,7 @@ def test_spaces_info_and_reward_terms(mode: str) -> None:
     assert set(info) == INFO_KEYS
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     assert set(info) == INFO_KEYS and set(info["reward_terms"]) == set(REWARD_TERMS)
+    assert all(info[f"reward_{k}"] == v for k, v in info["reward_terms"].items())
     weights = scenario.reward
     expected = sum(getattr(weights, k) * v for k, v in info["reward_terms"].items())
     assert reward == pytest.approx(expected)

@@ -52,6 +52,7 @@ def _compare(b, single, batch, step) -> None:
         assert v_info[key][b] == pytest.approx(info[key], abs=1e-6), (key, step)
     for key, value in info["reward_terms"].items():
         assert v_info["reward_terms"][key][b] == pytest.approx(value, abs=1e-6), (key, step)
+        assert v_info[f"reward_{key}"][b] == v_info["reward_terms"][key][b], (key, step)
 
 
 @pytest.mark.parametrize("mode", ACTION_MODES)
