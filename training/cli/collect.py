@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from mrcap_env.scenario.presets import PRESETS
+from mrcap_env.scenario.presets import PRESETS, make_scenario
 from training.cli import options
 from training.learning.demos import CollectSpec, Demonstrations, Noise, collect
 from training.learning.hyperparams import scenario_overrides
@@ -12,7 +12,9 @@ from training.learning.hyperparams import scenario_overrides
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Add `collect` to the `mrcap` parser."""
-    p = sub.add_parser("collect", help="roll out a policy and save demonstrations (NPZ)")
+    p = sub.add_parser(
+        "collect", help="roll out a policy and save demonstrations (NPZ or a Minari dataset)"
+    )
     p.add_argument("--policy", default="fg", help="policy spec [fg]")
     p.add_argument("--scenario", default="random", help=f"one of {sorted(PRESETS)} [random]")
     options.add_episodes(p, episodes=10, seed=1000)
@@ -36,7 +38,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     options.add_set_option(p)
     p.add_argument("--workers", type=options.positive_int, default=1, help="worker processes [1]")
-    p.add_argument("--out", required=True, help="output folder (demos.npz, metadata.json)")
+    p.add_argument(
+        "--format",
+        choices=("npz", "minari"),
+        default="npz",
+        help="npz: a folder (demos.npz, metadata.json); minari: a Minari dataset, --out its id "
+        "(under MINARI_DATASETS_PATH; needs the ecosystem extra) [npz]",
+    )
+    p.add_argument(
+        "--out", required=True, help="output folder, or with --format minari the dataset id"
+    )
     options.add_quiet(p)
     p.set_defaults(func=run_collect)
 
@@ -60,7 +71,19 @@ def run_collect(args: argparse.Namespace) -> Demonstrations:
         workers=args.workers,
         progress=not args.quiet,
     )
-    path = demos.save(args.out)
+    if args.format == "minari":
+        from training.learning.minari_export import write_minari
+
+        dataset = write_minari(
+            demos,
+            args.out,
+            make_scenario(args.scenario, **dict(spec.overrides)),
+            args.action_mode,
+            algorithm_name=args.policy,
+        )
+        path = f"Minari dataset {args.out!r} ({dataset.spec.data_path})"
+    else:
+        path = demos.save(args.out)
     meta = demos.metadata
     print(
         f"{demos.n_episodes} episodes, {demos.n_steps} steps, success "

@@ -146,7 +146,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, help="run folder, e.g. runs/NAME")
     p.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
     options.add_set_option(p)
-    p.add_argument("--demos", help="bc: train on this demonstrations folder (mrcap collect)")
+    p.add_argument(
+        "--demos",
+        help="bc: train on this demonstrations folder, or minari:DATASET_ID (mrcap collect)",
+    )
     p.add_argument(
         "--hp",
         action="append",
