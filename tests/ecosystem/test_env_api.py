@@ -1,0 +1,112 @@
+"""What tools that only see ids, kwargs, specs and infos rely on."""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import io
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.envs.registration import EnvSpec
+from gymnasium.utils.env_checker import check_env
+
+import mrcap_env
+from mrcap_env import ENV_ID, ENV_IDS, PRESETS, TRAINING_TIME_LIMITS, make_scenario
+from mrcap_env.errors import UsageError
+from mrcap_env.scenario.files import ScenarioFileError, scenario_to_dict
+
+
+def test_unknown_kwarg_is_a_type_error_worded_as_pythons_and_a_value_error() -> None:
+    with pytest.raises(TypeError, match="unexpected keyword argument 'frameskip'") as caught:
+        gym.make("mrcap/Transport-open-v0", frameskip=4)
+    assert isinstance(caught.value, ValueError) and isinstance(caught.value, UsageError)
+    with pytest.raises(TypeError, match=r"unexpected keyword argument 'n_robot'.*'n_robots'"):
+        mrcap_env.parallel_env(scenario="open", n_robot=3)
+
+
+def test_registered_ids_have_finite_horizons_and_are_listed() -> None:
+    assert set(PRESETS) <= {a["kwargs"]["scenario"] for a in ENV_IDS.values()}
+    text = io.StringIO()
+    with contextlib.redirect_stdout(text):
+        gym.pprint_registry()
+    for env_id, args in ENV_IDS.items():
+        assert env_id in text.getvalue()
+        env = gym.make(env_id)
+        scenario = env.unwrapped.scenario
+        steps = env.spec.max_episode_steps
+        assert steps == args["max_episode_steps"] and 0 < steps < 10_000
+        assert steps == round(scenario.time_limit / scenario.control_period)
+        name = args["kwargs"]["scenario"]
+        expected = TRAINING_TIME_LIMITS.get(name, PRESETS[name].time_limit)
+        assert scenario.time_limit == expected
+    assert ENV_IDS["mrcap/Transport-open-twist-v0"]["kwargs"]["action_mode"] == "twist"
+
+
+def test_a_training_id_ends_its_episodes_on_the_time_limit() -> None:
+    env = gym.make("mrcap/Transport-open-v0")
+    check_env(env.unwrapped, skip_render_check=True)
+    env.reset(seed=0)
+    steps, terminated, truncated = 0, False, False
+    while not (terminated or truncated):
+        *_, terminated, truncated, _ = env.step(np.zeros(env.action_space.shape))
+        steps += 1
+    assert truncated and not terminated and steps == env.spec.max_episode_steps
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_infos_are_flat_numbers_and_arrays(name: str) -> None:
+    env = mrcap_env.parallel_env(scenario=name)
+    _, infos = env.reset(seed=0)
+    _, _, _, _, step_infos = env.step({a: np.zeros(2) for a in env.agents})
+    for info in (*infos.values(), *step_infos.values()):
+        assert "reward_progress" in info and "reward_terms" not in info
+        for key, value in info.items():
+            assert isinstance(value, bool | int | float | np.ndarray), (key, type(value))
+    gym_env = gym.make(ENV_ID, scenario=name)
+    _, info = gym_env.reset(seed=0)
+    _, _, _, _, info = gym_env.step(gym_env.action_space.sample())
+    assert {f"reward_{k}" for k in info["reward_terms"]} <= set(info)
+    assert all(info[f"reward_{k}"] == v for k, v in info["reward_terms"].items())
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_spec_json_round_trip_recreates_the_env(name: str) -> None:
+    scenario = make_scenario(name)
+    for given in (scenario, scenario_to_dict(scenario), json.loads(json.dumps(
+            scenario_to_dict(scenario)))):  # fmt: skip
+        env = gym.make(ENV_ID, scenario=given, action_mode="twist")
+        again = gym.make(EnvSpec.from_json(env.spec.to_json()))
+        assert again.unwrapped.scenario == scenario and again.unwrapped.action_mode == "twist"
+        first, _ = env.reset(seed=5)
+        second, _ = again.reset(seed=5)
+        assert first.tobytes() == second.tobytes()
+
+
+def test_a_mapping_with_overrides_and_a_bad_mapping() -> None:
+    data = scenario_to_dict(make_scenario("hw-failure"))
+    env = gym.make(ENV_ID, scenario=data, n_robots=4, time_limit=30.0)
+    assert env.unwrapped.scenario == make_scenario("hw-failure", time_limit=30.0)
+    with pytest.raises(
+        ScenarioFileError, match="scenario mapping: robotz: unknown key; did you mean 'robots'"
+    ):
+        gym.make(ENV_ID, scenario={**data, "robotz": {}})
+    fields = dataclasses.asdict(make_scenario("open"))
+    with pytest.raises(ScenarioFileError, match="scenario mapping.*n_robots"):
+        gym.make(ENV_ID, scenario={**fields, "n_robots": 0})
+
+
+def test_parallel_env_module_is_pettingzoo_style_and_callable() -> None:
+    from pettingzoo import AECEnv, ParallelEnv
+
+    from mrcap_env import parallel_env
+
+    assert isinstance(parallel_env.parallel_env(scenario="open"), ParallelEnv)
+    assert isinstance(parallel_env(scenario="open"), ParallelEnv)
+    for make in (parallel_env.env, parallel_env.raw_env):
+        aec = make(scenario="open")
+        assert isinstance(aec, AECEnv)
+        aec.reset(seed=0)
+        assert aec.agent_selection == "robot_0"
