@@ -65,6 +65,10 @@ def run_collect(args: argparse.Namespace) -> Demonstrations:
         noise=noise,
         overrides=tuple(scenario_overrides(args).items()),
     )
+    if args.format == "minari":  # a taken or malformed id fails before the collection
+        from training.learning.minari_export import check_new_dataset
+
+        check_new_dataset(args.out)
     demos = collect(
         spec,
         range(args.seed, args.seed + args.episodes),

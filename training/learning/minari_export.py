@@ -76,20 +76,13 @@ def write_minari(
     from minari.data_collector.episode_buffer import EpisodeBuffer
     from minari.storage.datasets_root_dir import get_dataset_path
 
-    try:
-        minari.load_dataset(dataset_id)
-    except (FileNotFoundError, ValueError):
-        pass
-    else:
-        raise UsageError(
-            f"Minari dataset {dataset_id!r} exists; delete it (minari delete "
-            f"{dataset_id}) or choose another id"
-        )
+    check_new_dataset(dataset_id)
     env = gym.make(ENV_ID, scenario=scenario_to_dict(scenario), action_mode=action_mode)
     buffers = [_episode_buffer(demos, e, EpisodeBuffer) for e in range(demos.n_episodes)]
     try:
-        with warnings.catch_warnings():  # Minari asks for an author; the data has none
-            warnings.filterwarnings("ignore", message="`author", category=UserWarning)
+        with warnings.catch_warnings():  # Minari asks for an author and a code link
+            for field in ("author", "code_permalink"):
+                warnings.filterwarnings("ignore", message=f"`{field}", category=UserWarning)
             return minari.create_dataset_from_buffers(
                 dataset_id=dataset_id,
                 buffer=buffers,
@@ -104,6 +97,26 @@ def write_minari(
         raise
     finally:
         env.close()
+
+
+def check_new_dataset(dataset_id: str) -> None:
+    """Raise `UsageError` unless `dataset_id` is a well-formed id of no local Minari dataset."""
+    _minari()
+    from minari.dataset.minari_dataset import parse_dataset_id
+    from minari.storage.datasets_root_dir import get_dataset_path
+
+    try:
+        parse_dataset_id(dataset_id)
+    except (TypeError, ValueError):  # Minari raises TypeError for an id without a version
+        raise UsageError(
+            f"Minari dataset id {dataset_id!r}: malformed; expected "
+            "(namespace/)(env_name/)dataset_name-v(version), e.g. mrcap/open/fg-v0"
+        ) from None
+    if get_dataset_path(dataset_id).exists():
+        raise UsageError(
+            f"Minari dataset {dataset_id!r} exists; delete it (minari delete "
+            f"{dataset_id}) or choose another id"
+        )
 
 
 def _episode_buffer(demos: Demonstrations, e: int, buffer_type: type) -> Any:

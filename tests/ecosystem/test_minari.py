@@ -1,0 +1,71 @@
+"""`mrcap collect --format minari`: Minari reads the dataset, recovers the env, BC trains on it."""
+
+from __future__ import annotations
+
+import json
+
+import minari
+import numpy as np
+import pytest
+
+from mrcap_env import make_scenario
+from mrcap_env.errors import UsageError
+from training.cli.main import main
+from training.learning.demos import Demonstrations
+
+DATASET = "mrcap/open/fg-v0"
+SHORT = ["--set", "n_robots=2", "--set", "goal=[1.0, 0.0, 0.0]", "--set", "time_limit=20.0",
+         "--set", 'planner={"N": 5, "Ts": 2.0}']  # fmt: skip
+"""`open` shrunk: the expert reaches the goal in about 10 s (100 steps)."""
+
+
+@pytest.fixture
+def datasets(tmp_path, monkeypatch):
+    """A local Minari root of the test's own; nothing is fetched."""
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "minari"))
+    return tmp_path / "minari"
+
+
+def collect_to(dataset_id: str) -> int:
+    argv = ["collect", "--policy", "fg", "--scenario", "open", "--episodes", "2", "--seed", "3"]
+    return main([*argv, *SHORT, "--format", "minari", "--out", dataset_id, "--quiet"])
+
+
+def collect() -> int:
+    return collect_to(DATASET)
+
+
+def test_dataset_loads_recovers_the_env_and_replays(datasets, capsys) -> None:
+    assert collect() == 0
+    dataset = minari.load_dataset(DATASET)
+    assert dataset.total_episodes == 2 and (datasets / DATASET).is_dir()
+    env = dataset.recover_environment()
+    expected = make_scenario(
+        "open", n_robots=2, goal=(1.0, 0.0, 0.0), time_limit=20.0, planner={"N": 5, "Ts": 2.0}
+    )
+    assert env.unwrapped.scenario == expected
+    demos = Demonstrations.load(f"minari:{DATASET}")
+    assert list(demos.episode_seeds) == [3, 4] and demos.episode_success.all()
+    for e, episode in enumerate(dataset.iterate_episodes()):
+        obs, _ = env.reset(seed=int(demos.episode_seeds[e]))
+        assert obs.tobytes() == episode.observations[0].tobytes()
+        for action in episode.actions:
+            obs, *_ = env.step(action)
+        assert obs.tobytes() == episode.observations[-1].tobytes()
+        assert episode.infos["is_success"][-1] and episode.terminations[-1]
+        np.testing.assert_array_equal(episode.infos["expert_action"][:-1], episode.actions)
+    assert collect() == 2 and "exists" in capsys.readouterr().err  # before collecting
+    assert collect_to("open-fg") == 2 and "malformed" in capsys.readouterr().err
+
+
+def test_bc_trains_on_the_dataset(datasets, tmp_path) -> None:
+    collect()
+    out = tmp_path / "bc"
+    main(["train", "--algo", "bc", "--scenario", "open", *SHORT, "--timesteps", "100",
+          "--seed", "0", "--demos", f"minari:{DATASET}", "--out", str(out), "--quiet",
+          "--hp", "gradient_steps=50", "--hp", "eval.episodes=1"])  # fmt: skip
+    result = json.loads((out / "result.json").read_text())
+    demos = Demonstrations.load(f"minari:{DATASET}")
+    assert result["demo_steps"] == demos.n_steps and result["demo_episodes"] == 2
+    with pytest.raises(UsageError, match="minari:mrcap/none-v0"):
+        Demonstrations.load("minari:mrcap/none-v0")

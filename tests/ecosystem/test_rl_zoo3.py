@@ -1,0 +1,44 @@
+"""rl_zoo3's `train` with the hyperparameter files that ship in `mrcap_env.zoo`."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from mrcap_env import ENV_IDS
+from mrcap_env.zoo import ALGOS, load
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_every_training_id_has_ppo_and_sac_hyperparameters() -> None:
+    training = [i for i, a in ENV_IDS.items() if a["kwargs"]["scenario"] in ("open", "random")]
+    for algo in ALGOS:
+        table = load(algo)
+        assert set(training) <= set(table), algo
+        assert all(table[i]["n_timesteps"] > 0 for i in training)
+    with pytest.raises(ValueError, match="'td3'"):
+        load("td3")
+
+
+@pytest.mark.parametrize(("algo", "extra"), [
+    ("ppo", ["-n", "2048"]),
+    ("sac", ["-n", "300", "--hyperparams", "learning_starts:100", "batch_size:32"]),
+])  # fmt: skip
+def test_rl_zoo3_train_runs_on_a_training_id(algo: str, extra: list[str], tmp_path) -> None:
+    env_id = "mrcap/Transport-open-twist-v0"
+    command = [sys.executable, "-m", "rl_zoo3.train", "--algo", algo, "--env", env_id,
+               "--gym-packages", "mrcap_env", "--conf-file", f"mrcap_env.zoo.{algo}",
+               "--seed", "0", "--eval-freq", "-1", "--log-folder", str(tmp_path),
+               *extra]  # fmt: skip
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
+    done = subprocess.run(command, capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert f"Loading hyperparameters from: mrcap_env.zoo.{algo}" in done.stdout
+    (run,) = (tmp_path / algo).iterdir()
+    assert (run / f"{env_id.replace('/', '-')}.zip").exists()
+    assert (run / env_id.replace("/", "-") / "vecnormalize.pkl").exists()
