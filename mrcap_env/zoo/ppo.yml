@@ -5,7 +5,7 @@
 # 256 steps per env and rollout, a 64x64 MLP.
 default: &ppo
   n_envs: 8
-  n_timesteps: !!float 3e5
+  n_timesteps: !!float 1e6
   policy: MlpPolicy
   normalize: "{'norm_obs': True, 'norm_reward': True, 'clip_obs': 10.0, 'gamma': 0.99}"
   n_steps: 256
@@ -22,7 +22,7 @@ mrcap/Transport-open-twist-v0:
 
 mrcap/Transport-open-v0:
   <<: *ppo
-  n_timesteps: !!float 5e5
+  n_timesteps: !!float 1e6
 
 mrcap/Transport-random-twist-v0:
   <<: *ppo

@@ -10,7 +10,7 @@ import torch
 from torch import nn
 from torch.distributions.normal import Normal
 
-import mrcap_env  # noqa: F401  (registers the ids)
+from mrcap_env import ENV_IDS
 
 
 def make_env(env_id: str, gamma: float):
@@ -106,8 +106,8 @@ def ppo(env_id: str, total_timesteps: int, num_envs: int = 2, num_steps: int = 1
 
 
 def test_cleanrl_style_ppo_on_a_registered_id_reports_episodes(capsys) -> None:
-    env_id = "mrcap/Transport-open-twist-v0"
-    horizon = gym.spec(env_id).max_episode_steps
+    env_id = "mrcap_env:mrcap/Transport-open-twist-v0"  # the form that imports the package
+    horizon = ENV_IDS["mrcap/Transport-open-twist-v0"]["max_episode_steps"]
     returns = ppo(env_id, total_timesteps=2 * 128 * 5)  # 640 steps per env > one episode
     lines = re.findall(r"global_step=(\d+), episodic_return=(\S+)", capsys.readouterr().out)
     assert len(lines) == len(returns) == 2

@@ -7,9 +7,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mrcap_env import ENV_IDS
+from mrcap_env.errors import UsageError
 from mrcap_env.zoo import ALGOS, load
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -42,3 +44,18 @@ def test_rl_zoo3_train_runs_on_a_training_id(algo: str, extra: list[str], tmp_pa
     (run,) = (tmp_path / algo).iterdir()
     assert (run / f"{env_id.replace('/', '-')}.zip").exists()
     assert (run / env_id.replace("/", "-") / "vecnormalize.pkl").exists()
+
+
+def test_zoo_record_reads_a_run_folder(tmp_path) -> None:
+    from training.learning.zoo_results import main, zoo_record
+
+    np.savez(tmp_path / "evaluations.npz", timesteps=np.array([25_000, 50_000]),
+             results=np.array([[-3.0, -3.0], [9.5, 9.5]]), ep_lengths=np.array([[600, 600],
+             [180, 180]]), successes=np.array([[False, False], [True, True]]))  # fmt: skip
+    (tmp_path / "0.monitor.csv").write_text('#{"t_start": 0}\nr,l,t\n1.0,600,12.5\n2.0,600,30.0\n')
+    record = zoo_record(tmp_path)
+    assert record["first_success_timesteps"] == 50_000 and record["training_episodes"] == 2
+    assert record["wall_time_s"] == 30.0 and record["evaluations"][1]["mean_length"] == 180.0
+    assert main([str(tmp_path), "--out", str(tmp_path / "out.json")]) == 0
+    with pytest.raises(UsageError, match="no evaluations.npz"):
+        zoo_record(tmp_path / "missing")

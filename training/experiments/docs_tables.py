@@ -225,6 +225,37 @@ def metric_reference(results: Path) -> str:
     return markdown_reference().rstrip("\n")
 
 
+def env_ids(results: Path) -> str:
+    """The registered Gymnasium ids, from their declaration (`mrcap_env.ENV_IDS`)."""
+    from mrcap_env import ENV_IDS, PRESETS
+
+    rows = []
+    for env_id, args in ENV_IDS.items():
+        kwargs = args["kwargs"]
+        name = kwargs["scenario"]
+        short = "time_limit" in kwargs
+        limit = kwargs["time_limit"] if short else PRESETS[name].time_limit
+        rows.append([
+            f"`{env_id}`", f"`{name}`", kwargs.get("action_mode", "wheels"),
+            _num(limit, ".0f") + (" (training)" if short else ""), str(args["max_episode_steps"]),
+        ])  # fmt: skip
+    return _table(["id", "scenario", "actions", "time limit [s]", "max_episode_steps"], rows)
+
+
+def rl_zoo3(results: Path, name: str = "ecosystem/rl-zoo3-ppo-open-twist.json") -> str:
+    """rl_zoo3 PPO's periodic evaluations (every 100k steps and the last), from
+    ``python -m training.learning.zoo_results RUN --out docs/results/ecosystem/...``."""
+    record = _load(results, name)
+    evaluations = record["evaluations"]
+    shown = [e for e in evaluations if e["timesteps"] % 100_000 == 0 or e is evaluations[-1]]
+    rows = [
+        [f"{e['timesteps']:,}", _num(e["mean_return"], ".1f"), _num(e["mean_length"], ".0f"),
+         _num(None if e["success_rate"] is None else 100 * e["success_rate"], ".0f") + " %"]
+        for e in shown
+    ]  # fmt: skip
+    return _table(["env steps", "eval return", "eval episode [steps]", "eval success"], rows)
+
+
 TABLES: dict[str, Renderer] = {
     "metrics": metric_reference,
     "table1": table1,
@@ -234,6 +265,8 @@ TABLES: dict[str, Renderer] = {
     "hardware": hardware,
     "hardware-1cm": hardware_1cm,
     "closed-loop": closed_loop,
+    "env-ids": env_ids,
+    "rl-zoo3": rl_zoo3,
 }
 """Table name (the marker's NAME) -> renderer from the results folder."""
 
