@@ -11,7 +11,7 @@ import pytest
 from mrcap_env import make_scenario
 from mrcap_env.errors import UsageError
 from training.cli.main import main
-from training.learning.demos import Demonstrations
+from training.learning.minari_export import read_minari
 
 DATASET = "mrcap/open/fg-v0"
 SHORT = ["--set", "n_robots=2", "--set", "goal=[1.0, 0.0, 0.0]", "--set", "time_limit=20.0",
@@ -44,7 +44,7 @@ def test_dataset_loads_recovers_the_env_and_replays(datasets, capsys) -> None:
         "open", n_robots=2, goal=(1.0, 0.0, 0.0), time_limit=20.0, planner={"N": 5, "Ts": 2.0}
     )
     assert env.unwrapped.scenario == expected
-    demos = Demonstrations.load(f"minari:{DATASET}")
+    demos = read_minari(DATASET)
     assert list(demos.episode_seeds) == [3, 4] and demos.episode_success.all()
     for e, episode in enumerate(dataset.iterate_episodes()):
         obs, _ = env.reset(seed=int(demos.episode_seeds[e]))
@@ -65,7 +65,7 @@ def test_bc_trains_on_the_dataset(datasets, tmp_path) -> None:
           "--seed", "0", "--demos", f"minari:{DATASET}", "--out", str(out), "--quiet",
           "--hp", "gradient_steps=50", "--hp", "eval.episodes=1"])  # fmt: skip
     result = json.loads((out / "result.json").read_text())
-    demos = Demonstrations.load(f"minari:{DATASET}")
+    demos = read_minari(DATASET)
     assert result["demo_steps"] == demos.n_steps and result["demo_episodes"] == 2
     with pytest.raises(UsageError, match="minari:mrcap/none-v0"):
-        Demonstrations.load("minari:mrcap/none-v0")
+        read_minari("mrcap/none-v0")

@@ -131,14 +131,7 @@ class Demonstrations:
 
     @classmethod
     def load(cls, path: str | Path) -> Demonstrations:
-        """Read a folder written by `save` (or its `demos.npz`); checks the schema version.
-
-        `minari:DATASET_ID` reads a Minari dataset instead (`training.learning.minari_export`).
-        """
-        if str(path).startswith("minari:"):
-            from training.learning.minari_export import PREFIX, read_minari
-
-            return read_minari(str(path)[len(PREFIX) :])
+        """Read a folder written by `save` (or its `demos.npz`); checks the schema version."""
         path = Path(path)
         if path.is_dir():
             path = path / DATA_FILE

@@ -129,7 +129,12 @@ def _periodic_eval(
 def bc_demonstrations(run: RunFolder, config: dict[str, Any], progress: bool) -> Demonstrations:
     """The run's training data: `--demos`, the run's own `demos/`, or a fresh collection."""
     if config.get("demos"):
-        return Demonstrations.load(config["demos"])
+        source = str(config["demos"])
+        if source.startswith("minari:"):  # a Minari dataset (`mrcap collect --format minari`)
+            from training.learning.minari_export import PREFIX, read_minari
+
+            return read_minari(source[len(PREFIX) :])
+        return Demonstrations.load(source)
     own = run.path / "demos"
     if (own / "demos.npz").exists():
         return Demonstrations.load(own)

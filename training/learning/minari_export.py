@@ -17,8 +17,8 @@ default `~/.minari/datasets` without it; nothing is uploaded). Its env spec is
 | `id`, `seed` | the episode's index and reset seed |
 
 `read_minari(dataset_id)` turns such a dataset back into `Demonstrations` (the labels from
-`infos["expert_action"]`, or the actions of a dataset without them), so `mrcap train --algo bc
---demos minari:DATASET_ID` trains on it.
+`infos["expert_action"]`, or the actions of a dataset without them); `mrcap train --algo bc
+--demos minari:DATASET_ID` trains on it (`imitation_runs.bc_demonstrations`).
 """  # noqa: E501
 
 from __future__ import annotations
