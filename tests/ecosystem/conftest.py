@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 import torch
 
@@ -13,6 +15,14 @@ def early_failure() -> dict:
     """Overrides of `hw-failure` that move its robot failure from 40 s to 1 s (10 steps), so
     that short rollouts see robot 3 leave."""
     return {"events": (RobotFailure(time=1.0, robot=3, mode="detach"),)}
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Mark every test of this folder `ecosystem` (they need the ecosystem extra)."""
+    here = Path(__file__).parent
+    for item in items:
+        if item.path.is_relative_to(here):
+            item.add_marker(pytest.mark.ecosystem)
 
 
 @pytest.fixture(autouse=True)
