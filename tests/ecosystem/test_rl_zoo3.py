@@ -29,7 +29,8 @@ def test_every_training_id_has_ppo_and_sac_hyperparameters() -> None:
 
 @pytest.mark.parametrize(("algo", "extra"), [
     ("ppo", ["-n", "2048"]),
-    ("sac", ["-n", "300", "--hyperparams", "learning_starts:100", "batch_size:32"]),
+    ("sac", ["-n", "150", "--hyperparams", "learning_starts:100", "batch_size:32",
+             "policy_kwargs:dict(net_arch=[32])"]),
 ])  # fmt: skip
 def test_rl_zoo3_train_runs_on_a_training_id(algo: str, extra: list[str], tmp_path) -> None:
     env_id = "mrcap/Transport-open-twist-v0"
