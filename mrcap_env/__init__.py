@@ -17,9 +17,10 @@ from mrcap_env.scenario.presets import PRESETS, make_scenario
 
 ENV_ID = "mrcap/Transport-v0"
 
-TRAINING_TIME_LIMITS = {"open": 60.0, "random": 150.0}
-"""Short horizons [s] of the training ids: about three times the time the team needs at full
-speed for `open`'s 5 m and for `random`'s longest start-to-goal distances."""
+TRAINING_TIME_LIMITS = {"open": 120.0, "random": 150.0}
+"""Short horizons [s] of the training ids, a few times what the team needs at full speed for
+`open`'s 5 m and for `random`'s longest start-to-goal distances. On `open`, rl_zoo3's PPO
+reached the goal within 500k steps with 120 s and not within 1M with 60 s (docs/ecosystem.md)."""
 
 
 def _registered_ids() -> dict[str, dict[str, Any]]:

@@ -19,6 +19,7 @@ default: &ppo
 
 mrcap/Transport-open-twist-v0:
   <<: *ppo
+  n_timesteps: !!float 5e5
 
 mrcap/Transport-open-v0:
   <<: *ppo

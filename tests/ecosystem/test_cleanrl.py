@@ -108,7 +108,8 @@ def ppo(env_id: str, total_timesteps: int, num_envs: int = 2, num_steps: int = 1
 def test_cleanrl_style_ppo_on_a_registered_id_reports_episodes(capsys) -> None:
     env_id = "mrcap_env:mrcap/Transport-open-twist-v0"  # the form that imports the package
     horizon = ENV_IDS["mrcap/Transport-open-twist-v0"]["max_episode_steps"]
-    returns = ppo(env_id, total_timesteps=2 * 128 * 5)  # 640 steps per env > one episode
+    steps = 128 * (horizon // 128 + 1)  # per env: just over one episode
+    returns = ppo(env_id, total_timesteps=2 * steps)
     lines = re.findall(r"global_step=(\d+), episodic_return=(\S+)", capsys.readouterr().out)
     assert len(lines) == len(returns) == 2
     assert all(int(step) == 2 * horizon for step, _ in lines)

@@ -243,11 +243,13 @@ def env_ids(results: Path) -> str:
 
 
 def rl_zoo3(results: Path, name: str = "ecosystem/rl-zoo3-ppo-open-twist.json") -> str:
-    """rl_zoo3 PPO's periodic evaluations (every 100k steps and the last), from
-    ``python -m training.learning.zoo_results RUN --out docs/results/ecosystem/...``."""
+    """rl_zoo3 PPO's periodic evaluations (every 100k steps, those that reached the goal, the
+    last), from ``python -m training.learning.zoo_results RUN --out docs/results/ecosystem/...``."""
     record = _load(results, name)
     evaluations = record["evaluations"]
-    shown = [e for e in evaluations if e["timesteps"] % 100_000 == 0 or e is evaluations[-1]]
+    last = evaluations[-1]
+    shown = [e for e in evaluations
+             if e["timesteps"] % 100_000 == 0 or e["success_rate"] or e is last]  # fmt: skip
     rows = [
         [f"{e['timesteps']:,}", _num(e["mean_return"], ".1f"), _num(e["mean_length"], ".0f"),
          _num(None if e["success_rate"] is None else 100 * e["success_rate"], ".0f") + " %"]
