@@ -5,14 +5,24 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from mrcap_env.errors import UsageError
 from mrcap_env.scenario.presets import PRESETS
 from training.cli import options
-from training.learning.demos import DATA_FILE, CollectSpec, Demonstrations, Noise, collect_to_folder
+from training.learning.demos import (
+    DATA_FILE,
+    CollectSpec,
+    Demonstrations,
+    Noise,
+    collect,
+    collect_to_folder,
+)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Add `collect` to the `mrcap` parser."""
-    p = sub.add_parser("collect", help="roll out a policy and save demonstrations (NPZ)")
+    p = sub.add_parser(
+        "collect", help="roll out a policy and save demonstrations (NPZ or a Minari dataset)"
+    )
     p.add_argument("--policy", default="fg", help="policy spec [fg]")
     p.add_argument(
         "--scenario",
@@ -52,15 +62,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         workers_help="local: worker processes [1]; ray: tasks at once [every CPU]",
     )
     p.add_argument(
-        "--out",
-        type=options.output_dir,
-        required=True,
-        help="output folder (demos.npz, metadata.json)",
+        "--format",
+        choices=("npz", "minari"),
+        default="npz",
+        help="npz: a folder (demos.npz, metadata.json); minari: a Minari dataset, --out its id "
+        "(under MINARI_DATASETS_PATH; needs the ecosystem extra) [npz]",
+    )
+    p.add_argument(
+        "--out", required=True, help="output folder, or with --format minari the dataset id"
     )
     p.add_argument(
         "--resume",
         action="store_true",
-        help="continue an interrupted collection in --out (or add seeds to a finished one)",
+        help="continue an interrupted collection in --out (or add seeds to a finished one; npz)",
     )
     options.add_quiet(p)
     p.set_defaults(func=run_collect)
@@ -69,7 +83,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run_collect(args: argparse.Namespace) -> Demonstrations:
     """Collect the episodes, write the folder, print one line."""
     overrides = options.parse_set(args.set)
-    options.scenario_with_overrides(args.scenario, overrides)  # a bad value fails here
+    scenario = options.scenario_with_overrides(args.scenario, overrides)  # a bad value fails here
     noise = Noise(
         std=(args.noise_std[0], args.noise_std[-1]), correlation=tuple(args.noise_correlation)
     )
@@ -82,17 +96,27 @@ def run_collect(args: argparse.Namespace) -> Demonstrations:
         overrides=tuple(overrides.items()),
         batch=args.batch,
     )
-    demos = collect_to_folder(
-        spec,
-        range(args.seed, args.seed + args.episodes),
-        args.out,
-        resume=args.resume,
-        workers=args.workers,
-        progress=not args.quiet,
-        backend=args.backend,
-        address=args.address,
-    )
-    path = Path(args.out) / DATA_FILE
+    seeds = range(args.seed, args.seed + args.episodes)
+    if args.format == "minari":  # a taken or malformed id fails before the collection
+        from training.learning.minari_export import check_new_dataset, write_minari
+
+        if args.resume:
+            raise UsageError("--resume applies to --format npz only")
+        check_new_dataset(args.out)
+        demos = collect(spec, seeds, workers=args.workers, progress=not args.quiet,
+                        backend=args.backend, address=args.address)  # fmt: skip
+        dataset = write_minari(demos, args.out, scenario, args.action_mode,
+                               algorithm_name=args.policy)  # fmt: skip
+        path: object = f"Minari dataset {args.out!r} ({dataset.spec.data_path})"
+    else:
+        try:
+            options.output_dir(args.out)
+        except argparse.ArgumentTypeError as error:
+            raise UsageError(f"--out: {error}") from None
+        demos = collect_to_folder(spec, seeds, args.out, resume=args.resume,
+                                  workers=args.workers, progress=not args.quiet,
+                                  backend=args.backend, address=args.address)  # fmt: skip
+        path = Path(args.out) / DATA_FILE
     meta = demos.metadata
     print(
         f"{demos.n_episodes} episodes, {demos.n_steps} steps, success "
