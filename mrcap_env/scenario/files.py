@@ -54,6 +54,7 @@ from mrcap_env.scenario.config import (
     RobotFailure,
     RobotSpec,
     Scenario,
+    resolve_noise,
 )
 
 POINT_OBSTACLE_RADIUS = 0.05
@@ -203,6 +204,8 @@ def _from_fields(data: Mapping[str, Any]) -> Scenario:
         else:
             events.append((StepDisturbance if "step" in item else Disturbance)(**item))
     values["events"] = tuple(events)
+    if isinstance(values.get("noise"), Mapping):
+        values["noise"] = resolve_noise(dict(values["noise"]))
     return Scenario(**values)
 
 

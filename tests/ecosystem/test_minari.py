@@ -27,7 +27,19 @@ def datasets(tmp_path, monkeypatch):
 
 
 def collect_to(dataset_id: str) -> int:
-    argv = ["collect", "--policy", "fg", "--scenario", "open", "--episodes", "2", "--seed", "3"]
+    argv = [
+        "collect",
+        "--policy",
+        "fg",
+        "--scenario",
+        "open",
+        "--episodes",
+        "2",
+        "--seed",
+        "3",
+        "--batch",
+        "1",
+    ]  # fmt: skip  (one env per episode: a single env replays it bit for bit)
     return main([*argv, *SHORT, "--format", "minari", "--out", dataset_id, "--quiet"])
 
 

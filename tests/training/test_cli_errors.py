@@ -212,12 +212,13 @@ INTERRUPTS = [
     (["evaluate", "--scenario", "open", "--quiet"], "training.cli.evaluate.run_episode"),
     (["simulate", "exp1"], "training.cli.simulate.run_kinematic"),
     (["simulate", "open", "--world", "physics"], "training.cli.simulate.run_physics"),
-    (["collect", "--scenario", "open", "--episodes", "2", "--out", "DIR/c", "--quiet"],
+    (["collect", "--scenario", "open", "--episodes", "2", "--out", "DIR/c", "--quiet",
+      "--batch", "1"],
      "training.learning.demos.record_episode"),
     (["train", "--algo", "bc", "--scenario", "open", "--timesteps", "50", "--out", "DIR/t",
       "--quiet"], "training.learning.imitation_runs.bc_demonstrations"),
     (["scoreboard", "--policies", "zero", "--scenario", "open", "--episodes", "1", "--out",
-      "DIR/b", "--quiet"], "training.experiments.scoreboard.run_episode"),
+      "DIR/b", "--quiet", "--batch", "1"], "training.experiments.scoreboard.run_episode"),
     (["demo", "--out", "DIR/d"], "training.cli.evaluate.run_episode"),
 ]  # fmt: skip
 

@@ -92,18 +92,20 @@ def _check_values(merged: Any, base: Any, where: str) -> None:
 
 def _check_demos(config: dict[str, Any]) -> None:
     """`--demos` must be a dataset of this run's observation and action sizes."""
-    from training.learning.demos import Demonstrations
+    from training.learning.imitation_runs import load_demonstrations
     from training.learning.runs import run_scenario
 
-    demos = Demonstrations.load(config["demos"])
+    demos = load_demonstrations(str(config["demos"]))
     env = TransportEnv(run_scenario(config), action_mode=config["action_mode"])
     meta = demos.metadata
+    recorded = {"observation_size": demos.observations.shape[1],
+                "action_size": demos.actions.shape[1]}  # fmt: skip
     wanted = {"observation_size": env.observation_space.shape[0],
               "action_size": env.action_space.shape[0]}  # fmt: skip
     for key, size in wanted.items():
-        if meta.get(key) != size:
+        if recorded[key] != size:
             raise UsageError(
-                f"--demos {config['demos']}: {key} {meta.get(key)} (recorded on "
+                f"--demos {config['demos']}: {key} {recorded[key]} (recorded on "
                 f"{meta.get('scenario')!r} with {meta.get('scenario_config', {}).get('n_robots')} "
                 f"robots, {meta.get('action_mode')} actions) but this run needs {size}"
             )

@@ -46,7 +46,6 @@ from tqdm import tqdm
 from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.envs.vector import TransportVectorEnv
 from mrcap_env.errors import UsageError
-from mrcap_env.scenario.presets import make_scenario
 from policies.batch import BatchPolicy, batch_policy
 from policies.catalog import Policy, make_policy
 from policies.learned.loaders import ALGOS as LEARNED
@@ -352,7 +351,7 @@ class CollectSpec:
 
     def build_batch(self, teams: int) -> tuple[TransportVectorEnv, BatchPolicy]:
         """The batched world of `teams` teams and one policy per team."""
-        scenario = make_scenario(self.scenario, **dict(self.overrides))
+        scenario = scenario_from(self.scenario, dict(self.overrides))
         env = TransportVectorEnv(teams, scenario, action_mode=self.action_mode)
         policy = batch_policy(
             [

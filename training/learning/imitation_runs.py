@@ -126,15 +126,19 @@ def _periodic_eval(
     run.write_evaluations([*run.read_evaluations(), {"step": step, "loss": loss, **summary}])
 
 
+def load_demonstrations(source: str) -> Demonstrations:
+    """The demonstrations of `--demos`: a folder of `mrcap collect`, or ``minari:DATASET_ID``."""
+    if source.startswith("minari:"):  # a Minari dataset (`mrcap collect --format minari`)
+        from training.learning.minari_export import PREFIX, read_minari
+
+        return read_minari(source[len(PREFIX) :])
+    return Demonstrations.load(source)
+
+
 def bc_demonstrations(run: RunFolder, config: dict[str, Any], progress: bool) -> Demonstrations:
     """The run's training data: `--demos`, the run's own `demos/`, or a fresh collection."""
     if config.get("demos"):
-        source = str(config["demos"])
-        if source.startswith("minari:"):  # a Minari dataset (`mrcap collect --format minari`)
-            from training.learning.minari_export import PREFIX, read_minari
-
-            return read_minari(source[len(PREFIX) :])
-        return Demonstrations.load(source)
+        return load_demonstrations(str(config["demos"]))
     own = run.path / "demos"
     if (own / "demos.npz").exists():
         return Demonstrations.load(own)
