@@ -156,6 +156,7 @@ def memory_per_team(n_robots: int, batch: int) -> dict:
         text=True,
         check=True,
         env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)},
+        cwd=Path(__file__).resolve().parents[1],  # the child imports `benchmarks.bench_batch`
     )
     rss = json.loads(out.stdout.strip().splitlines()[-1])["rss_bytes"]
     return {
