@@ -362,8 +362,8 @@ def speed_batch_extras(results: Path) -> str:
     ppo = data.get("ppo")
     if ppo:
         rows.append(
-            [f"PPO, `mrcap train` defaults (n_envs {ppo['n_envs']}, n_steps {ppo['n_steps']}, "
-             f"batch {ppo['batch_size']}, {ppo['n_epochs']} epochs)",
+            [f"PPO, `mrcap train` with n_envs {ppo['n_envs']}, n_steps {ppo['n_steps']}, "
+             f"batch {ppo['batch_size']}, {ppo['n_epochs']} epochs",
              f"{ppo['train_steps_per_s']:,.0f} env-steps/s (env alone "
              f"{ppo['env_only_steps_per_s']:,.0f})"]
         )  # fmt: skip

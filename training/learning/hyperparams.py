@@ -87,14 +87,14 @@ _IMITATION = {
 }
 
 _PPO: dict[str, Any] = {
-    "n_envs": 64,
+    "n_envs": 8,
     "batched": True,
     "processes": 1,
     "normalize": {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "gamma": 0.99},
     "policy_kwargs": {"net_arch": [64, 64]},
-    "algo_kwargs": {  # 64 teams x 64 steps = 4096 per rollout, 80 gradient steps of 512
-        "n_steps": 64,
-        "batch_size": 512,
+    "algo_kwargs": {  # 8 teams x 256 steps = 2048 per rollout, 80 gradient steps of 256
+        "n_steps": 256,
+        "batch_size": 256,
         "n_epochs": 10,
         "gamma": 0.99,
         "gae_lambda": 0.95,
@@ -149,9 +149,10 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "eval": dict(_EVAL, freq=10_000),
         "checkpoint_freq": 10_000,
     },
-    "ppo-shared": {  # slots = teams x robots: 16 teams of 4 robots fill PPO's 64 slots
+    "ppo-shared": {  # slots = teams x robots, so fewer teams and steps per rollout
         **_PPO,
-        "n_envs": 16,
+        "n_envs": 4,
+        "algo_kwargs": {**_PPO["algo_kwargs"], "n_steps": 128},
     },
 }
 """Defaults per algorithm (any scenario)."""
