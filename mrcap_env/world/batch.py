@@ -38,6 +38,7 @@ from mrcap_env.world.physics import (
     COLLISION_SLOP,
     CONTACT_DISTANCE,
     GRAVITY,
+    robot_parts,
 )
 
 _impulse = _chipmunk.cpConstraintGetImpulse
@@ -234,25 +235,9 @@ class _Team:
         self.robots, self.controls, self.pins, self.parts = [], [], [], []
         load = (robot.mass + sc.payload_mass / n) * GRAVITY * sc.friction
         for offset, anchor in zip(sc.formation_offsets, anchors, strict=True):
-            body = pymunk.Body(
-                robot.mass, pymunk.moment_for_box(robot.mass, (robot.length, robot.width))
-            )
-            body.angle = float(start[2])
-            body.position = (anchor[0] + ox, anchor[1] + oy)
-            shape = pymunk.Poly.create_box(body, (robot.length, robot.width))
-            shape.filter = team
-            pin = pymunk.PivotJoint(payload, body, tuple(offset), (0.0, 0.0))
-            pin.max_force = sc.joint_max_force
-            pin.collide_bodies = False
-            control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
-            control.position = body.position
-            grip = pymunk.PivotJoint(control, body, (0.0, 0.0), (0.0, 0.0))
-            grip.max_bias = 0.0
-            grip.max_force = load
-            turn = pymunk.GearJoint(control, body, 0.0, 1.0)
-            turn.max_bias = 0.0
-            turn.max_force = load * robot.track / 2.0
-            parts = (body, shape, pin, control, grip, turn)
+            position = (anchor[0] + ox, anchor[1] + oy)
+            parts = robot_parts(sc, payload, offset, position, float(start[2]), load, team)
+            body, shape, pin, control, grip, turn = parts
             space.add(body, shape, control)
             keeper.add((pin, grip, turn))
             self.robots.append(body)

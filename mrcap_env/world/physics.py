@@ -95,6 +95,40 @@ def _norm(xy: np.ndarray) -> np.ndarray:
     return np.sqrt(np.add.reduce(xy * xy, axis=1))
 
 
+def robot_parts(
+    scenario: Scenario,
+    payload: pymunk.Body,
+    offset: np.ndarray,
+    position: tuple[float, float],
+    heading: float,
+    load: float,
+    team: pymunk.ShapeFilter,
+) -> tuple:
+    """One robot's Pymunk objects, not yet in a space: (body, shape, pin, control, grip, turn).
+
+    The body sits at `position` [m] facing `heading` [rad], pinned to the payload at `offset`
+    (payload frame, m); `load` [N] is the traction force limit of its tyres.
+    """
+    robot = scenario.robot
+    body = pymunk.Body(robot.mass, pymunk.moment_for_box(robot.mass, (robot.length, robot.width)))
+    body.angle = heading
+    body.position = position
+    shape = pymunk.Poly.create_box(body, (robot.length, robot.width))
+    shape.filter = team
+    pin = pymunk.PivotJoint(payload, body, tuple(offset), (0.0, 0.0))
+    pin.max_force = scenario.joint_max_force
+    pin.collide_bodies = False
+    control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+    control.position = body.position
+    grip = pymunk.PivotJoint(control, body, (0.0, 0.0), (0.0, 0.0))
+    grip.max_bias = 0.0
+    grip.max_force = load
+    turn = pymunk.GearJoint(control, body, 0.0, 1.0)
+    turn.max_bias = 0.0
+    turn.max_force = load * robot.track / 2.0
+    return body, shape, pin, control, grip, turn
+
+
 class World:
     """One episode's physics: built fresh from a scenario and a start pose at every reset.
 
@@ -151,29 +185,13 @@ class World:
         self.pins: list[pymunk.PivotJoint] = []
         self._robot_parts: list[tuple] = []
         for offset in self.offsets:
-            body = pymunk.Body(
-                robot.mass, pymunk.moment_for_box(robot.mass, (robot.length, robot.width))
-            )
-            body.angle = float(start[2])
-            body.position = payload.local_to_world(tuple(offset))
-            shape = pymunk.Poly.create_box(body, (robot.length, robot.width))
-            shape.filter = team
-            pin = pymunk.PivotJoint(payload, body, tuple(offset), (0.0, 0.0))
-            pin.max_force = scenario.joint_max_force
-            pin.collide_bodies = False
-            control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
-            control.position = body.position
-            grip = pymunk.PivotJoint(control, body, (0.0, 0.0), (0.0, 0.0))
-            grip.max_bias = 0.0
-            grip.max_force = load
-            turn = pymunk.GearJoint(control, body, 0.0, 1.0)
-            turn.max_bias = 0.0
-            turn.max_force = load * robot.track / 2.0
-            space.add(body, shape, pin, control, grip, turn)
-            self.robots.append(body)
-            self.controls.append(control)
-            self.pins.append(pin)
-            self._robot_parts.append((body, shape, pin, control, grip, turn))
+            parts = robot_parts(scenario, payload, offset, payload.local_to_world(tuple(offset)),
+                                float(start[2]), load, team)  # fmt: skip
+            space.add(*parts)
+            self.robots.append(parts[0])
+            self.controls.append(parts[3])
+            self.pins.append(parts[2])
+            self._robot_parts.append(parts)
 
         self._obstacle_shapes = []
         for x, y, r in self.obstacles:

@@ -215,15 +215,21 @@ INTERRUPTS = [
     (["collect", "--scenario", "open", "--episodes", "2", "--out", "DIR/c", "--quiet",
       "--batch", "1"],
      "training.learning.demos.record_episode"),
+    (["collect", "--scenario", "open", "--episodes", "2", "--out", "DIR/c", "--quiet"],
+     "training.learning.demos._chunk"),
     (["train", "--algo", "bc", "--scenario", "open", "--timesteps", "50", "--out", "DIR/t",
       "--quiet"], "training.learning.imitation_runs.bc_demonstrations"),
     (["scoreboard", "--policies", "zero", "--scenario", "open", "--episodes", "1", "--out",
       "DIR/b", "--quiet", "--batch", "1"], "training.experiments.scoreboard.run_episode"),
+    (["scoreboard", "--policies", "zero", "--scenario", "open", "--episodes", "2", "--out",
+      "DIR/b", "--quiet"], "training.experiments.scoreboard.run_batch_episodes"),
     (["demo", "--out", "DIR/d"], "training.cli.evaluate.run_episode"),
 ]  # fmt: skip
 
 
-@pytest.mark.parametrize("argv, target", INTERRUPTS, ids=[" ".join(a[:2]) for a, _ in INTERRUPTS])
+@pytest.mark.parametrize(
+    "argv, target", INTERRUPTS, ids=[t.rsplit(".", 1)[1] for _, t in INTERRUPTS]
+)
 def test_ctrl_c_is_a_clean_interruption(argv, target, tmp_path, monkeypatch, capsys) -> None:
     monkeypatch.setattr(target, _interrupt)
     argv = [a.replace("DIR", str(tmp_path)) for a in argv]

@@ -8,7 +8,6 @@ It wraps `TransportVectorEnv` in same-step autoreset and adds what SB3's `Monito
 from __future__ import annotations
 
 import functools
-import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -19,9 +18,10 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices
 
 from mrcap_env.envs.vector import TransportVectorEnv
 from mrcap_env.scenario.config import Scenario
+from training.learning.vec_env_base import EpisodeStats, OneEnvVecEnv
 
 
-class BatchVecEnv(VecEnv):
+class BatchVecEnv(OneEnvVecEnv):
     """`num_envs` teams of `mrcap/Transport-v0` as one SB3 `VecEnv`.
 
     Args:
@@ -44,16 +44,13 @@ class BatchVecEnv(VecEnv):
         super().__init__(num_envs, self.env.single_observation_space, self.env.single_action_space)
         self._seeds: list[int | None] = [None] * num_envs
         self._actions: np.ndarray | None = None
-        self._returns = np.zeros(num_envs)
-        self._lengths = np.zeros(num_envs, dtype=int)
-        self._started = time.time()
+        self._episodes = EpisodeStats(num_envs)
 
     def reset(self) -> np.ndarray:
         seeds = self._seeds if any(s is not None for s in self._seeds) else None
         obs, _ = self.env.reset(seed=seeds)
         self._seeds = [None] * self.num_envs
-        self._returns[:] = 0.0
-        self._lengths[:] = 0
+        self._episodes.clear()
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -62,8 +59,8 @@ class BatchVecEnv(VecEnv):
     def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
         obs, rewards, terminated, truncated, info = self.env.step(self._actions)
         done = terminated | truncated
-        self._returns += rewards
-        self._lengths += 1
+        self._episodes.returns += rewards
+        self._episodes.lengths += 1
         infos: list[dict] = [{} for _ in range(self.num_envs)]
         source = info.get("final_info", info)
         for b, entry in enumerate(infos):
@@ -72,13 +69,7 @@ class BatchVecEnv(VecEnv):
             entry["TimeLimit.truncated"] = bool(truncated[b] and not terminated[b])
         for b in np.flatnonzero(done):
             infos[b]["terminal_observation"] = info["final_obs"][b]
-            infos[b]["episode"] = {
-                "r": float(self._returns[b]),
-                "l": int(self._lengths[b]),
-                "t": round(time.time() - self._started, 6),
-            }
-            self._returns[b] = 0.0
-            self._lengths[b] = 0
+            infos[b]["episode"] = self._episodes.pop(b)
         return obs, rewards.astype(np.float32), done, infos
 
     def seed(self, seed: int | None = None) -> Sequence[None | int]:
@@ -87,26 +78,8 @@ class BatchVecEnv(VecEnv):
         self._seeds = [seed + b for b in range(self.num_envs)]
         return self._seeds
 
-    def close(self) -> None:
-        self.env.close()
-
     def render(self, mode: str | None = None) -> np.ndarray | None:
         return self.env.render()
-
-    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        return [getattr(self.env, attr_name) for _ in self._get_indices(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        setattr(self.env, attr_name, value)
-
-    def env_method(
-        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **kwargs: Any
-    ) -> list[Any]:
-        method = getattr(self.env, method_name)
-        return [method(*method_args, **kwargs) for _ in self._get_indices(indices)]
-
-    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
-        return [False for _ in self._get_indices(indices)]
 
 
 class BatchAsEnv(gym.Env):

@@ -202,6 +202,27 @@ class Noise:
         return self.std[1] > 0.0
 
 
+def _episode_of(
+    rows: dict[str, list], seed: int, success: bool, final_observation: np.ndarray
+) -> Demonstrations:
+    """One recorded episode from its per-step rows (observations, actions, executed_actions,
+    rewards, terminated, truncated, status) and its last observation."""
+    return Demonstrations(
+        observations=np.asarray(rows["observations"], dtype=np.float32),
+        actions=np.asarray(rows["actions"], dtype=np.float32),
+        executed_actions=np.asarray(rows["executed_actions"], dtype=np.float32),
+        rewards=np.asarray(rows["rewards"], dtype=np.float32),
+        terminated=np.asarray(rows["terminated"], dtype=bool),
+        truncated=np.asarray(rows["truncated"], dtype=bool),
+        status=np.asarray(rows["status"], dtype=np.int8),
+        episode_starts=np.zeros(1, dtype=np.int64),
+        episode_lengths=np.array([len(rows["rewards"])], dtype=np.int64),
+        episode_seeds=np.array([seed], dtype=np.int64),
+        episode_success=np.array([bool(success)]),
+        final_observations=np.array(final_observation, dtype=np.float32)[None],
+    )
+
+
 def record_episode(
     env: TransportEnv,
     policy: Policy,
@@ -240,21 +261,7 @@ def record_episode(
         obs = next_obs
         if terminated or truncated or (max_steps is not None and len(rows["rewards"]) >= max_steps):
             break
-    n = len(rows["rewards"])
-    return Demonstrations(
-        observations=np.asarray(rows["observations"], dtype=np.float32),
-        actions=np.asarray(rows["actions"], dtype=np.float32),
-        executed_actions=np.asarray(rows["executed_actions"], dtype=np.float32),
-        rewards=np.asarray(rows["rewards"], dtype=np.float32),
-        terminated=np.asarray(rows["terminated"], dtype=bool),
-        truncated=np.asarray(rows["truncated"], dtype=bool),
-        status=np.asarray(rows["status"], dtype=np.int8),
-        episode_starts=np.zeros(1, dtype=np.int64),
-        episode_lengths=np.array([n], dtype=np.int64),
-        episode_seeds=np.array([seed], dtype=np.int64),
-        episode_success=np.array([bool(info["is_success"])]),
-        final_observations=np.asarray(obs, dtype=np.float32)[None],
-    )
+    return _episode_of(rows, seed, bool(info["is_success"]), obs)
 
 
 def record_batch(
@@ -311,23 +318,7 @@ def record_batch(
                 final[b] = next_obs[b]
                 success[b] = bool(info["is_success"][b])
         obs = next_obs
-    return [
-        Demonstrations(
-            observations=np.asarray(r["observations"], dtype=np.float32),
-            actions=np.asarray(r["actions"], dtype=np.float32),
-            executed_actions=np.asarray(r["executed_actions"], dtype=np.float32),
-            rewards=np.asarray(r["rewards"], dtype=np.float32),
-            terminated=np.asarray(r["terminated"], dtype=bool),
-            truncated=np.asarray(r["truncated"], dtype=bool),
-            status=np.asarray(r["status"], dtype=np.int8),
-            episode_starts=np.zeros(1, dtype=np.int64),
-            episode_lengths=np.array([len(r["rewards"])], dtype=np.int64),
-            episode_seeds=np.array([int(seeds[b])], dtype=np.int64),
-            episode_success=np.array([success[b]]),
-            final_observations=final[b][None].copy(),
-        )
-        for b, r in enumerate(rows)
-    ]
+    return [_episode_of(r, int(seeds[b]), success[b], final[b]) for b, r in enumerate(rows)]
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,6 @@ job but is semi-deprecated; PettingZoo's SB3 tutorial on it is marked broken.)
 
 from __future__ import annotations
 
-import time
 import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -25,6 +24,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 
 from mrcap_env.envs.parallel import parallel_env
 from mrcap_env.scenario.config import Scenario
+from training.learning.vec_env_base import EpisodeStats, OneEnvVecEnv
 
 
 class SharedPolicyVecEnv(VecEnv):
@@ -85,10 +85,8 @@ class SharedPolicyVecEnv(VecEnv):
         self.buf_obs = np.zeros(
             (self.num_envs, *observation_space.shape), dtype=observation_space.dtype
         )
-        self._returns = np.zeros(self.num_envs)
-        self._lengths = np.zeros(self.num_envs, dtype=int)
+        self._episodes = EpisodeStats(self.num_envs)
         self._actions = np.zeros((self.num_envs, *action_space.shape), dtype=action_space.dtype)
-        self._start_time = time.perf_counter()
 
     # VecEnv API -------------------------------------------------------------------------------
 
@@ -118,8 +116,8 @@ class SharedPolicyVecEnv(VecEnv):
             for agent in acting:
                 k = base + self._slot[agent]
                 rewards[k] = rew[agent]
-                self._returns[k] += rew[agent]
-                self._lengths[k] += 1
+                self._episodes.returns[k] += rew[agent]
+                self._episodes.lengths[k] += 1
                 self.buf_obs[k] = obs[agent]
                 infos[k] = {
                     **info[agent],
@@ -128,7 +126,7 @@ class SharedPolicyVecEnv(VecEnv):
                 if terminated[agent] or truncated[agent]:
                     dones[k] = True
                     infos[k]["terminal_observation"] = obs[agent].copy()
-                    infos[k]["episode"] = self._episode_stats(k)
+                    infos[k]["episode"] = self._episodes.pop(k)
                     self.buf_obs[k] = 0.0
             if not env.agents:
                 for j in range(m):
@@ -201,18 +199,7 @@ class SharedPolicyVecEnv(VecEnv):
             k = base + j
             self.buf_obs[k] = obs[agent] if agent in obs else 0.0
             self.reset_infos[k] = dict(infos.get(agent, {"idle": True}))
-            self._returns[k] = 0.0
-            self._lengths[k] = 0
-
-    def _episode_stats(self, k: int) -> dict[str, float]:
-        stats = {
-            "r": float(self._returns[k]),
-            "l": int(self._lengths[k]),
-            "t": round(time.perf_counter() - self._start_time, 6),
-        }
-        self._returns[k] = 0.0
-        self._lengths[k] = 0
-        return stats
+            self._episodes.clear(k)
 
 
 def make_shared_vec_env(
@@ -229,7 +216,7 @@ def make_shared_vec_env(
     )
 
 
-class SharedBatchVecEnv(VecEnv):
+class SharedBatchVecEnv(OneEnvVecEnv):
     """`SharedPolicyVecEnv`'s slots on the batched world: `teams * n_robots` slots.
 
     Slot `b * I + i` is robot i of team b of one `TransportVectorEnv`; its observation is the
@@ -255,19 +242,16 @@ class SharedBatchVecEnv(VecEnv):
         super().__init__(self.teams * self.robots, observation_space, action_space)
         self._team_seeds: list[int | None] = [None] * self.teams
         self._acting = np.ones((self.teams, self.robots), dtype=bool)
-        self._returns = np.zeros(self.num_envs)
-        self._lengths = np.zeros(self.num_envs, dtype=int)
+        self._episodes = EpisodeStats(self.num_envs)
         self._actions = np.zeros((self.num_envs, 2), dtype=np.float32)
         self._buf = np.zeros((self.num_envs, *observation_space.shape), dtype=np.float32)
-        self._start_time = time.perf_counter()
 
     def reset(self) -> VecEnvObs:
         seeds = self._team_seeds if any(s is not None for s in self._team_seeds) else None
         self.env.reset(seed=seeds)
         self._team_seeds = [None] * self.teams
         self._acting[:] = True
-        self._returns[:] = 0.0
-        self._lengths[:] = 0
+        self._episodes.clear()
         self._buf[:] = self.env.agent_observations().reshape(self.num_envs, -1)
         return self._buf.copy()
 
@@ -291,8 +275,8 @@ class SharedBatchVecEnv(VecEnv):
         alive = info["alive"]
         local = self.env.agent_observations().reshape(self.num_envs, -1)
         reward = np.repeat(team_reward, n) * acting
-        self._returns += reward
-        self._lengths += acting
+        self._episodes.returns += reward
+        self._episodes.lengths += acting
         ended = acting & (np.repeat(over, n) | ~alive.reshape(-1))
         idle_end = ~acting & np.repeat(over, n)
         buf = np.where(acting[:, None], local, 0.0).astype(np.float32)
@@ -311,7 +295,7 @@ class SharedBatchVecEnv(VecEnv):
                 entry = {"is_success": bool(success[b]), "TimeLimit.truncated": bool(limit[b])}
                 if ended[k]:
                     entry["terminal_observation"] = local[k].copy()
-                    entry["episode"] = self._episode_stats(k)
+                    entry["episode"] = self._episodes.pop(k)
                     buf[k] = 0.0
             infos.append(entry)
         self._acting = alive & ~over[:, None]
@@ -321,38 +305,7 @@ class SharedBatchVecEnv(VecEnv):
             slots = np.repeat(over, n)
             buf[slots] = fresh[over].reshape(-1, buf.shape[1])
             self._acting[over] = True
-            self._returns[slots] = 0.0
-            self._lengths[slots] = 0
+            self._episodes.clear(slots)
         self._buf = buf
         dones = ended | idle_end
         return buf.copy(), reward.astype(np.float32), dones, infos
-
-    def _episode_stats(self, k: int) -> dict[str, float]:
-        stats = {
-            "r": float(self._returns[k]),
-            "l": int(self._lengths[k]),
-            "t": round(time.perf_counter() - self._start_time, 6),
-        }
-        self._returns[k] = 0.0
-        self._lengths[k] = 0
-        return stats
-
-    def close(self) -> None:
-        self.env.close()
-
-    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        return [getattr(self.env, attr_name) for _ in self._get_indices(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        setattr(self.env, attr_name, value)
-
-    def env_method(
-        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **kwargs: Any
-    ) -> list[Any]:
-        result = getattr(self.env, method_name)(*method_args, **kwargs)
-        return [result for _ in self._get_indices(indices)]
-
-    def env_is_wrapped(
-        self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None
-    ) -> list[bool]:
-        return [False for _ in self._get_indices(indices)]
