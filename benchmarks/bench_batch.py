@@ -17,7 +17,7 @@ formation above 8 robots); the same world's `space.step` alone for the same phys
 (per-team cost against raw physics); VMAS `transport` and `joint_passage` with B worlds on the
 CPU at 4 robots (skipped with a message if `vmas` is not installed; torch on `--vmas-threads`
 threads). Then: the memory of 1024 teams of 4 robots (a fresh process), two worker processes
-against one (`SubprocBatchVecEnv`), and PPO's training steps/s with `mrcap train`'s defaults.
+against one (`SubprocBatchVecEnv`), and PPO's training steps/s (`PPO_SETTINGS`).
 Results go to a JSON file and a plot.
 
 Usage: `python benchmarks/bench_batch.py [--batch 1 16 64 256 1024] [--robots 4 16 64]
@@ -205,27 +205,41 @@ def time_processes(batch: int, steps: int) -> dict:
     }
 
 
-def time_ppo(timesteps: int) -> dict:
-    """`mrcap train --algo ppo` with the default hyperparameters on `open` (twist)."""
-    from training.cli.main import main
-    from training.learning.hyperparams import hyperparams
+PPO_SETTINGS = {
+    "defaults, single envs": ["batched=false"],
+    "defaults": [],
+    "throughput": ["n_envs=64", "algo_kwargs.n_steps=64", "algo_kwargs.batch_size=512"],
+}
+"""`mrcap train --algo ppo` settings timed by the benchmark (`--hp` items): the defaults on
+SB3's `DummyVecEnv` of single envs, the defaults on the batched world, and the throughput
+settings of docs/learned.md."""
 
+
+def time_ppo(timesteps: int, label: str) -> dict:
+    """`mrcap train --algo ppo` on `open` (twist) with the `PPO_SETTINGS[label]` overrides."""
+    from training.cli.main import main
+    from training.learning.hyperparams import hyperparams, parse_overrides
+
+    settings = PPO_SETTINGS[label]
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "ppo"
-        hp = ["eval.freq=0", "eval.episodes=1", "checkpoint_freq=0"]
+        hp = ["eval.freq=1000000000", "eval.episodes=1", "checkpoint_freq=1000000000"]
         args = ["train", "--algo", "ppo", "--scenario", "open", "--action-mode", "twist",
                 "--timesteps", str(timesteps), "--out", str(out), "--quiet"]  # fmt: skip
-        args += [part for item in hp for part in ("--hp", item)]
+        args += [part for item in [*hp, *settings] for part in ("--hp", item)]
         if main(args) != 0:
             raise RuntimeError("mrcap train failed")
         result = json.loads((out / "result.json").read_text())
-    hp = hyperparams("ppo", "open")
+    merged = hyperparams("ppo", "open", parse_overrides(settings))
     return {
+        "label": label,
+        "hp": settings,
         "timesteps": result["timesteps"],
         "train_steps_per_s": result["train_steps_per_s"],
         "env_only_steps_per_s": result["env_only_steps_per_s"],
-        "n_envs": hp["n_envs"],
-        **{k: hp["algo_kwargs"][k] for k in ("n_steps", "batch_size", "n_epochs")},
+        "n_envs": merged["n_envs"],
+        "batched": merged["batched"],
+        **{k: merged["algo_kwargs"][k] for k in ("n_steps", "batch_size", "n_epochs")},
     }
 
 
@@ -272,7 +286,7 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=30, help="env steps per timed block (3 blocks)")
     p.add_argument("--vmas", action=argparse.BooleanOptionalAction, default=True)
     p.add_argument("--vmas-threads", type=int, default=1, help="torch threads for VMAS [1]")
-    p.add_argument("--ppo-steps", type=int, default=131_072, help="PPO timesteps (0: skip)")
+    p.add_argument("--ppo-steps", type=int, default=65_536, help="PPO timesteps (0: skip)")
     p.add_argument("--out", default="docs/results/speed/bench_batch.json")
     p.add_argument("--plot", default="docs/speed-batch.png")
     args = p.parse_args()
@@ -326,12 +340,17 @@ def main() -> None:
         flush=True,
     )
     if args.ppo_steps:
-        results["ppo"] = ppo = time_ppo(args.ppo_steps)
-        print(
-            f"PPO (defaults): {ppo['train_steps_per_s']:,.0f} env-steps/s "
-            f"(env alone {ppo['env_only_steps_per_s']:,.0f})",
-            flush=True,
-        )
+        results["ppo"] = []
+        for label in PPO_SETTINGS:
+            ppo = time_ppo(args.ppo_steps, label)
+            results["ppo"].append(ppo)
+            base = results["ppo"][0]["train_steps_per_s"]
+            print(
+                f"PPO ({label}): {ppo['train_steps_per_s']:,.0f} env-steps/s "
+                f"(env alone {ppo['env_only_steps_per_s']:,.0f}), "
+                f"x{ppo['train_steps_per_s'] / base:.2f} the single envs",
+                flush=True,
+            )
     results["machine"]["load_average_at_end"] = list(os.getloadavg())
     out = Path(args.out)
     write_json(out, results)

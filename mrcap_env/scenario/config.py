@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -494,6 +495,13 @@ class Scenario:
                 f"must be (x, y, radius > 0), each within {MAX_COORDINATE_M:g} m",
             )
         _check(isinstance(self.noise, Noise), own, "noise", self.noise, "must be a Noise")
+        _check(
+            isinstance(self.reward, RewardWeights),
+            own,
+            "reward",
+            self.reward,
+            "must be a RewardWeights (or a mapping of its fields)",
+        )
         steps = self.noise.delay / self.control_period
         _check(
             abs(steps - round(steps)) < 1e-9,
@@ -616,6 +624,15 @@ class Scenario:
                 )
 
 
+def _reward_with(base: RewardWeights, changes: Mapping[str, Any]) -> RewardWeights:
+    """`base` with the weights named in `changes` replaced (`reward={"joint_stress": -0.01}`)."""
+    names = [f.name for f in dataclasses.fields(RewardWeights)]
+    for key in changes:
+        if key not in names:
+            raise UsageError(f"unknown reward term {key!r}{did_you_mean(key, names)}")
+    return dataclasses.replace(base, **{k: float(v) for k, v in changes.items()})
+
+
 def with_overrides(base: Scenario, **overrides: Any) -> Scenario:
     """Return `base` with fields replaced; unknown names raise with the closest suggestion."""
     names = [f.name for f in dataclasses.fields(Scenario)]
@@ -636,6 +653,8 @@ def with_overrides(base: Scenario, **overrides: Any) -> Scenario:
             overrides[key] = tuple(float(v) for v in overrides[key])
     if "noise" in overrides:
         overrides["noise"] = resolve_noise(overrides["noise"])
+    if isinstance(overrides.get("reward"), Mapping):
+        overrides["reward"] = _reward_with(base.reward, overrides["reward"])
     if "obstacles" in overrides:
         overrides["obstacles"] = tuple(tuple(float(v) for v in o) for o in overrides["obstacles"])
     return dataclasses.replace(base, **overrides)

@@ -8,8 +8,7 @@ single-team `World` does, up to the rounding of its cell offset (about 1e-12 m).
 
 Per physics step the whole batch is read and written with one `pymunk.batch` call each; the
 drive, the event checks, the joint-force peaks and the measurements are NumPy over the batch.
-The only per-object work left in a step is reading the payload pins' impulses (one C call per
-attached robot, about 90 ns each).
+The payload pins' impulses are one NumPy gather (`mrcap_env.world.pins`).
 """
 
 from __future__ import annotations
@@ -21,7 +20,6 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 import pymunk.batch
-from pymunk._chipmunk_cffi import lib as _chipmunk
 
 from mrcap_env.noise import Actuators, unicycle
 from mrcap_env.scenario.config import Disturbance, RobotFailure, Scenario
@@ -40,8 +38,7 @@ from mrcap_env.world.physics import (
     GRAVITY,
     robot_parts,
 )
-
-_impulse = _chipmunk.cpConstraintGetImpulse
+from mrcap_env.world.pins import PinImpulses
 
 SHAPE_FIELDS = ("n_robots", "n_obstacle_obs", "dt", "control_period")
 """Scenario fields that must agree across the teams of one batch."""
@@ -436,9 +433,9 @@ class BatchWorld:
         controls = [team.controls[s % self.n_robots] for team, s in zip(teams, live, strict=True)]
         self._robot_rows = rows([body.id for body in robots])
         self._control_rows = rows([body.id for body in controls])
-        self._pins = [
-            team.pins[s % self.n_robots]._constraint for team, s in zip(teams, live, strict=True)
-        ]
+        self._pins = PinImpulses(
+            [team.pins[s % self.n_robots]._constraint for team, s in zip(teams, live, strict=True)]
+        )
         self._live_teams = live // self.n_robots
         self._is_noisy = np.isin(self._live_teams, self._noisy)
         self._drive_values = np.zeros((self._n_bodies, 3))
@@ -508,8 +505,8 @@ class BatchWorld:
             self._drive()
             self.space.step(dt)
             self.time += dt
-            if self._pins:
-                impulses = np.fromiter(map(_impulse, self._pins), float, len(self._pins))
+            if len(self._pins):
+                impulses = self._pins.read()
                 slots = self._live_slots
                 peak[slots] = np.maximum(peak[slots], impulses)
         self._peak = peak.reshape(self.n_teams, self.n_robots) / dt

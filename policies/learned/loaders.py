@@ -180,6 +180,18 @@ def local_observations(obs: np.ndarray, scenario: Scenario) -> np.ndarray:
     )
 
 
+def learner_view(config: dict[str, Any], layout: ObservationLayout) -> LearnerView:
+    """What the policy of a run (its `config.json`) reads and how its outputs become actions."""
+    return LearnerView(
+        layout,
+        config["action_mode"],
+        config.get("frame", "world"),
+        config.get("inputs", "all"),
+        tuple(config.get("goal_scales", ())),
+        config.get("obstacle_features", False),
+    )
+
+
 def load_policy(algo: str, run: str | Path, scenario: Scenario, action_mode: str) -> Policy:
     """The learned policy of a run folder, checked against the env it will drive."""
     config = run_config(run)
@@ -215,14 +227,7 @@ def load_policy(algo: str, run: str | Path, scenario: Scenario, action_mode: str
         actor: TorchActor = SharedActor(policy, scenario, normalizer)
         expected = AgentObservationLayout(scenario.n_robots, scenario.n_obstacle_obs).size
     else:
-        view = LearnerView(
-            layout,
-            trained,
-            config.get("frame", "world"),
-            config.get("inputs", "all"),
-            tuple(config.get("goal_scales", ())),
-            config.get("obstacle_features", False),
-        )
+        view = learner_view(config, layout)
         actor = TorchActor(policy, normalizer, view)
         expected = view.size
     got = int(np.prod(policy.observation_space.shape))

@@ -38,6 +38,8 @@ from training.learning.hyperparams import (
 )
 from training.learning.runs import RunFolder
 
+VIEW_DEFAULTS = {"frame": "world", "inputs": "all", "goal_scales": [], "obstacle_features": False}
+"""What a policy reads (`policies.learned.view.LearnerView`) unless its hyperparameters say."""
 _MATCH = ("algo", "scenario", "overrides", "action_mode", "seed", "demos", "hyperparams")
 """Config entries a resumed run must share with the saved one."""
 
@@ -52,6 +54,10 @@ def make_config(args: argparse.Namespace) -> dict[str, Any]:
     hp = hyperparams(args.algo, args.scenario, hp_overrides)
     _check_values(hp, hyperparams(args.algo, args.scenario), "")
     overrides = options.parse_set(args.set)
+    scenario = options.scenario_with_overrides(args.scenario, overrides)
+    view = {key: hp.get(key, default) for key, default in VIEW_DEFAULTS.items()}
+    if "init" in hp:
+        view = _init_view(args, hp, scenario) or view
     return {
         "algo": args.algo,
         "scenario": args.scenario,
@@ -60,18 +66,33 @@ def make_config(args: argparse.Namespace) -> dict[str, Any]:
         "seed": int(args.seed),
         "overrides": overrides,
         "demos": args.demos,
-        "frame": hp.get("frame", "world"),
-        "inputs": hp.get("inputs", "all"),
-        "goal_scales": hp.get("goal_scales", []),
-        "obstacle_features": hp.get("obstacle_features", False),
+        **view,
         "hyperparams": hp,
-        "scenario_config": scenario_config(
-            options.scenario_with_overrides(args.scenario, overrides)
-        ),
+        "scenario_config": scenario_config(scenario),
         "tensorboard": importlib.util.find_spec("tensorboard") is not None,
         "torch_threads": args.threads,
         **provenance(),
     }
+
+
+def _init_view(args: argparse.Namespace, hp: dict[str, Any], scenario: Any) -> dict | None:
+    """With `--hp init.run=FOLDER`: the imitation run's input view (and no `VecNormalize` of
+    observations, which the imitation network normalises itself)."""
+    init = hp["init"]
+    if not isinstance(init, dict):
+        raise UsageError(f"--hp init={json.dumps(init)}: use --hp init.run=FOLDER")
+    if not init.get("run"):
+        return None
+    if args.algo != "ppo":
+        raise UsageError(f"--hp init.run: starts PPO from an imitation policy, not {args.algo}")
+    from mrcap_env.observation.layout import ObservationLayout
+    from training.learning.finetune import VIEW_KEYS, imitation_run
+
+    layout = ObservationLayout(scenario.n_robots, scenario.n_obstacle_obs)
+    source = imitation_run(str(init["run"]), args.action_mode, layout)
+    if hp["normalize"]:
+        hp["normalize"]["norm_obs"] = False
+    return {key: source[key] for key in VIEW_KEYS}
 
 
 def _check_values(merged: Any, base: Any, where: str) -> None:

@@ -359,13 +359,16 @@ def speed_batch_extras(results: Path) -> str:
              f"{procs['two_processes']:,.0f} team-steps/s; in-process "
              f"{procs['in_process']:,.0f})"]
         )  # fmt: skip
-    ppo = data.get("ppo")
-    if ppo:
+    runs = data.get("ppo") or []
+    for ppo in [runs] if isinstance(runs, dict) else runs:  # older files: one run
+        world = "the batched world" if ppo.get("batched", True) else "single envs"
+        rate = f"{ppo['train_steps_per_s']:,.0f} env-steps/s"
+        if isinstance(runs, list) and ppo is not runs[0]:
+            rate += f", {ppo['train_steps_per_s'] / runs[0]['train_steps_per_s']:.2f}× the first"
         rows.append(
-            [f"PPO, `mrcap train` with n_envs {ppo['n_envs']}, n_steps {ppo['n_steps']}, "
-             f"batch {ppo['batch_size']}, {ppo['n_epochs']} epochs",
-             f"{ppo['train_steps_per_s']:,.0f} env-steps/s (env alone "
-             f"{ppo['env_only_steps_per_s']:,.0f})"]
+            [f"PPO {ppo.get('label', '')} ({world}, n_envs {ppo['n_envs']}, n_steps "
+             f"{ppo['n_steps']}, batch {ppo['batch_size']}, {ppo['n_epochs']} epochs)",
+             f"{rate} (env alone {ppo['env_only_steps_per_s']:,.0f})"]
         )  # fmt: skip
     machine = data["machine"]
     load = machine["load_average_at_start"][0], machine["load_average_at_end"][0]

@@ -20,6 +20,7 @@ Keys (RL: `ppo`, `sac`, `ppo-shared`):
 | `env_kwargs` | scenario overrides of the *training* env (evaluation uses the preset as is) |
 | `eval` | periodic evaluation: every `freq` env steps, `episodes` episodes from seed `seed` on |
 | `checkpoint_freq` | env steps between checkpoints |
+| `init` | PPO only: `run` a BC or DAgger run folder whose actor (weights, input view, normalisation) PPO starts from, `log_std` its initial log standard deviation, `critic` the fresh critic's MLP, `actor_warmup_steps` env steps during which only the critic learns (`training.learning.finetune`) |
 
 Keys (imitation: `bc`, `dagger`):
 
@@ -104,6 +105,7 @@ _PPO: dict[str, Any] = {
     "env_kwargs": {},
     "eval": dict(_EVAL),
     "checkpoint_freq": 50_000,
+    "init": {"run": None, "log_std": -1.6, "critic": [256, 256], "actor_warmup_steps": 0},
 }
 """PPO on the centralised env (and the base of parameter-shared PPO)."""
 

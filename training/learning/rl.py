@@ -28,17 +28,20 @@ from typing import Any
 import numpy as np
 import stable_baselines3
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper, VecNormalize
 from tqdm import tqdm
 
 from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.errors import UsageError
-from policies.learned.loaders import SB3_ALGOS, SharedActor, TorchActor
+from mrcap_env.observation.layout import ObservationLayout
+from mrcap_env.scenario.config import Scenario
+from policies.learned.loaders import SB3_ALGOS, SharedActor, TorchActor, learner_view
 from training.common.atomic import atomic_path
 from training.learning.batch_vec_env import BatchVecEnv, SubprocBatchVecEnv
 from training.learning.evaluation import evaluate_on_seeds
+from training.learning.finetune import ActorWarmup, LearnerViewVecEnv, load_actor, policy_kwargs
 from training.learning.runs import RunFolder, run_scenario
 from training.learning.shared_vec_env import SharedBatchVecEnv, make_shared_vec_env
 
@@ -87,6 +90,8 @@ def make_vec_env(config: dict[str, Any]) -> tuple[VecEnv, TimedVecEnv]:
             make = functools.partial(BatchVecEnv, scenario, hp["n_envs"], action_mode=mode)
         raw = make() if processes == 1 else SubprocBatchVecEnv(make, processes)
     raw.seed(config["seed"])
+    if _init_run(config):
+        raw = LearnerViewVecEnv(raw, learner_view(config, _layout(scenario)))
     timed = TimedVecEnv(raw)
     return timed, timed
 
@@ -107,7 +112,16 @@ def eval_actor(model: BaseAlgorithm, config: dict[str, Any]) -> TorchActor:
     normalizer = venv if isinstance(venv, VecNormalize) else None
     if config["algo"] == "ppo-shared":
         return SharedActor(model.policy, scenario, normalizer)
-    return TorchActor(model.policy, normalizer)
+    return TorchActor(model.policy, normalizer, learner_view(config, _layout(scenario)))
+
+
+def _layout(scenario: Scenario) -> ObservationLayout:
+    return ObservationLayout(scenario.n_robots, scenario.n_obstacle_obs)
+
+
+def _init_run(config: dict[str, Any]) -> str | None:
+    """The imitation run PPO starts from (`--hp init.run`), or None."""
+    return (config["hyperparams"].get("init") or {}).get("run")
 
 
 class TrainingCallback(BaseCallback):
@@ -220,16 +234,20 @@ def save_checkpoint(run: RunFolder, model: BaseAlgorithm, step: int) -> Path:
 def build_model(config: dict[str, Any], venv: VecEnv, tensorboard: str | None) -> BaseAlgorithm:
     hp = config["hyperparams"]
     cls = getattr(stable_baselines3, SB3_ALGOS[config["algo"]])
-    return cls(
+    init = _init_run(config)
+    model = cls(
         "MlpPolicy",
         venv,
         seed=config["seed"],
         device="cpu",
         verbose=0,
-        policy_kwargs=hp["policy_kwargs"],
+        policy_kwargs=policy_kwargs(init, hp["init"]["critic"]) if init else hp["policy_kwargs"],
         tensorboard_log=tensorboard,
         **hp["algo_kwargs"],
     )
+    if init:
+        load_actor(model, init, hp["init"]["log_std"])
+    return model
 
 
 def train_rl(
@@ -259,11 +277,13 @@ def train_rl(
     if on_model is not None:
         on_model(model)
     callback = TrainingCallback(run, config, timed, total, progress)
+    warmup = int((config["hyperparams"].get("init") or {}).get("actor_warmup_steps") or 0)
+    callbacks = CallbackList([callback, ActorWarmup(warmup)]) if warmup else callback
     remaining = max(0, total - model.num_timesteps)
     if remaining:
         model.learn(
             total_timesteps=remaining,
-            callback=callback,
+            callback=callbacks,
             reset_num_timesteps=False,
             tb_log_name="tb",
         )

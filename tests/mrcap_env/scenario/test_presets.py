@@ -56,6 +56,18 @@ def test_unknown_override_suggests_the_closest_field() -> None:
         make_scenario("open", n_robot=3)
 
 
+def test_reward_overrides_change_only_the_named_weights() -> None:
+    scenario = make_scenario("random", reward={"joint_stress": -0.01})
+    assert scenario.reward.joint_stress == -0.01
+    assert scenario.reward.progress == make_scenario("random").reward.progress
+    env = gym.make(mrcap_env.ENV_ID, scenario="open", reward={"success": 5})
+    assert env.unwrapped.scenario.reward.success == 5.0
+    with pytest.raises(ValueError, match="did you mean 'joint_stress'"):
+        make_scenario("random", reward={"joint_stres": -0.01})
+    with pytest.raises(ValueError, match="reward"):
+        make_scenario("random", reward=3)
+
+
 def test_scenario_of_wrong_type_raises_type_error() -> None:
     with pytest.raises(TypeError, match="scenario"):
         make_scenario(42)
