@@ -45,6 +45,7 @@ import numpy as np
 import mrcap_env
 from training.common.atomic import atomic_path
 from training.common.jsonio import write_json
+from training.learning.hyperparams import SAMPLE_EFFICIENT_PPO
 
 WORLDS = {
     "mrcap": "payload box pinned to I differential-drive robots (pivot joints, traction "
@@ -206,13 +207,13 @@ def time_processes(batch: int, steps: int) -> dict:
 
 
 PPO_SETTINGS = {
-    "defaults, single envs": ["batched=false"],
+    "sample-efficient, single envs": [*SAMPLE_EFFICIENT_PPO, "batched=false"],
+    "sample-efficient": SAMPLE_EFFICIENT_PPO,
     "defaults": [],
-    "throughput": ["n_envs=64", "algo_kwargs.n_steps=64", "algo_kwargs.batch_size=512"],
 }
-"""`mrcap train --algo ppo` settings timed by the benchmark (`--hp` items): the defaults on
-SB3's `DummyVecEnv` of single envs, the defaults on the batched world, and the throughput
-settings of docs/learned.md."""
+"""`mrcap train --algo ppo` settings timed by the benchmark (`--hp` items): the earlier
+defaults on SB3's `DummyVecEnv` of single envs (what PPO ran on before the batched world) and
+on the batched world, and today's defaults."""
 
 
 def time_ppo(timesteps: int, label: str) -> dict:

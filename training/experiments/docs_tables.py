@@ -280,6 +280,33 @@ def scoreboard_pocket(results: Path) -> str:
     return _table(header, rows)
 
 
+def scoreboard_random(results: Path) -> str:
+    """The learners against the expert on 50 held-out layouts, from the `mrcap scoreboard
+    --scenario random` command of docs/learned.md (``--out docs/results/scoreboard-random``)."""
+    data = _load(results, "scoreboard-random/scoreboard.json")
+    rows = []
+    for r in data["rows"]:
+        low, high = r["success_ci95"]
+        gap_low, gap_high = r["gap_ci95"]
+        rows.append(
+            [
+                f"`{r['policy']}`",
+                f"{r['success_rate']:.0%} [{low:.0%}, {high:.0%}]",
+                f"{r['gap_to_reference']:+.0%} [{gap_low:+.0%}, {gap_high:+.0%}]",
+                _num(r["relative_time_to_goal"], ".2f"),
+                _num(r["relative_path_length"], ".2f"),
+                _num(r["distance_to_goal_m"], ".3f"),
+                _num(r["contacts_per_episode"], ".2f"),
+                _num(r["peak_joint_force_n"], ".1f"),
+                _num(r["policy_ms_per_step"], ".3f"),
+            ]
+        )
+    header = ("policy", "success [95 % CI]", "gap to fg [95 % CI]", "time vs fg",
+              "path vs fg", "dist. to goal [m]", "contacts / ep.", "peak joint force [N]",
+              "ms / step")  # fmt: skip
+    return _table(header, rows)
+
+
 def hardware_1cm(results: Path) -> str:
     """The Fig. 5 trials ending within 8 mm, from ``mrcap bench hardware --goal-tolerance 0.008
     --out docs/results/bench-goal-0.008``."""
@@ -366,7 +393,7 @@ def speed_batch_extras(results: Path) -> str:
         if isinstance(runs, list) and ppo is not runs[0]:
             rate += f", {ppo['train_steps_per_s'] / runs[0]['train_steps_per_s']:.2f}× the first"
         rows.append(
-            [f"PPO {ppo.get('label', '')} ({world}, n_envs {ppo['n_envs']}, n_steps "
+            [f"PPO, {ppo.get('label') or world} (n_envs {ppo['n_envs']}, n_steps "
              f"{ppo['n_steps']}, batch {ppo['batch_size']}, {ppo['n_epochs']} epochs)",
              f"{rate} (env alone {ppo['env_only_steps_per_s']:,.0f})"]
         )  # fmt: skip
@@ -428,6 +455,7 @@ TABLES: dict[str, Renderer] = {
     "hardware": hardware,
     "hardware-noise": hardware_noise,
     "scoreboard-pocket": scoreboard_pocket,
+    "scoreboard-random": scoreboard_random,
     "hardware-1cm": hardware_1cm,
     "closed-loop": closed_loop,
     "speed-batch": speed_batch,

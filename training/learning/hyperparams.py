@@ -88,14 +88,14 @@ _IMITATION = {
 }
 
 _PPO: dict[str, Any] = {
-    "n_envs": 8,
+    "n_envs": 64,
     "batched": True,
     "processes": 1,
     "normalize": {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "gamma": 0.99},
     "policy_kwargs": {"net_arch": [64, 64]},
-    "algo_kwargs": {  # 8 teams x 256 steps = 2048 per rollout, 80 gradient steps of 256
-        "n_steps": 256,
-        "batch_size": 256,
+    "algo_kwargs": {  # 64 teams x 64 steps = 4096 per rollout, 80 gradient steps of 512
+        "n_steps": 64,
+        "batch_size": 512,
         "n_epochs": 10,
         "gamma": 0.99,
         "gae_lambda": 0.95,
@@ -107,7 +107,13 @@ _PPO: dict[str, Any] = {
     "checkpoint_freq": 50_000,
     "init": {"run": None, "log_std": -1.6, "critic": [256, 256], "actor_warmup_steps": 0},
 }
-"""PPO on the centralised env (and the base of parameter-shared PPO)."""
+"""PPO on the centralised env (and the base of parameter-shared PPO). Sized for the batched
+world: on `open` these settings need about twice the samples of `SAMPLE_EFFICIENT_PPO` to
+reach the goal but train about three times as fast, so they get there sooner (docs/learned.md)."""
+
+SAMPLE_EFFICIENT_PPO = ["n_envs=8", "algo_kwargs.n_steps=256", "algo_kwargs.batch_size=256"]
+"""`--hp` items of the earlier PPO defaults (2048 steps per rollout, 80 gradient steps of
+256), with which the documented PPO runs on `open` and `random` were trained."""
 
 DEFAULTS: dict[str, dict[str, Any]] = {
     "bc": {
@@ -154,7 +160,7 @@ DEFAULTS: dict[str, dict[str, Any]] = {
     "ppo-shared": {  # slots = teams x robots, so fewer teams and steps per rollout
         **_PPO,
         "n_envs": 4,
-        "algo_kwargs": {**_PPO["algo_kwargs"], "n_steps": 128},
+        "algo_kwargs": {**_PPO["algo_kwargs"], "n_steps": 128, "batch_size": 256},
     },
 }
 """Defaults per algorithm (any scenario)."""
