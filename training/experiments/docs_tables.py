@@ -283,28 +283,10 @@ def scoreboard_pocket(results: Path) -> str:
 def scoreboard_random(results: Path) -> str:
     """The learners against the expert on 50 held-out layouts, from the `mrcap scoreboard
     --scenario random` command of docs/learned.md (``--out docs/results/scoreboard-random``)."""
+    from training.experiments.scoreboard import markdown_table
+
     data = _load(results, "scoreboard-random/scoreboard.json")
-    rows = []
-    for r in data["rows"]:
-        low, high = r["success_ci95"]
-        gap_low, gap_high = r["gap_ci95"]
-        rows.append(
-            [
-                f"`{r['policy']}`",
-                f"{r['success_rate']:.0%} [{low:.0%}, {high:.0%}]",
-                f"{r['gap_to_reference']:+.0%} [{gap_low:+.0%}, {gap_high:+.0%}]",
-                _num(r["relative_time_to_goal"], ".2f"),
-                _num(r["relative_path_length"], ".2f"),
-                _num(r["distance_to_goal_m"], ".3f"),
-                _num(r["contacts_per_episode"], ".2f"),
-                _num(r["peak_joint_force_n"], ".1f"),
-                _num(r["policy_ms_per_step"], ".3f"),
-            ]
-        )
-    header = ("policy", "success [95 % CI]", "gap to fg [95 % CI]", "time vs fg",
-              "path vs fg", "dist. to goal [m]", "contacts / ep.", "peak joint force [N]",
-              "ms / step")  # fmt: skip
-    return _table(header, rows)
+    return markdown_table(data["rows"], data["reference"]).rstrip("\n")
 
 
 def hardware_1cm(results: Path) -> str:

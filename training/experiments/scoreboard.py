@@ -249,7 +249,12 @@ def score(
 
 
 def markdown(rows: list[dict[str, Any]], reference: str, title: str) -> str:
-    """The scoreboard as a Markdown table."""
+    """The scoreboard as a Markdown table under a bold title."""
+    return f"**{title}**\n\n" + markdown_table(rows, reference)
+
+
+def markdown_table(rows: list[dict[str, Any]], reference: str) -> str:
+    """The scoreboard's rows as a Markdown table (also rendered into docs/learned.md)."""
 
     def f(value: float, fmt: str) -> str:
         return "–" if value is None or not math.isfinite(value) else fmt.format(value)
@@ -261,8 +266,6 @@ def markdown(rows: list[dict[str, Any]], reference: str, title: str) -> str:
         *(header for header, _, _ in MARKDOWN_COLUMNS),
     ]
     lines = [
-        f"**{title}**",
-        "",
         "| " + " | ".join(headers) + " |",
         "|" + "---|" * len(headers),
     ]

@@ -49,7 +49,7 @@ def imitation_run(init: str, action_mode: str, layout: ObservationLayout) -> dic
             f"this run has {action_mode}"
         )
     size = learner_view(config, layout).size
-    policy = _imitation_policy(init)
+    policy = imitation_policy(init)
     if int(np.prod(policy.observation_space.shape)) != size:
         raise UsageError(
             f"--hp init.run={init}: its policy reads {policy.observation_space.shape[0]} inputs, "
@@ -58,14 +58,16 @@ def imitation_run(init: str, action_mode: str, layout: ObservationLayout) -> dic
     return config
 
 
-def _imitation_policy(init: str | Path) -> ActorCriticPolicy:
+def imitation_policy(init: str | Path) -> ActorCriticPolicy:
+    """The policy of the imitation run folder `init`."""
     return ActorCriticPolicy.load(str(model_files(init)["model"]), device="cpu")
 
 
-def policy_kwargs(init: str, critic: list[int]) -> dict[str, Any]:
-    """SB3 `policy_kwargs` giving PPO the imitation policy's actor and a `critic` MLP."""
+def policy_kwargs(init: str, source: ActorCriticPolicy, critic: list[int]) -> dict[str, Any]:
+    """SB3 `policy_kwargs` giving PPO the actor of run `init` (its loaded policy `source`) and
+    a `critic` MLP."""
     config = run_config(init)["hyperparams"]
-    extractor = _imitation_policy(init).features_extractor
+    extractor = source.features_extractor
     return {
         "net_arch": {"pi": list(config["net_arch"]), "vf": list(critic)},
         "activation_fn": _ACTIVATIONS[config["activation"]],
@@ -78,10 +80,10 @@ def policy_kwargs(init: str, critic: list[int]) -> dict[str, Any]:
     }
 
 
-def load_actor(model: BaseAlgorithm, init: str, log_std: float) -> None:
-    """Copy the imitation policy's actor into `model`'s and set its log standard deviation."""
-    source = _imitation_policy(init).state_dict()
-    actor = {key: value for key, value in source.items() if _is_actor(key)}
+def load_actor(model: BaseAlgorithm, source: ActorCriticPolicy, log_std: float) -> None:
+    """Copy the imitation policy `source`'s actor into `model`'s and set its log standard
+    deviation."""
+    actor = {key: value for key, value in source.state_dict().items() if _is_actor(key)}
     target = model.policy.state_dict()
     for key, value in actor.items():
         if key not in target or target[key].shape != value.shape:

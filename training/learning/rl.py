@@ -41,7 +41,13 @@ from policies.learned.loaders import SB3_ALGOS, SharedActor, TorchActor, learner
 from training.common.atomic import atomic_path
 from training.learning.batch_vec_env import BatchVecEnv, SubprocBatchVecEnv
 from training.learning.evaluation import evaluate_on_seeds
-from training.learning.finetune import ActorWarmup, LearnerViewVecEnv, load_actor, policy_kwargs
+from training.learning.finetune import (
+    ActorWarmup,
+    LearnerViewVecEnv,
+    imitation_policy,
+    load_actor,
+    policy_kwargs,
+)
 from training.learning.runs import RunFolder, run_scenario
 from training.learning.shared_vec_env import SharedBatchVecEnv, make_shared_vec_env
 
@@ -235,18 +241,21 @@ def build_model(config: dict[str, Any], venv: VecEnv, tensorboard: str | None) -
     hp = config["hyperparams"]
     cls = getattr(stable_baselines3, SB3_ALGOS[config["algo"]])
     init = _init_run(config)
+    source = imitation_policy(init) if init else None
     model = cls(
         "MlpPolicy",
         venv,
         seed=config["seed"],
         device="cpu",
         verbose=0,
-        policy_kwargs=policy_kwargs(init, hp["init"]["critic"]) if init else hp["policy_kwargs"],
+        policy_kwargs=(
+            policy_kwargs(init, source, hp["init"]["critic"]) if init else hp["policy_kwargs"]
+        ),
         tensorboard_log=tensorboard,
         **hp["algo_kwargs"],
     )
-    if init:
-        load_actor(model, init, hp["init"]["log_std"])
+    if source is not None:
+        load_actor(model, source, hp["init"]["log_std"])
     return model
 
 
