@@ -6,9 +6,10 @@ its time limit, so the broad phase never pairs shapes of two teams. All measurem
 returned in each team's own frame (its cell origin subtracted), so team b behaves as the
 single-team `World` does, up to the rounding of its cell offset (about 1e-12 m).
 
-Per physics step the whole batch is read and written with one `pymunk.batch` call each; the
-drive, the event checks, the joint-force peaks and the measurements are NumPy over the batch.
-The payload pins' impulses are one NumPy gather (`mrcap_env.world.pins`).
+Per physics step the robots' headings are one NumPy gather and the control bodies' velocities
+one scatter (`mrcap_env.world.bodies`), the payload pins' impulses one gather
+(`mrcap_env.world.pins`); the drive, the event checks, the joint-force peaks and the
+measurements are NumPy over the batch.
 """
 
 from __future__ import annotations
@@ -19,20 +20,14 @@ from dataclasses import dataclass
 
 import numpy as np
 import pymunk
-import pymunk.batch
 
 from mrcap_env.noise import Actuators, unicycle
 from mrcap_env.scenario.config import Disturbance, RobotFailure, Scenario
 from mrcap_env.state import WorldState
+from mrcap_env.world.bodies import BodyMemory
 from mrcap_env.world.physics import (
-    _HEADING_TWIST,
-    _HEADING_TWIST_COLUMNS,
     _LEFT_RIGHT,
-    _POSE_TWIST,
-    _POSE_TWIST_COLUMNS,
     _TEAM_GROUP,
-    _TWIST,
-    _TWIST_COLUMNS,
     COLLISION_SLOP,
     CONTACT_DISTANCE,
     GRAVITY,
@@ -357,8 +352,10 @@ class BatchWorld:
         """Wheel radii (B, I, 2) [m]: nominal, or a noisy team's drawn ones."""
         self._teams: list[_Team | None] = [None] * B
         self._obstacles: list[np.ndarray] = [np.zeros((0, 3))] * B
-        self._buffer = pymunk.batch.Buffer()
         self._dirty = True
+        """Whether the accessors must be rebuilt for every team (at first, after a detach)."""
+        self._stale: set[int] = set()
+        """Teams reset in place since the accessors were last brought up to date."""
 
     # Episodes ---------------------------------------------------------------------------------
 
@@ -375,6 +372,8 @@ class BatchWorld:
         `World`'s: the same draws in the same order).
         """
         old = self._teams[b]
+        # A team whose robots were all attached keeps its slots: only its rows are re-pointed.
+        in_place = old is not None and not self._dirty and bool(self.attached[b].all())
         if old is not None:
             old.remove(self._keeper)
         obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
@@ -398,7 +397,10 @@ class BatchWorld:
             self._actuators[b], self._radii[b] = actuators, actuators.radii
         self._noisy = [b for b, a in enumerate(self._actuators) if a is not None]
         self._update_next_event(b)
-        self._dirty = True
+        if in_place:
+            self._stale.add(b)
+        else:
+            self._dirty = True
 
     def obstacles(self, b: int) -> np.ndarray:
         """Team b's obstacles (M, 3) x, y, radius [m] in its own frame."""
@@ -408,66 +410,78 @@ class BatchWorld:
         pending = self._teams[b].pending
         self._next_event[b] = pending[0].time if pending else np.inf
 
-    # Indexing of the batch buffers ------------------------------------------------------------
+    # Accessors of the bodies and pins ---------------------------------------------------------
+
+    def _refresh(self) -> None:
+        """Bring the accessors up to date with the resets and removals since the last call."""
+        if self._dirty:
+            self._index()
+        elif self._stale:
+            self._reindex(sorted(self._stale))
 
     def _index(self) -> None:
-        """Map every team's bodies to rows of the batch buffers (after resets or removals)."""
+        """Build the accessors of every team's payload, attached robots and pins."""
         if any(team is None for team in self._teams):
             missing = [b for b, team in enumerate(self._teams) if team is None]
             raise RuntimeError(f"teams {missing} have not been reset")
-        self._buffer.clear()
-        pymunk.batch.get_space_bodies(self.space, pymunk.batch.BodyFields.BODY_ID, self._buffer)
-        ids = np.frombuffer(self._buffer.int_buf(), dtype=np.uintp).copy()
-        order = np.argsort(ids)
-
-        def rows(wanted: list[int]) -> np.ndarray:
-            wanted = np.asarray(wanted, dtype=np.uintp)
-            return order[np.searchsorted(ids, wanted, sorter=order)]
-
-        self._n_bodies = len(ids)
-        self._payload_rows = rows([team.payload.id for team in self._teams])
         live = np.flatnonzero(self.attached.ravel())
         self._live_slots = live
         teams = [self._teams[s // self.n_robots] for s in live]
         robots = [team.robots[s % self.n_robots] for team, s in zip(teams, live, strict=True)]
         controls = [team.controls[s % self.n_robots] for team, s in zip(teams, live, strict=True)]
-        self._robot_rows = rows([body.id for body in robots])
-        self._control_rows = rows([body.id for body in controls])
+        self._payloads = BodyMemory([team.payload for team in self._teams])
+        self._robots = BodyMemory(robots)
+        self._controls = BodyMemory(controls, writable=True)
         self._pins = PinImpulses(
             [team.pins[s % self.n_robots]._constraint for team, s in zip(teams, live, strict=True)]
         )
         self._live_teams = live // self.n_robots
+        # While no robot is detached, robot slots and live rows coincide.
+        self._all_attached = len(live) == self.n_teams * self.n_robots
+        self._live_radius = self._radius.ravel()[self._live_teams]
+        self._live_track = self._track.ravel()[self._live_teams]
+        self._live_half_track = self._half_track.ravel()[self._live_teams]
+        self._live_offsets = self.offsets.reshape(-1, 2)[live]
         self._is_noisy = np.isin(self._live_teams, self._noisy)
-        self._drive_values = np.zeros((self._n_bodies, 3))
-        self._drive_raw = (
-            self._drive_values if _TWIST_COLUMNS is None else np.zeros((self._n_bodies, 3))
-        )
-        self._drive_buffer = pymunk.batch.Buffer()
-        self._drive_buffer.set_float_buf(self._drive_raw.reshape(-1))
+        self._control_twist = np.zeros((len(live), 3))
         self._update_drive_status()
-        obstacles = self._obstacles
-        m = max(len(o) for o in obstacles)
-        self._obstacle_pad = np.zeros((self.n_teams, m, 3))
-        self._obstacle_valid = np.zeros((self.n_teams, m), dtype=bool)
-        for b, o in enumerate(obstacles):
-            self._obstacle_pad[b, : len(o)] = o
-            self._obstacle_valid[b, : len(o)] = True
+        self._pad_obstacles()
         self._dirty = False
+        self._stale.clear()
+
+    def _reindex(self, teams: list[int]) -> None:
+        """Point the accessors' rows of `teams` (reset in place) at their new bodies and pins."""
+        rows = np.flatnonzero(np.isin(self._live_teams, teams))
+        slots = self._live_slots[rows].tolist()
+        parts = [self._teams[s // self.n_robots].parts[s % self.n_robots] for s in slots]
+        self._payloads.replace(teams, [self._teams[b].payload for b in teams])
+        self._robots.replace(rows, [part[0] for part in parts])
+        self._controls.replace(rows, [part[3] for part in parts])
+        self._pins.replace(rows, [part[2]._constraint for part in parts])
+        self._is_noisy = np.isin(self._live_teams, self._noisy)
+        self._update_drive_status()
+        self._pad_obstacles(teams)
+        self._stale.clear()
+
+    def _pad_obstacles(self, teams: list[int] | None = None) -> None:
+        """Every team's obstacles (or those of `teams`) into the padded (B, M, 3) block."""
+        full = teams is None
+        teams = range(self.n_teams) if full else teams
+        m = max(len(self._obstacles[t]) for t in teams)
+        if full or m > self._obstacle_pad.shape[1]:
+            m = max(len(o) for o in self._obstacles)
+            self._obstacle_pad = np.zeros((self.n_teams, m, 3))
+            self._obstacle_valid = np.zeros((self.n_teams, m), dtype=bool)
+            teams = range(self.n_teams)
+        for t in teams:
+            o = self._obstacles[t]
+            self._obstacle_pad[t] = 0.0
+            self._obstacle_pad[t, : len(o)] = o
+            self._obstacle_valid[t] = np.arange(self._obstacle_pad.shape[1]) < len(o)
 
     def _update_drive_status(self) -> None:
         self._unpowered = ~self.alive.ravel()[self._live_slots]
         self._any_unpowered = bool(self._unpowered.any())
-
-    def _read(
-        self,
-        fields: pymunk.batch.BodyFields = _POSE_TWIST,
-        width: int = 6,
-        columns: np.ndarray | None = _POSE_TWIST_COLUMNS,
-    ) -> np.ndarray:
-        self._buffer.clear()
-        pymunk.batch.get_space_bodies(self.space, fields, self._buffer)
-        rows = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, width)
-        return rows if columns is None else rows[:, columns]
 
     # Stepping ---------------------------------------------------------------------------------
 
@@ -482,8 +496,7 @@ class BatchWorld:
                 f"wheel_commands must have shape {self.commands.shape}, "
                 f"got {np.shape(wheel_commands)}"
             )
-        if self._dirty:
-            self._index()
+        self._refresh()
         limit = self._limit
         target = np.minimum(np.maximum(wheel_commands, -limit), limit)
         target[~self.alive] = 0.0
@@ -494,31 +507,31 @@ class BatchWorld:
         noisy = self._noisy
         for b in noisy:
             self._actuators[b].new_period()
+        # When no event can fall due in this period, the per-step check is skipped.
+        events_due = bool((next_event - self.time).min() <= self.substeps * dt + 1e-6)
         for _ in range(self.substeps):
-            if (next_event <= self.time + 1e-9).any():
+            if events_due and (next_event <= self.time + 1e-9).any():
                 self._apply_events()
-                if self._dirty:
-                    self._index()
+                self._refresh()
             commands += np.minimum(np.maximum(target - commands, -max_change), max_change)
             for b in noisy:
                 self._wheels[b] = self._actuators[b].wheel_speeds(commands[b])
             self._drive()
             self.space.step(dt)
             self.time += dt
-            if len(self._pins):
-                impulses = self._pins.read()
+            if self._all_attached:
+                np.maximum(peak, self._pins.read(), out=peak)
+            elif len(self._pins):
                 slots = self._live_slots
-                peak[slots] = np.maximum(peak[slots], impulses)
+                peak[slots] = np.maximum(peak[slots], self._pins.read())
         self._peak = peak.reshape(self.n_teams, self.n_robots) / dt
 
     def _drive(self) -> None:
         """Set every control body's velocity from its robot's heading and wheel commands."""
-        rows = self._read(_HEADING_TWIST, 4, _HEADING_TWIST_COLUMNS)
-        values = self._drive_values
-        values[:] = rows[:, 1:]
-        wheels = self.commands.reshape(-1, 2)[self._live_slots]
-        r = self._radius.ravel()[self._live_teams]
-        track = self._track.ravel()[self._live_teams]
+        wheels = self.commands.reshape(-1, 2)
+        if not self._all_attached:
+            wheels = wheels[self._live_slots]
+        r, track = self._live_radius, self._live_track
         if self._noisy:
             slots = self._live_slots
             wheels = np.where(self._is_noisy[:, None], self._wheels.reshape(-1, 2)[slots], wheels)
@@ -529,19 +542,20 @@ class BatchWorld:
         else:
             v = r * (wheels[:, 0] + wheels[:, 1]) / 2.0
             omega = r * (wheels[:, 1] - wheels[:, 0]) / track
-        heading = rows[self._robot_rows, 0]
-        cos, sin = np.cos(heading), np.sin(heading)
         if self._any_unpowered:
-            robot = rows[self._robot_rows]
-            v = np.where(self._unpowered, robot[:, 1] * cos + robot[:, 2] * sin, v)
-            omega = np.where(self._unpowered, robot[:, 3], omega)
-        controls = self._control_rows
-        values[controls, 0] = v * cos
-        values[controls, 1] = v * sin
-        values[controls, 2] = omega
-        if _TWIST_COLUMNS is not None:
-            self._drive_raw[:, _TWIST_COLUMNS] = values
-        pymunk.batch.set_space_bodies(self.space, _TWIST, self._drive_buffer)
+            robot = self._robots.read()
+            heading = robot[:, 2]
+            cos, sin = np.cos(heading), np.sin(heading)
+            v = np.where(self._unpowered, robot[:, 3] * cos + robot[:, 4] * sin, v)
+            omega = np.where(self._unpowered, robot[:, 5], omega)
+        else:
+            heading = self._robots.read_angle()
+            cos, sin = np.cos(heading), np.sin(heading)
+        twist = self._control_twist
+        np.multiply(v, cos, out=twist[:, 0])
+        np.multiply(v, sin, out=twist[:, 1])
+        twist[:, 2] = omega
+        self._controls.write_velocity(twist)
 
     def _apply_events(self) -> None:
         for b in np.flatnonzero(self._next_event <= self.time + 1e-9):
@@ -581,28 +595,28 @@ class BatchWorld:
 
     def state(self) -> BatchState:
         """Measure every team (each in its own frame)."""
-        if self._dirty:
-            self._index()
+        self._refresh()
         B, n = self.n_teams, self.n_robots
-        rows = self._read()
-        p = rows[self._payload_rows].copy()
+        p = self._payloads.read()
         p[:, :2] -= self.origins
         payload_pose, payload_twist = p[:, :3], p[:, 3:6]
         slots = self._live_slots
-        r = rows[self._robot_rows].copy()
+        r = self._robots.read()
         r[:, :2] -= self.origins[self._live_teams]
         cos, sin = np.cos(r[:, 2]), np.sin(r[:, 2])
         vx, vy, omega = r[:, 3], r[:, 4], r[:, 5]
         forward = vx * cos + vy * sin
-        turn = omega * self._half_track.ravel()[self._live_teams]
-        radius = self._radius.ravel()[self._live_teams]
-        heading = payload_pose[self._live_teams, 2]
-        c, s = np.cos(heading), np.sin(heading)
-        offsets = self.offsets.reshape(-1, 2)[slots]
-        ax = payload_pose[self._live_teams, 0] + (offsets[:, 0] * c - offsets[:, 1] * s)
-        ay = payload_pose[self._live_teams, 1] + (offsets[:, 0] * s + offsets[:, 1] * c)
+        turn = omega * self._live_half_track
+        radius = self._live_radius
+        team_pose = payload_pose[self._live_teams]
+        c, s = np.cos(team_pose[:, 2]), np.sin(team_pose[:, 2])
+        offsets = self._live_offsets
+        ax = team_pose[:, 0] + (offsets[:, 0] * c - offsets[:, 1] * s)
+        ay = team_pose[:, 1] + (offsets[:, 0] * s + offsets[:, 1] * c)
 
         def scatter(values: np.ndarray, fill: float = 0.0) -> np.ndarray:
+            if self._all_attached:
+                return values.reshape(B, n, *values.shape[1:])
             out = np.full((B * n, *values.shape[1:]), fill)
             out[slots] = values
             return out.reshape(B, n, *values.shape[1:])

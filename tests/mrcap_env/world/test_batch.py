@@ -89,9 +89,11 @@ def test_each_team_reproduces_the_single_world(name: str) -> None:
     assert batch.cross_team_pairs() == 0
 
 
-def test_a_team_resets_while_the_others_go_on() -> None:
-    """Team 1 restarts every 8 steps (enough to sweep the joint placeholders); team 0 goes on."""
-    sc = early_events("hw-failure")
+@pytest.mark.parametrize("name", ["hw-failure", "random"])
+def test_a_team_resets_while_the_others_go_on(name: str) -> None:
+    """Team 1 restarts every 8 steps (enough to sweep the joint placeholders), on a new layout
+    each time where the preset has random layouts; team 0 goes on."""
+    sc = early_events(name)
     batch = BatchWorld([sc] * 2)
     start, obstacles = layout(sc, 0)
     for b in range(2):
@@ -102,9 +104,10 @@ def test_a_team_resets_while_the_others_go_on() -> None:
     for step in range(160):
         if step % 8 == 0:
             before = batch._keeper.placeholders
-            batch.reset_team(1, start, obstacles)
+            start_1, obstacles_1 = layout(sc, step)
+            batch.reset_team(1, start_1, obstacles_1)
             sweeps += batch._keeper.placeholders < before
-            second = World(sc, start, obstacles)
+            second = World(sc, start_1, obstacles_1)
         batch.step(wheels)
         first.step(wheels[0].copy())
         second.step(wheels[1].copy())
@@ -112,7 +115,8 @@ def test_a_team_resets_while_the_others_go_on() -> None:
         assert_same_state(first.state(), state.team(0), step)
         assert_same_state(second.state(), state.team(1), step)
     assert sweeps > 0
-    assert not state.robot_alive[0, 3] and state.robot_alive[1].all()
+    if sc.events:
+        assert not state.robot_alive[0, 3] and state.robot_alive[1].all()
 
 
 def test_no_team_reaches_another_teams_cell() -> None:

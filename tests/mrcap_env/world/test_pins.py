@@ -56,3 +56,16 @@ def test_a_wrong_layout_falls_back_to_the_getter(monkeypatch) -> None:
 def test_no_pins_read_as_empty() -> None:
     reader = PinImpulses([])
     assert len(reader) == 0 and reader.read().shape == (0,)
+
+
+def test_replaced_pins_are_read_and_checked() -> None:
+    space, joints = _pinned_pairs(6)
+    other_space, others = _pinned_pairs(2, seed=3)
+    reader = PinImpulses([j._constraint for j in joints])
+    reader.replace([2, 5], [j._constraint for j in others])
+    expected = [*joints[:2], others[0], *joints[3:5], others[1]]
+    for _ in range(5):
+        space.step(0.02)
+        other_space.step(0.02)
+        assert np.array_equal(reader.read(), _getter(expected))
+    assert reader.fast and not reader._unchecked.any()
