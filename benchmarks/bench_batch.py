@@ -17,7 +17,8 @@ formation above 8 robots); the same world's `space.step` alone for the same phys
 (per-team cost against raw physics); VMAS `transport` and `joint_passage` with B worlds on the
 CPU at 4 robots (skipped with a message if `vmas` is not installed; torch on `--vmas-threads`
 threads). Then: the memory of 1024 teams of 4 robots (a fresh process), two worker processes
-against one (`SubprocBatchVecEnv`), and PPO's training steps/s (`PPO_SETTINGS`).
+against one (`SubprocBatchVecEnv`, timed in alternating blocks), and PPO's training steps/s
+(`PPO_SETTINGS`).
 Results go to a JSON file and a plot.
 
 Usage: `python benchmarks/bench_batch.py [--batch 1 16 64 256 1024] [--robots 4 16 64]
@@ -183,26 +184,46 @@ def _step_rate(venv, steps: int) -> float:
     return _best(rates)
 
 
-def time_processes(batch: int, steps: int) -> dict:
-    """SB3 VecEnv team-steps/s: `batch` teams in this process, in 1 and in 2 workers."""
+def time_processes(batch: int, steps: int, rounds: int = 7) -> dict:
+    """SB3 VecEnv team-steps/s: `batch` teams in this process, in 1 and in 2 workers.
+
+    The 1- and 2-worker VecEnvs are timed in alternating blocks (`rounds` of each), so that
+    the load of a shared machine drifts alike for both; the ratio is that of their medians.
+    """
     from training.learning.batch_vec_env import BatchVecEnv, SubprocBatchVecEnv
 
     make = functools.partial(BatchVecEnv, "open", batch, time_limit=1e4)
     here = make()
     in_process = _step_rate(here, steps)
     here.close()
-    rates = {}
-    for processes in (1, 2):
-        venv = SubprocBatchVecEnv(make, processes)
-        rates[processes] = _step_rate(venv, steps)
-        venv.close()
+    venvs = {p: SubprocBatchVecEnv(make, p) for p in (1, 2)}
+    rates: dict[int, list[float]] = {p: [] for p in venvs}
+    try:
+        actions = {}
+        for p, venv in venvs.items():
+            venv.seed(0)
+            venv.reset()
+            actions[p] = np.full((venv.num_envs, venv.action_space.shape[0]), 0.5, np.float32)
+            for _ in range(3):
+                venv.step(actions[p])
+        for _ in range(rounds):
+            for p, venv in venvs.items():
+                started = time.perf_counter()
+                for _ in range(steps):
+                    venv.step(actions[p])
+                rates[p].append(venv.num_envs * steps / (time.perf_counter() - started))
+    finally:
+        for venv in venvs.values():
+            venv.close()
+    one, two = _best(rates[1]), _best(rates[2])
     return {
         "robots": 4,
         "B_per_process": batch,
         "in_process": in_process,
-        "one_process": rates[1],
-        "two_processes": rates[2],
-        "ratio": rates[2] / rates[1],
+        "one_process": one,
+        "two_processes": two,
+        "ratio": two / one,
+        "round_ratios": [b / a for a, b in zip(rates[1], rates[2], strict=True)],
     }
 
 

@@ -655,6 +655,12 @@ class BatchWorld:
         valid = self._obstacle_valid[:, None, :] & ~np.isnan(gap)
         return np.where(valid, gap, np.inf).min(axis=(1, 2))
 
+    def __getstate__(self) -> dict:
+        raise TypeError(
+            "a BatchWorld cannot be pickled or copied: its accessors point into this process's "
+            "memory; build a new one from its scenarios instead"
+        )
+
     # Diagnostics ------------------------------------------------------------------------------
 
     def cross_team_pairs(self, margin: float = 1.0) -> int:

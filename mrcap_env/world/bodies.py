@@ -98,7 +98,7 @@ class BodyMemory:
         return len(self.bodies)
 
     def replace(self, rows: Sequence[int] | np.ndarray, bodies: Sequence[pymunk.Body]) -> None:
-        """Access other bodies in `rows` (checked in full at once)."""
+        """Access other bodies in `rows` (up to 64 of them checked at once)."""
         rows = np.asarray(rows, dtype=int).tolist()
         self._check_kinematic(bodies)
         for row, body in zip(rows, bodies, strict=True):

@@ -362,10 +362,12 @@ def speed_batch_extras(results: Path) -> str:
         )  # fmt: skip
     procs = data.get("processes")
     if procs:
+        rounds = procs.get("round_ratios")  # older files time the two one after the other
+        spread = f"; blocks {min(rounds):.2f}–{max(rounds):.2f}×" if rounds else ""
         rows.append(
             [f"2 worker processes against 1 (B = {procs['B_per_process']} each)",
              f"{procs['ratio']:.2f}× ({procs['one_process']:,.0f} → "
-             f"{procs['two_processes']:,.0f} team-steps/s; in-process "
+             f"{procs['two_processes']:,.0f} team-steps/s{spread}; in-process "
              f"{procs['in_process']:,.0f})"]
         )  # fmt: skip
     runs = data.get("ppo") or []

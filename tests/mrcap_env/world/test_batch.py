@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import pickle
 
 import numpy as np
 import pytest
@@ -164,3 +166,14 @@ def test_wrong_command_shape_raises() -> None:
         batch.reset_team(b, *layout(sc, b))
     with pytest.raises(ValueError, match="wheel_commands"):
         batch.step(np.zeros((1, sc.n_robots, 2)))
+
+
+def test_copying_a_batch_world_is_refused_clearly() -> None:
+    sc = make_scenario("open")
+    batch = BatchWorld([sc] * 2)
+    for b in range(2):
+        batch.reset_team(b, *layout(sc, b))
+    batch.step(np.zeros((2, sc.n_robots, 2)))
+    for copier in (copy.deepcopy, pickle.dumps):
+        with pytest.raises(TypeError, match="cannot be pickled or copied"):
+            copier(batch)
