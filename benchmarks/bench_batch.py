@@ -169,19 +169,27 @@ def memory_per_team(n_robots: int, batch: int) -> dict:
     }
 
 
-def _step_rate(venv, steps: int) -> float:
+def _warmed_up(venv) -> np.ndarray:
+    """Seed, reset and step an SB3 VecEnv three times; return its constant action."""
     venv.seed(0)
     venv.reset()
     action = np.full((venv.num_envs, venv.action_space.shape[0]), 0.5, np.float32)
     for _ in range(3):
         venv.step(action)
-    rates = []
-    for _ in range(3):
-        started = time.perf_counter()
-        for _ in range(steps):
-            venv.step(action)
-        rates.append(venv.num_envs * steps / (time.perf_counter() - started))
-    return _best(rates)
+    return action
+
+
+def _block_rate(venv, action: np.ndarray, steps: int) -> float:
+    """Team-steps/s of `steps` steps of an SB3 VecEnv."""
+    started = time.perf_counter()
+    for _ in range(steps):
+        venv.step(action)
+    return venv.num_envs * steps / (time.perf_counter() - started)
+
+
+def _step_rate(venv, steps: int) -> float:
+    action = _warmed_up(venv)
+    return _best([_block_rate(venv, action, steps) for _ in range(3)])
 
 
 def time_processes(batch: int, steps: int, rounds: int = 7) -> dict:
@@ -199,19 +207,10 @@ def time_processes(batch: int, steps: int, rounds: int = 7) -> dict:
     venvs = {p: SubprocBatchVecEnv(make, p) for p in (1, 2)}
     rates: dict[int, list[float]] = {p: [] for p in venvs}
     try:
-        actions = {}
-        for p, venv in venvs.items():
-            venv.seed(0)
-            venv.reset()
-            actions[p] = np.full((venv.num_envs, venv.action_space.shape[0]), 0.5, np.float32)
-            for _ in range(3):
-                venv.step(actions[p])
+        actions = {p: _warmed_up(venv) for p, venv in venvs.items()}
         for _ in range(rounds):
             for p, venv in venvs.items():
-                started = time.perf_counter()
-                for _ in range(steps):
-                    venv.step(actions[p])
-                rates[p].append(venv.num_envs * steps / (time.perf_counter() - started))
+                rates[p].append(_block_rate(venv, actions[p], steps))
     finally:
         for venv in venvs.values():
             venv.close()

@@ -426,15 +426,11 @@ class BatchWorld:
             raise RuntimeError(f"teams {missing} have not been reset")
         live = np.flatnonzero(self.attached.ravel())
         self._live_slots = live
-        teams = [self._teams[s // self.n_robots] for s in live]
-        robots = [team.robots[s % self.n_robots] for team, s in zip(teams, live, strict=True)]
-        controls = [team.controls[s % self.n_robots] for team, s in zip(teams, live, strict=True)]
+        parts = self._parts(live)
         self._payloads = BodyMemory([team.payload for team in self._teams])
-        self._robots = BodyMemory(robots)
-        self._controls = BodyMemory(controls, writable=True)
-        self._pins = PinImpulses(
-            [team.pins[s % self.n_robots]._constraint for team, s in zip(teams, live, strict=True)]
-        )
+        self._robots = BodyMemory([part[0] for part in parts])
+        self._controls = BodyMemory([part[3] for part in parts], writable=True)
+        self._pins = PinImpulses([part[2]._constraint for part in parts])
         self._live_teams = live // self.n_robots
         # While no robot is detached, robot slots and live rows coincide.
         self._all_attached = len(live) == self.n_teams * self.n_robots
@@ -452,8 +448,7 @@ class BatchWorld:
     def _reindex(self, teams: list[int]) -> None:
         """Point the accessors' rows of `teams` (reset in place) at their new bodies and pins."""
         rows = np.flatnonzero(np.isin(self._live_teams, teams))
-        slots = self._live_slots[rows].tolist()
-        parts = [self._teams[s // self.n_robots].parts[s % self.n_robots] for s in slots]
+        parts = self._parts(self._live_slots[rows])
         self._payloads.replace(teams, [self._teams[b].payload for b in teams])
         self._robots.replace(rows, [part[0] for part in parts])
         self._controls.replace(rows, [part[3] for part in parts])
@@ -462,6 +457,11 @@ class BatchWorld:
         self._update_drive_status()
         self._pad_obstacles(teams)
         self._stale.clear()
+
+    def _parts(self, slots: np.ndarray) -> list[tuple]:
+        """`robot_parts` of the robots in the given slots (team b's robot i: slot b * I + i)."""
+        n = self.n_robots
+        return [self._teams[s // n].parts[s % n] for s in slots.tolist()]
 
     def _pad_obstacles(self, teams: list[int] | None = None) -> None:
         """Every team's obstacles (or those of `teams`) into the padded (B, M, 3) block."""

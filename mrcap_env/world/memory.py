@@ -34,9 +34,6 @@ class StructWindow:
         self.aligned = True
         self._build()
 
-    def __len__(self) -> int:
-        return len(self.addresses)
-
     def replace(self, rows: Sequence[int] | np.ndarray, addresses: Sequence[int]) -> None:
         """Point `rows` at other structs."""
         rows = np.asarray(rows, dtype=int)
