@@ -222,6 +222,28 @@ def test_payload_joint_error_stays_small_under_nominal_load(name: str) -> None:
     assert worst < 2e-3
 
 
+def test_a_slip_leaves_stress_that_aligned_translation_keeps() -> None:
+    """A constant translation along the robots' common heading loads the pins by nothing from
+    rest, but at the tyres' grip limit after a few periods of a rotation they cannot follow
+    (docs/learned.md: why the learners' joint forces sit at 18 N)."""
+    scenario = PRESETS["open"]
+    n = scenario.n_robots
+    grip = (scenario.robot.mass + scenario.payload_mass / n) * 9.81 * scenario.friction
+    tails = []
+    for rotation_steps in (0, 3):
+        env = TransportEnv("open", action_mode="twist")
+        env.reset(seed=0)
+        heading = env.state.payload_pose[2]
+        translate = np.array([0.3 * np.cos(heading), 0.3 * np.sin(heading), 0.0], np.float32)
+        for k in range(120):
+            rotate = k < rotation_steps
+            _, _, _, _, info = env.step(translate + np.float32([0, 0, 0.5 * rotate]))
+        assert np.ptp(np.unwrap(env.state.robot_poses[:, 2])) < 1e-9
+        tails.append(info["max_joint_force"])
+    assert tails[0] < 0.01
+    assert tails[1] == pytest.approx(grip, rel=0.05)
+
+
 # Events ---------------------------------------------------------------------------------------
 
 
