@@ -280,13 +280,19 @@ def scoreboard_pocket(results: Path) -> str:
     return _table(header, rows)
 
 
-def scoreboard_random(results: Path) -> str:
-    """The learners against the expert on 50 held-out layouts, from the `mrcap scoreboard
-    --scenario random` command of docs/learned.md (``--out docs/results/scoreboard-random``)."""
+def scoreboard_random(results: Path, folder: str = "scoreboard-random") -> str:
+    """The learners against the expert on 50 held-out layouts, from a `mrcap scoreboard
+    --scenario random` command of docs/learned.md (``--out docs/results/FOLDER``)."""
     from training.experiments.scoreboard import markdown_table
 
-    data = _load(results, "scoreboard-random/scoreboard.json")
+    data = _load(results, f"{folder}/scoreboard.json")
     return markdown_table(data["rows"], data["reference"]).rstrip("\n")
+
+
+def scoreboard_random_dagger(results: Path) -> str:
+    """DAgger retrained on today's code against the expert (``--out
+    docs/results/scoreboard-random-dagger``)."""
+    return scoreboard_random(results, "scoreboard-random-dagger")
 
 
 def hardware_1cm(results: Path) -> str:
@@ -440,6 +446,7 @@ TABLES: dict[str, Renderer] = {
     "hardware-noise": hardware_noise,
     "scoreboard-pocket": scoreboard_pocket,
     "scoreboard-random": scoreboard_random,
+    "scoreboard-random-dagger": scoreboard_random_dagger,
     "hardware-1cm": hardware_1cm,
     "closed-loop": closed_loop,
     "speed-batch": speed_batch,

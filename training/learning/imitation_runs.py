@@ -299,7 +299,10 @@ def run_dagger(
             policy = new_policy(obs, env, **_policy_kwargs(hp))
             trainer = factory(policy)
         rollout_time = time.perf_counter() - started
-        loss = trainer.fit(obs, actions, grads_of_round[r])
+        with tqdm(
+            total=grads_of_round[r], unit="grad", desc=f"round {r}", disable=not progress
+        ) as bar:
+            loss = trainer.fit(obs, actions, grads_of_round[r], on_step=lambda *_: bar.update())
         record = {
             "round": r,
             "acting": new.metadata["acting"],
