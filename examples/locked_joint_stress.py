@@ -5,8 +5,9 @@ Usage: `python examples/locked_joint_stress.py [--scenario open] [--slip-steps 1
 Two runs of the twist action mode from the same start: both end with the same constant
 translation along the robots' heading. The second first commands a rotation for a few
 control periods, which the robots, all facing one way, cannot follow without their tyres
-slipping. Prints, at the end of each run, the payload-joint force, the spread of the robots'
-headings and the payload's speed against the commanded one.
+slipping. Prints, at the end of each run, the payload-joint force, the largest distance of a
+robot from its attachment point, the spread of the robots' headings and the payload's speed
+against the commanded one.
 """
 
 from __future__ import annotations
@@ -34,7 +35,8 @@ def run(scenario: str, slip_steps: int, steps: int = 300) -> None:
     commanded = np.hypot(*(translate[:2] * env.twist_scale[:2]))
     tail = np.array(forces[-100:])
     print(f"{slip_steps:>3} rotation steps first: joint force over the last 100 steps "
-          f"{tail.min():.2f}-{tail.max():.2f} N; heading spread {spread:.1e} rad; payload "
+          f"{tail.min():.2f}-{tail.max():.2f} N; pin error {1e3 * state.joint_error.max():.3f} mm; "
+          f"heading spread {spread:.1e} rad; payload "
           f"speed {speed:.4f} m/s (commanded {commanded:.4f})")  # fmt: skip
 
 

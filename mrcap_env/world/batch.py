@@ -30,7 +30,7 @@ from mrcap_env.world.physics import (
     _TEAM_GROUP,
     COLLISION_SLOP,
     CONTACT_DISTANCE,
-    GRAVITY,
+    grip_limit,
     robot_parts,
 )
 from mrcap_env.world.pins import PinImpulses
@@ -206,7 +206,6 @@ class _Team:
         origin: np.ndarray,
     ) -> None:
         space = keeper.space
-        robot, n = sc.robot, sc.n_robots
         team = pymunk.ShapeFilter(group=_TEAM_GROUP)
         ox, oy = float(origin[0]), float(origin[1])
         length, width = sc.payload_extent
@@ -225,7 +224,7 @@ class _Team:
         self.payload = payload
         self.objects: list = [payload, payload_shape]
         self.robots, self.controls, self.pins, self.parts = [], [], [], []
-        load = (robot.mass + sc.payload_mass / n) * GRAVITY * sc.friction
+        load = grip_limit(sc)
         for offset, anchor in zip(sc.formation_offsets, anchors, strict=True):
             position = (anchor[0] + ox, anchor[1] + oy)
             parts = robot_parts(sc, payload, offset, position, float(start[2]), load, team)

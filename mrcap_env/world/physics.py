@@ -95,6 +95,12 @@ def _norm(xy: np.ndarray) -> np.ndarray:
     return np.sqrt(np.add.reduce(xy * xy, axis=1))
 
 
+def grip_limit(scenario: Scenario) -> float:
+    """Traction force limit of one robot's tyres [N]: mu * (robot mass + payload share) * g."""
+    share = scenario.payload_mass / scenario.n_robots
+    return (scenario.robot.mass + share) * GRAVITY * scenario.friction
+
+
 def robot_parts(
     scenario: Scenario,
     payload: pymunk.Body,
@@ -179,7 +185,7 @@ class World:
         space.add(payload, payload_shape)
         self.payload = payload
 
-        load = (robot.mass + scenario.payload_mass / n) * GRAVITY * scenario.friction
+        load = grip_limit(scenario)
         self.robots: list[pymunk.Body] = []
         self.controls: list[pymunk.Body] = []
         self.pins: list[pymunk.PivotJoint] = []

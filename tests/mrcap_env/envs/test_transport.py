@@ -17,6 +17,7 @@ from mrcap_env import PRESETS
 from mrcap_env.envs.transport import ACTION_MODES, REWARD_TERMS, TransportEnv
 from mrcap_env.scenario.config import Disturbance, RobotFailure
 from mrcap_env.state import WorldState
+from mrcap_env.world.physics import grip_limit
 
 ENV_ID = mrcap_env.ENV_ID
 INFO_KEYS = {
@@ -226,9 +227,6 @@ def test_a_slip_leaves_stress_that_aligned_translation_keeps() -> None:
     """A constant translation along the robots' common heading loads the pins by nothing from
     rest, but at the tyres' grip limit after a few periods of a rotation they cannot follow
     (docs/learned.md: why the learners' joint forces sit at 18 N)."""
-    scenario = PRESETS["open"]
-    n = scenario.n_robots
-    grip = (scenario.robot.mass + scenario.payload_mass / n) * 9.81 * scenario.friction
     tails = []
     for rotation_steps in (0, 3):
         env = TransportEnv("open", action_mode="twist")
@@ -241,7 +239,7 @@ def test_a_slip_leaves_stress_that_aligned_translation_keeps() -> None:
         assert np.ptp(np.unwrap(env.state.robot_poses[:, 2])) < 1e-9
         tails.append(info["max_joint_force"])
     assert tails[0] < 0.01
-    assert tails[1] == pytest.approx(grip, rel=0.05)
+    assert tails[1] == pytest.approx(grip_limit(PRESETS["open"]), rel=0.05)
 
 
 # Events ---------------------------------------------------------------------------------------
