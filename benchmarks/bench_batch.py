@@ -58,12 +58,13 @@ WORLDS = {
 }
 
 
-def _scenario(n_robots: int) -> dict:
+def _scenario(n_robots: int, traction: str = "coulomb") -> dict:
     return {
         "scenario": "open",
         "n_robots": n_robots,
         "formation": "grid" if n_robots > 8 else "square",
         "time_limit": 1e4,
+        "traction": traction,
     }
 
 
@@ -91,13 +92,15 @@ def time_single(n_robots: int, steps: int) -> float:
     return _best(rates)
 
 
-def time_batch(n_robots: int, batch: int, steps: int) -> tuple[float, float]:
+def time_batch(
+    n_robots: int, batch: int, steps: int, traction: str = "coulomb"
+) -> tuple[float, float]:
     """(team-steps/s of the vector env, team-steps/s of its raw `space.step`)."""
     env = gym.make_vec(
         mrcap_env.ENV_ID,
         num_envs=batch,
         vectorization_mode="vector_entry_point",
-        **_scenario(n_robots),
+        **_scenario(n_robots, traction),
     )
     env.reset(seed=0)
     action = np.full(env.action_space.shape, 0.5, dtype=np.float32)

@@ -1,8 +1,9 @@
 """The largest payload-joint force at every env step of a policy's episodes, summarised.
 
 Usage: `python examples/joint_force_per_step.py --policy bc:runs/bc-random-twist --seeds 0 1
-[--scenario random] [--action-mode twist]`. Prints, per seed, the steps, success and the
-mean, median, 90th percentile and largest of `info["reward_terms"]["joint_stress"]` [N].
+[--scenario random] [--action-mode twist] [--traction slip] [--slip-damping 300]`. Prints, per
+seed, the steps, success and the mean, median, 90th percentile and largest of
+`info["reward_terms"]["joint_stress"]` [N].
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import policies.baselines  # noqa: F401  (registers random, zero)
 import policies.learned.loaders  # noqa: F401  (registers bc:, dagger:, ppo:, ...)
 from mrcap_env import make_scenario
 from mrcap_env.envs.transport import TransportEnv
+from mrcap_env.scenario.config import TRACTIONS
 from policies.catalog import make_policy
 
 
@@ -24,8 +26,10 @@ def main() -> None:
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     p.add_argument("--scenario", default="random")
     p.add_argument("--action-mode", default="twist")
+    p.add_argument("--traction", default="coulomb", choices=TRACTIONS)
+    p.add_argument("--slip-damping", type=float, default=300.0, help="N s/m, slip tyres only")
     args = p.parse_args()
-    scenario = make_scenario(args.scenario)
+    scenario = make_scenario(args.scenario, traction=args.traction, slip_damping=args.slip_damping)
     env = TransportEnv(scenario, action_mode=args.action_mode)
     policy = make_policy(args.policy, scenario, action_mode=args.action_mode)
     for seed in args.seeds:

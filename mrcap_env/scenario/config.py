@@ -17,6 +17,13 @@ from mrcap_env.errors import UsageError, did_you_mean
 from mrcap_env.scenario import formations
 
 FormationSpec = str | tuple[tuple[float, float], ...]
+TRACTIONS = ("coulomb", "slip")
+"""`Scenario.traction`: how the tyres hold the ground (`mrcap_env.world.physics`).
+
+`coulomb` (the default, every published number) sticks until the grip limit, like static
+friction: a formation a few micrometres off its rigid geometry can then stay locked in stress
+at that limit (docs/learned.md). `slip` pushes each wheel with a force proportional to its
+slip speed, up to the same limit, so such stress relaxes once the commands agree."""
 CHECKS = ("physical", "kinematic")
 """`Scenario.checks`: the physics world's consistency checks, or only the kinematic world's.
 
@@ -344,6 +351,10 @@ class Scenario:
     """Payload mass [kg]."""
     friction: float = 0.8
     """Tyre-ground friction coefficient; sets each robot's traction force and torque."""
+    traction: Literal["coulomb", "slip"] = "coulomb"
+    """Tyre model (`TRACTIONS`): stick until the grip limit, or force proportional to slip."""
+    slip_damping: float = 300.0
+    """Ground force per wheel per m/s of wheel slip under `traction="slip"` [N s/m]."""
     joint_max_force: float = 1000.0
     """Strength of each payload pivot joint [N]."""
     dt: float = 0.02
@@ -419,6 +430,7 @@ class Scenario:
         for name in (
             "payload_mass",
             "friction",
+            "slip_damping",
             "joint_max_force",
             "dt",
             "control_period",
@@ -511,6 +523,10 @@ class Scenario:
             f"must be a whole multiple of control_period={self.control_period}",
         )
         _check(self.checks in CHECKS, own, "checks", self.checks, f"must be one of {CHECKS}")
+        _check(
+            self.traction in TRACTIONS, own, "traction", self.traction,
+            f"must be one of {TRACTIONS}",
+        )  # fmt: skip
         offsets = formations.resolve(self.formation, self.n_robots, self.robot.radius)
         polar = np.asarray(offsets, dtype=float).reshape(-1, 2)
         reach = float(np.max(np.abs(polar[:, 0]), initial=0.0))

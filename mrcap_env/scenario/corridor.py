@@ -25,9 +25,13 @@ def _free_grid(obstacles: np.ndarray, radius: float, area: Area, cell: float):
 
 
 def _cell(xy: np.ndarray, area: Area, cell: float, shape: tuple[int, int]) -> tuple[int, int]:
-    i = int(np.clip(round((xy[0] - area[0]) / cell), 0, shape[0] - 1))
-    j = int(np.clip(round((xy[1] - area[1]) / cell), 0, shape[1] - 1))
-    return i, j
+    i = min(max(round((xy[0] - area[0]) / cell), 0), shape[0] - 1)
+    j = min(max(round((xy[1] - area[1]) / cell), 0), shape[1] - 1)
+    return int(i), int(j)
+
+
+_MOVES = [(a, b, math.hypot(a, b)) for a in (-1, 0, 1) for b in (-1, 0, 1) if a or b]
+"""The 8 grid moves (di, dj, length in cells), in the order the search tries them."""
 
 
 def grid_path(
@@ -51,53 +55,86 @@ def grid_path(
     src = _cell(np.asarray(start_xy), area, cell, free.shape)
     dst = _cell(np.asarray(goal_xy), area, cell, free.shape)
     free[src] = free[dst] = True
-    cost = {src: 0.0}
-    parent: dict[tuple[int, int], tuple[int, int]] = {}
-    queue = [(0.0, src)]
-    steps = [(a, b, float(np.hypot(a, b))) for a in (-1, 0, 1) for b in (-1, 0, 1) if a or b]
-    while queue:
-        c, node = heapq.heappop(queue)
-        if node == dst:
-            break
-        if c > cost[node]:
-            continue
-        for a, b, length in steps:
-            nxt = (node[0] + a, node[1] + b)
-            if not (0 <= nxt[0] < free.shape[0] and 0 <= nxt[1] < free.shape[1]) or not free[nxt]:
-                continue
-            new = c + length
-            if new < cost.get(nxt, np.inf):
-                cost[nxt] = new
-                parent[nxt] = node
-                heapq.heappush(queue, (new, nxt))
-    if dst not in cost:
+    cells = shortest_cells(free, src, dst)
+    if cells is None:
         return None
-    cells = [dst]
-    while cells[-1] != src:
-        cells.append(parent[cells[-1]])
-    cells.reverse()
-    points = np.array(cells, dtype=float) * cell + np.array(area[:2])
+    points = cells.astype(float) * cell + np.array(area[:2])
     points[0], points[-1] = start_xy, goal_xy
     return _prune(points, free, area, cell)
 
 
-def _visible(a: np.ndarray, b: np.ndarray, free: np.ndarray, area: Area, cell: float) -> bool:
-    n = max(2, int(np.ceil(np.hypot(*(b - a)) / (0.5 * cell))) + 1)
-    for t in np.linspace(0.0, 1.0, n)[1:-1]:
-        if not free[_cell(a + t * (b - a), area, cell, free.shape)]:
-            return False
-    return True
+def shortest_cells(
+    free: np.ndarray, src: tuple[int, int], dst: tuple[int, int]
+) -> np.ndarray | None:
+    """Cells (P, 2) (i, j) of a shortest 8-connected path through `free` cells, or None.
+
+    Dijkstra's search on flat cell numbers of a grid with a blocked border (no bounds checks);
+    a flat number orders cells as their (i, j) pairs do, so ties pop in (i, j) order.
+    """
+    width = free.shape[1] + 2
+    bordered = np.zeros((free.shape[0] + 2, width), dtype=bool)
+    bordered[1:-1, 1:-1] = free
+    # A blocked cell's cost is -inf, so that no path ever improves on it: one lookup per move.
+    cost = np.where(bordered.ravel(), math.inf, -math.inf).tolist()
+    source, target = (src[0] + 1) * width + src[1] + 1, (dst[0] + 1) * width + dst[1] + 1
+    cost[source] = 0.0
+    parent: dict[int, int] = {}
+    queue = [(0.0, source)]
+    moves = [(a * width + b, length) for a, b, length in _MOVES]
+    pop, push = heapq.heappop, heapq.heappush
+    while queue:
+        c, node = pop(queue)
+        if node == target:
+            break
+        if c > cost[node]:
+            continue
+        for move, length in moves:
+            nxt = node + move
+            new = c + length
+            if new < cost[nxt]:
+                cost[nxt] = new
+                parent[nxt] = node
+                push(queue, (new, nxt))
+    if cost[target] == math.inf:
+        return None
+    cells = [target]
+    while cells[-1] != source:
+        cells.append(parent[cells[-1]])
+    cells.reverse()
+    flat = np.array(cells)
+    return np.column_stack([flat // width - 1, flat % width - 1])
+
+
+def _farthest_visible(points: np.ndarray, i: int, free: np.ndarray, area: Area, cell: float) -> int:
+    """The last j > i + 1 whose segment from point i has every sample, half a cell apart, in a
+    free cell; i + 1 if none. All candidate segments are sampled in one NumPy pass."""
+    a, ends = points[i], points[i + 2 :]
+    if len(ends) == 0:
+        return i + 1
+    delta = ends - a
+    counts = np.maximum(2, np.ceil(np.hypot(delta[:, 0], delta[:, 1]) / (0.5 * cell)) + 1)
+    counts = counts.astype(int)
+    inner = counts - 2  # samples strictly between the ends
+    segment = np.repeat(np.arange(len(ends)), inner)
+    first = np.cumsum(inner) - inner
+    k = np.arange(len(segment)) - np.repeat(first, inner) + 1
+    t = k * (1.0 / (counts - 1))[segment]  # as np.linspace(0, 1, count) computes it
+    xy = a + t[:, None] * delta[segment]
+    ci = np.clip(np.rint((xy[:, 0] - area[0]) / cell), 0, free.shape[0] - 1).astype(int)
+    cj = np.clip(np.rint((xy[:, 1] - area[1]) / cell), 0, free.shape[1] - 1).astype(int)
+    blocked = np.zeros(len(ends), dtype=bool)
+    np.logical_or.at(blocked, segment, ~free[ci, cj])
+    visible = np.flatnonzero(~blocked)
+    return int(visible[-1]) + i + 2 if len(visible) else i + 1
 
 
 def _prune(points: np.ndarray, free: np.ndarray, area: Area, cell: float) -> np.ndarray:
+    """Line-of-sight pruning: from each kept point, jump to the farthest point in sight."""
     kept = [points[0]]
     i = 0
     while i < len(points) - 1:
-        j = len(points) - 1
-        while j > i + 1 and not _visible(points[i], points[j], free, area, cell):
-            j -= 1
-        kept.append(points[j])
-        i = j
+        i = _farthest_visible(points, i, free, area, cell)
+        kept.append(points[i])
     return np.array(kept)
 
 

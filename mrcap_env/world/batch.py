@@ -32,10 +32,12 @@ from mrcap_env.world.physics import (
     CONTACT_DISTANCE,
     grip_limit,
     robot_parts,
+    slip_forces,
+    slip_tyres,
 )
 from mrcap_env.world.pins import PinImpulses
 
-SHAPE_FIELDS = ("n_robots", "n_obstacle_obs", "dt", "control_period")
+SHAPE_FIELDS = ("n_robots", "n_obstacle_obs", "dt", "control_period", "traction")
 """Scenario fields that must agree across the teams of one batch."""
 
 
@@ -225,12 +227,15 @@ class _Team:
         self.objects: list = [payload, payload_shape]
         self.robots, self.controls, self.pins, self.parts = [], [], [], []
         load = grip_limit(sc)
+        slip = sc.traction == "slip"
         for offset, anchor in zip(sc.formation_offsets, anchors, strict=True):
             position = (anchor[0] + ox, anchor[1] + oy)
             parts = robot_parts(sc, payload, offset, position, float(start[2]), load, team)
             body, shape, pin, control, grip, turn = parts
+            if slip:
+                parts = parts[:4]  # no traction joints
             space.add(body, shape, control)
-            keeper.add((pin, grip, turn))
+            keeper.add(parts[2:3] + parts[4:])
             self.robots.append(body)
             self.controls.append(control)
             self.pins.append(pin)
@@ -242,22 +247,22 @@ class _Team:
             space.add(circle)
             self.obstacle_shapes.append(circle)
         self.pending = sorted(sc.events, key=lambda e: e.time)
-        self.order = [joint for p in self.parts for joint in (p[2], p[4], p[5])]
+        self.order = [joint for p in self.parts for joint in p[2:3] + p[4:]]
         """The team's joints in the order its single-team space holds them."""
 
     def remove(self, keeper: _ConstraintOrder) -> None:
         """Take every object of this team out of the space."""
         keeper.remove(self.order)
         bodies = [obj for obj in self.objects if obj.space is not None]
-        for body, shape, _, control, _, _ in self.parts:
+        for body, shape, _, control, *_ in self.parts:
             bodies += [obj for obj in (body, shape, control) if obj.space is not None]
         keeper.space.remove(*bodies, *self.obstacle_shapes)
 
     def detach(self, keeper: _ConstraintOrder, index: int) -> None:
         """Remove robot `index` with its joints, the rest keeping the single-team order."""
-        body, shape, pin, control, grip, turn = self.parts[index]
+        body, shape, pin, control, *traction = self.parts[index]
         order = list(self.order)
-        for joint in (pin, grip, turn):
+        for joint in (pin, *traction):
             i = order.index(joint)
             last = order.pop()
             if last is not joint:
@@ -301,6 +306,9 @@ class BatchWorld:
         self.n_robots = n = first.n_robots
         self.dt = first.dt
         self.substeps = first.substeps
+        self._slip = first.traction == "slip"
+        self._team_tyres = np.array([slip_tyres(sc) for sc in scenarios])
+        """(B, 7) `slip_tyres` of each team's robots."""
         self.cell = float(cell) if cell is not None else cell_size(scenarios)
         columns = math.ceil(math.sqrt(B))
         index = np.arange(B)
@@ -427,7 +435,7 @@ class BatchWorld:
         self._live_slots = live
         parts = self._parts(live)
         self._payloads = BodyMemory([team.payload for team in self._teams])
-        self._robots = BodyMemory([part[0] for part in parts])
+        self._robots = BodyMemory([part[0] for part in parts], writable=self._slip and "force")
         self._controls = BodyMemory([part[3] for part in parts], writable=True)
         self._pins = PinImpulses([part[2]._constraint for part in parts])
         self._live_teams = live // self.n_robots
@@ -437,6 +445,7 @@ class BatchWorld:
         self._live_track = self._track.ravel()[self._live_teams]
         self._live_half_track = self._half_track.ravel()[self._live_teams]
         self._live_offsets = self.offsets.reshape(-1, 2)[live]
+        self._live_tyres = tuple(self._team_tyres[self._live_teams].T)
         self._is_noisy = np.isin(self._live_teams, self._noisy)
         self._control_twist = np.zeros((len(live), 3))
         self._update_drive_status()
@@ -526,7 +535,8 @@ class BatchWorld:
         self._peak = peak.reshape(self.n_teams, self.n_robots) / dt
 
     def _drive(self) -> None:
-        """Set every control body's velocity from its robot's heading and wheel commands."""
+        """Set every control body's velocity from its robot's heading and wheel commands (with
+        slip tyres, add every robot's tyre forces instead: `slip_forces`)."""
         wheels = self.commands.reshape(-1, 2)
         if not self._all_attached:
             wheels = wheels[self._live_slots]
@@ -541,6 +551,12 @@ class BatchWorld:
         else:
             v = r * (wheels[:, 0] + wheels[:, 1]) / 2.0
             omega = r * (wheels[:, 1] - wheels[:, 0]) / track
+        if self._slip:
+            robot = self._robots.read()
+            force = slip_forces(robot[:, 2], robot[:, 3:], v, omega, self._unpowered,
+                                self._live_tyres)  # fmt: skip
+            self._robots.add_force(force)
+            return
         if self._any_unpowered:
             robot = self._robots.read()
             heading = robot[:, 2]

@@ -2,14 +2,19 @@
 
 This is the only module that imports pymunk. Top view, no gravity, SI units.
 
-Ground contact follows Pymunk's tank pattern: each robot has a kinematic control body that
-moves with the velocity its wheels command, tied to the robot by a `PivotJoint` (traction
-force) and a `GearJoint` (traction torque), both with `max_bias = 0` so they act as friction,
-not springs. The force limit is mu * (robot mass + payload share) * g, so a robot does not slide
-sideways unless something pushes it harder than its tyres can hold.
+Ground contact, `traction="coulomb"` (the default), follows Pymunk's tank pattern: each robot
+has a kinematic control body that moves with the velocity its wheels command, tied to the robot
+by a `PivotJoint` (traction force) and a `GearJoint` (traction torque), both with
+`max_bias = 0` so they act as friction, not springs. The force limit is
+mu * (robot mass + payload share) * g, so a robot does not slide sideways unless something
+pushes it harder than its tyres can hold.
 
-Speed: the control bodies are set at every physics step from the robots' current headings, in
-one `pymunk.batch` read and one write; the body rows of robots and control bodies are slices of
+`traction="slip"` has no traction joints: at every physics step each wheel pushes on the ground
+in proportion to its slip (its velocity minus the commanded one), `slip_damping` [N s/m], up to
+half the grip limit (`slip_forces`), as a force on the robot that the joints then share.
+
+Speed: the control bodies (with slip tyres, the robots' forces) are set at every physics step
+from the robots' current headings, in one `pymunk.batch` read and one write; the body rows of robots and control bodies are slices of
 those buffers while no robot has been removed. Wheel speeds are converted to (v, omega) only
 while the acceleration ramp is still moving them.
 """
@@ -44,6 +49,10 @@ _HEADING_TWIST = _Fields.ANGLE | _Fields.VELOCITY | _Fields.ANGULAR_VELOCITY
 """Rows of angle, vx, vy, omega."""
 _TWIST = _Fields.VELOCITY | _Fields.ANGULAR_VELOCITY
 """Rows of vx, vy, omega."""
+_HEADING_TWIST_FORCE = _HEADING_TWIST | _Fields.FORCE | _Fields.TORQUE
+"""Rows of angle, vx, vy, omega, fx, fy, torque."""
+_FORCE = _Fields.FORCE | _Fields.TORQUE
+"""Rows of fx, fy, torque."""
 
 Index = slice | np.ndarray
 
@@ -54,13 +63,16 @@ def _batch_columns(fields: pymunk.batch.BodyFields, names: tuple[str, ...]) -> n
     The experimental batch module orders a row's values differently between Pymunk releases
     (7.3 puts the position first, 7.4 the angle), so the order is read off a probe body.
     """
-    probe = {"x": 11.0, "y": 12.0, "angle": 13.0, "vx": 14.0, "vy": 15.0, "omega": 16.0}
+    probe = {"x": 11.0, "y": 12.0, "angle": 13.0, "vx": 14.0, "vy": 15.0, "omega": 16.0,
+             "fx": 17.0, "fy": 18.0, "torque": 19.0}  # fmt: skip
     space = pymunk.Space()
     body = pymunk.Body(1.0, 1.0)
     body.position = (probe["x"], probe["y"])
     body.angle = probe["angle"]
     body.velocity = (probe["vx"], probe["vy"])
     body.angular_velocity = probe["omega"]
+    body.force = (probe["fx"], probe["fy"])
+    body.torque = probe["torque"]
     space.add(body, pymunk.Circle(body, 1.0))
     buffer = pymunk.batch.Buffer()
     pymunk.batch.get_space_bodies(space, fields, buffer)
@@ -72,6 +84,10 @@ def _batch_columns(fields: pymunk.batch.BodyFields, names: tuple[str, ...]) -> n
 _POSE_TWIST_COLUMNS = _batch_columns(_POSE_TWIST, ("x", "y", "angle", "vx", "vy", "omega"))
 _HEADING_TWIST_COLUMNS = _batch_columns(_HEADING_TWIST, ("angle", "vx", "vy", "omega"))
 _TWIST_COLUMNS = _batch_columns(_TWIST, ("vx", "vy", "omega"))
+_HEADING_TWIST_FORCE_COLUMNS = _batch_columns(
+    _HEADING_TWIST_FORCE, ("angle", "vx", "vy", "omega", "fx", "fy", "torque")
+)
+_FORCE_COLUMNS = _batch_columns(_FORCE, ("fx", "fy", "torque"))
 
 _LEFT_RIGHT = np.array([-1.0, 1.0])
 """Signs of the yaw term in the left and right wheel speeds."""
@@ -99,6 +115,69 @@ def grip_limit(scenario: Scenario) -> float:
     """Traction force limit of one robot's tyres [N]: mu * (robot mass + payload share) * g."""
     share = scenario.payload_mass / scenario.n_robots
     return (scenario.robot.mass + share) * GRAVITY * scenario.friction
+
+
+def slip_forces(
+    heading: np.ndarray,
+    twist: np.ndarray,
+    v: np.ndarray,
+    omega: np.ndarray,
+    unpowered: np.ndarray,
+    tyres: tuple[float, ...],
+) -> np.ndarray:
+    """Ground force and torque (n, 3) fx, fy [N], tau [N m] on each robot over one physics step.
+
+    The impulse each wheel would need to take its slip from `twist` to what is left after one
+    step on a free robot (e^(-2 c dt / m) of the translation, e^(-2 c h^2 dt / J) of the yaw; c
+    the slip damping, h half the track), limited to the wheel's share of the grip limit (a
+    friction circle per wheel), as a force held over the step. Pymunk applies it before the
+    joints are solved, so the pins share it with the payload. Unpowered wheels roll freely:
+    lateral grip only.
+
+    Args:
+        heading: (n,) robot headings [rad].
+        twist: (n, 3) robot twists vx, vy [m/s], omega [rad/s].
+        v: (n,) commanded forward speeds [m/s]; omega: (n,) commanded yaw rates [rad/s].
+        unpowered: (n,) robots whose wheels roll freely.
+        tyres: `slip_tyres` of the robots (each entry a number or an (n,) array).
+    """
+    mass, moment, half_track, keep_v, keep_w, limit, dt = tyres
+    cos, sin = np.cos(heading), np.sin(heading)
+    vx, vy, w = twist[:, 0], twist[:, 1], twist[:, 2]
+    forward = vx * cos + vy * sin
+    lateral = vy * cos - vx * sin
+    push = mass * (1.0 - keep_v) / 2.0  # per wheel
+    half_forward = np.where(unpowered, 0.0, push * (v - forward))
+    half_lateral = -push * lateral
+    yaw = np.where(unpowered, 0.0, moment * (1.0 - keep_w) * (omega - w))
+    split = yaw / (2.0 * half_track)
+    left, right = half_forward - split, half_forward + split
+    lateral_sq = half_lateral * half_lateral
+    left_scale = np.minimum(1.0, limit / np.maximum(np.sqrt(left * left + lateral_sq), 1e-300))
+    right_scale = np.minimum(1.0, limit / np.maximum(np.sqrt(right * right + lateral_sq), 1e-300))
+    left, right = left * left_scale, right * right_scale
+    along = (left + right) / dt
+    across = half_lateral * (left_scale + right_scale) / dt
+    out = np.empty_like(twist)
+    out[:, 0] = along * cos - across * sin
+    out[:, 1] = along * sin + across * cos
+    out[:, 2] = half_track * (right - left) / dt
+    return out
+
+
+def slip_tyres(scenario: Scenario) -> tuple[float, ...]:
+    """Constants of `slip_forces` for one robot of `scenario`: mass [kg], moment [kg m^2], half
+    track [m], the slip kept after a free physics step (translation, yaw), the impulse limit
+    per wheel [N s] and the physics step [s]."""
+    robot = scenario.robot
+    mass = robot.mass
+    moment = pymunk.moment_for_box(mass, (robot.length, robot.width))
+    half_track = robot.track / 2.0
+    rate = 2.0 * scenario.slip_damping * scenario.dt
+    keep_v = math.exp(-rate / mass)
+    keep_w = math.exp(-rate * half_track * half_track / moment)
+    limit = grip_limit(scenario) / 2.0 * scenario.dt
+    return mass, moment, half_track, keep_v, keep_w, limit, scenario.dt
 
 
 def robot_parts(
@@ -186,6 +265,8 @@ class World:
         self.payload = payload
 
         load = grip_limit(scenario)
+        self._slip = scenario.traction == "slip"
+        self._tyres = slip_tyres(scenario)
         self.robots: list[pymunk.Body] = []
         self.controls: list[pymunk.Body] = []
         self.pins: list[pymunk.PivotJoint] = []
@@ -193,6 +274,8 @@ class World:
         for offset in self.offsets:
             parts = robot_parts(scenario, payload, offset, payload.local_to_world(tuple(offset)),
                                 float(start[2]), load, team)  # fmt: skip
+            if self._slip:
+                parts = parts[:4]  # no traction joints
             space.add(*parts)
             self.robots.append(parts[0])
             self.controls.append(parts[3])
@@ -241,10 +324,9 @@ class World:
         self._box_index = _as_index(np.concatenate([[0], live + 1]))
         self._buffer = pymunk.batch.Buffer()
         self._drive_values = np.zeros((self._n_bodies, 3))
-        """Control velocities vx, vy, omega per body row."""
-        self._drive_raw = (
-            self._drive_values if _TWIST_COLUMNS is None else np.zeros((self._n_bodies, 3))
-        )
+        """Control velocities vx, vy, omega per body row (slip tyres: fx, fy, torque)."""
+        columns = _FORCE_COLUMNS if self._slip else _TWIST_COLUMNS
+        self._drive_raw = self._drive_values if columns is None else np.zeros((self._n_bodies, 3))
         """The same in the order `pymunk.batch` writes them."""
         self._drive_buffer = pymunk.batch.Buffer()
         self._drive_buffer.set_float_buf(self._drive_raw.reshape(-1))
@@ -279,6 +361,9 @@ class World:
 
     def _drive(self) -> None:
         """Set every control body's velocity from its robot's heading and wheel commands."""
+        if self._slip:
+            self._drive_slip()
+            return
         rows = self._read(_HEADING_TWIST, 4, _HEADING_TWIST_COLUMNS)
         values = self._drive_values
         values[:] = rows[:, 1:]
@@ -297,6 +382,19 @@ class World:
         if _TWIST_COLUMNS is not None:
             self._drive_raw[:, _TWIST_COLUMNS] = values
         pymunk.batch.set_space_bodies(self.space, _TWIST, self._drive_buffer)
+
+    def _drive_slip(self) -> None:
+        """Add every robot's tyre forces (`slip_forces`) to the forces of the coming step."""
+        rows = self._read(_HEADING_TWIST_FORCE, 7, _HEADING_TWIST_FORCE_COLUMNS)
+        robots = self._robot_rows
+        force = self._drive_values  # the payload keeps any force an event gave it
+        force[:] = rows[:, 4:]
+        robot = rows[robots]
+        force[robots] += slip_forces(robot[:, 0], robot[:, 1:4], self._v, self._omega,
+                                     self._unpowered, self._tyres)  # fmt: skip
+        if _FORCE_COLUMNS is not None:
+            self._drive_raw[:, _FORCE_COLUMNS] = force
+        pymunk.batch.set_space_bodies(self.space, _FORCE, self._drive_buffer)
 
     # Stepping ---------------------------------------------------------------------------------
 

@@ -61,6 +61,22 @@ def test_expert_on_random_layouts(seed: int) -> None:
     assert episode.metrics["collisions"] == 0
 
 
+@pytest.mark.parametrize(
+    ("name", "mode"),
+    [("exp1", "paper"), ("hw-disturbance", "paper"), ("hw-failure", "continuous"),
+     ("random", "continuous")],
+)  # fmt: skip
+def test_expert_reaches_goal_on_slip_tyres(name: str, mode: str) -> None:
+    """The expert needs no change for tyres that push in proportion to their slip, and loads
+    the joints no more than on the default tyres (0.6 N at most)."""
+    scenario = make_scenario(name, traction="slip")
+    episode = run_episode(TransportEnv(scenario), FactorGraphExpert(scenario, mode=mode), seed=0)
+    m = episode.metrics
+    assert m["success"] and m["collisions"] == 0, m
+    assert m["distance_to_goal_m"] <= scenario.goal_tolerance
+    assert m["peak_joint_force_n"] < 1.0
+
+
 @pytest.mark.parametrize("mode", ["paper", "continuous"])
 def test_paper_reference_also_reaches_goal(mode: str) -> None:
     scenario = make_scenario("exp1")

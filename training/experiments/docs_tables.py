@@ -295,6 +295,17 @@ def scoreboard_random_dagger(results: Path) -> str:
     return scoreboard_random(results, "scoreboard-random-dagger")
 
 
+def scoreboard_random_slip(results: Path) -> str:
+    """The expert and the learners on slip tyres (``--set traction='"slip"' --out
+    docs/results/scoreboard-random-slip``)."""
+    return scoreboard_random(results, "scoreboard-random-slip")
+
+
+def scoreboard_random_slip_ppo(results: Path) -> str:
+    """PPO from BC fine-tuned on slip tyres (``--out docs/results/scoreboard-random-slip-ppo``)."""
+    return scoreboard_random(results, "scoreboard-random-slip-ppo")
+
+
 def hardware_1cm(results: Path) -> str:
     """The Fig. 5 trials ending within 8 mm, from ``mrcap bench hardware --goal-tolerance 0.008
     --out docs/results/bench-goal-0.008``."""
@@ -334,6 +345,28 @@ def closed_loop(results: Path) -> str:
             cells.append(_yes(value, "yes", "no") if fmt is None else _num(value, fmt))
         rows.append(cells)
     return _table(["scenario", "mode", *(label for _, label, _ in CLOSED_LOOP_COLUMNS)], rows)
+
+
+def closed_loop_steps(results: Path) -> str:
+    """The expert's time per step in closed loop, the paper's solver against the banded one,
+    from ``python benchmarks/bench_closed_loop.py --out
+    docs/results/speed/closed_loop_steps.json``."""
+    rows: dict[tuple, dict[str, dict]] = {}
+    for r in _load(results, "speed/closed_loop_steps.json")["rows"]:
+        rows.setdefault((r["scenario"], r["mode"], r["seed"]), {})[r["setting"]] = r
+    keys = ("first_step_ms", "slowest_later_step_ms", "mean_step_ms")
+    cells = []
+    for (scenario, mode, seed), by_setting in rows.items():
+        paper, fast = by_setting.get("paper", {}), by_setting.get("fast", {})
+        same = None
+        if paper and fast:
+            same = abs(paper["path_length_m"] - fast["path_length_m"]) <= 1e-6
+        cells.append([scenario, mode, str(seed)]
+                     + [f"{_num(paper.get(k), '.2f')} / {_num(fast.get(k), '.2f')}" for k in keys]
+                     + [_yes(same, "yes", "no")])  # fmt: skip
+    header = ("scenario", "mode", "seed", "first step [ms]", "slowest later step [ms]",
+              "mean step [ms]", "same path length (1e-6 m)")  # fmt: skip
+    return _table(header, cells)
 
 
 SPEED_BATCH = "speed/bench_batch.json"
@@ -447,6 +480,9 @@ TABLES: dict[str, Renderer] = {
     "scoreboard-pocket": scoreboard_pocket,
     "scoreboard-random": scoreboard_random,
     "scoreboard-random-dagger": scoreboard_random_dagger,
+    "scoreboard-random-slip": scoreboard_random_slip,
+    "scoreboard-random-slip-ppo": scoreboard_random_slip_ppo,
+    "closed-loop-steps": closed_loop_steps,
     "hardware-1cm": hardware_1cm,
     "closed-loop": closed_loop,
     "speed-batch": speed_batch,

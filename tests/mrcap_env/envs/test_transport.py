@@ -223,23 +223,36 @@ def test_payload_joint_error_stays_small_under_nominal_load(name: str) -> None:
     assert worst < 2e-3
 
 
+def _aligned_translation_force(traction: str, rotation_steps: int) -> float:
+    """Joint force after 120 periods of translation along the robots' common heading, the
+    first `rotation_steps` of them with a rotation the robots cannot follow."""
+    env = TransportEnv("open", action_mode="twist", traction=traction)
+    env.reset(seed=0)
+    heading = env.state.payload_pose[2]
+    translate = np.array([0.3 * np.cos(heading), 0.3 * np.sin(heading), 0.0], np.float32)
+    for k in range(120):
+        rotate = k < rotation_steps
+        _, _, _, _, info = env.step(translate + np.float32([0, 0, 0.5 * rotate]))
+    assert np.ptp(np.unwrap(env.state.robot_poses[:, 2])) < 1e-9
+    assert np.hypot(*env.state.payload_twist[:2]) == pytest.approx(
+        0.3 * env.twist_scale[0], rel=1e-3
+    )
+    return info["max_joint_force"]
+
+
 def test_a_slip_leaves_stress_that_aligned_translation_keeps() -> None:
-    """A constant translation along the robots' common heading loads the pins by nothing from
-    rest, but at the tyres' grip limit after a few periods of a rotation they cannot follow
+    """Coulomb tyres: nothing from rest, but the grip limit after a few periods of rotation
     (docs/learned.md: why the learners' joint forces sit at 18 N)."""
-    tails = []
-    for rotation_steps in (0, 3):
-        env = TransportEnv("open", action_mode="twist")
-        env.reset(seed=0)
-        heading = env.state.payload_pose[2]
-        translate = np.array([0.3 * np.cos(heading), 0.3 * np.sin(heading), 0.0], np.float32)
-        for k in range(120):
-            rotate = k < rotation_steps
-            _, _, _, _, info = env.step(translate + np.float32([0, 0, 0.5 * rotate]))
-        assert np.ptp(np.unwrap(env.state.robot_poses[:, 2])) < 1e-9
-        tails.append(info["max_joint_force"])
-    assert tails[0] < 0.01
-    assert tails[1] == pytest.approx(grip_limit(PRESETS["open"]), rel=0.05)
+    assert _aligned_translation_force("coulomb", 0) < 0.01
+    assert _aligned_translation_force("coulomb", 3) == pytest.approx(
+        grip_limit(PRESETS["open"]), rel=0.05
+    )
+
+
+def test_slip_tyres_release_the_stress_once_the_commands_agree() -> None:
+    assert _aligned_translation_force("slip", 0) < 0.01
+    assert _aligned_translation_force("slip", 3) < 0.01
+    assert _aligned_translation_force("slip", 10) < 0.01
 
 
 # Events ---------------------------------------------------------------------------------------

@@ -55,11 +55,17 @@ def _compare(b, single, batch, step) -> None:
         assert v_info[f"reward_{key}"][b] == v_info["reward_terms"][key][b], (key, step)
 
 
-@pytest.mark.parametrize("mode", ACTION_MODES)
-@pytest.mark.parametrize("name", ["hw-failure", "random"])
-def test_each_team_matches_the_single_env_with_that_seed(name: str, mode: str) -> None:
+@pytest.mark.parametrize(
+    ("name", "mode", "traction"),
+    [(name, mode, "coulomb") for name in ("hw-failure", "random") for mode in ACTION_MODES]
+    + [("hw-failure", "twist", "slip")],
+)
+def test_each_team_matches_the_single_env_with_that_seed(
+    name: str, mode: str, traction: str
+) -> None:
     """300 steps; hw-failure's failure moved to 10 s; team 1 restarts after 30 steps."""
     overrides = {"time_limit": 3.0} if name == "random" else {}
+    overrides["traction"] = traction
     sc = make_scenario(name)
     if sc.events:
         import dataclasses

@@ -27,6 +27,9 @@ from mrcap_env.scenario.config import RobotFailure
         ({"control_period": 0.03}, "control_period"),
         ({"time_limit": 0.0}, "time_limit"),
         ({"dt": float("nan")}, "dt"),
+        ({"traction": "grippy"}, "traction"),
+        ({"slip_damping": 0.0}, "slip_damping"),
+        ({"slip_damping": float("inf")}, "slip_damping"),
     ],
 )
 def test_invalid_field_raises_naming_it(overrides: dict, field: str) -> None:

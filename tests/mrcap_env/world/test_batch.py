@@ -64,13 +64,17 @@ MIXED_EVENTS = (
 """A middle robot detached, an impulse and an unpowered robot within 300 steps."""
 
 
-@pytest.mark.parametrize("name", ["exp1", "hw-disturbance", "hw-failure", "random", "mixed"])
-def test_each_team_reproduces_the_single_world(name: str) -> None:
+@pytest.mark.parametrize(
+    ("name", "traction"),
+    [(name, "coulomb") for name in ("exp1", "hw-disturbance", "hw-failure", "random", "mixed")]
+    + [("random", "slip"), ("mixed", "slip")],
+)
+def test_each_team_reproduces_the_single_world(name: str, traction: str) -> None:
     """Three teams on different layouts and commands each match their own single world."""
     if name == "mixed":
-        sc = make_scenario("hw-obstacles", events=MIXED_EVENTS)
+        sc = make_scenario("hw-obstacles", events=MIXED_EVENTS, traction=traction)
     else:
-        sc = early_events(name)
+        sc = dataclasses.replace(early_events(name), traction=traction)
     n_teams, steps = 3, 300
     batch = BatchWorld([sc] * n_teams)
     singles = []
@@ -91,11 +95,13 @@ def test_each_team_reproduces_the_single_world(name: str) -> None:
     assert batch.cross_team_pairs() == 0
 
 
-@pytest.mark.parametrize("name", ["hw-failure", "random"])
-def test_a_team_resets_while_the_others_go_on(name: str) -> None:
+@pytest.mark.parametrize(
+    ("name", "traction"), [("hw-failure", "coulomb"), ("random", "coulomb"), ("hw-failure", "slip")]
+)
+def test_a_team_resets_while_the_others_go_on(name: str, traction: str) -> None:
     """Team 1 restarts every 8 steps (enough to sweep the joint placeholders), on a new layout
     each time where the preset has random layouts; team 0 goes on."""
-    sc = early_events(name)
+    sc = dataclasses.replace(early_events(name), traction=traction)
     batch = BatchWorld([sc] * 2)
     start, obstacles = layout(sc, 0)
     for b in range(2):
@@ -157,6 +163,8 @@ def test_bad_actions_name_the_team_and_index() -> None:
 def test_teams_must_share_their_shapes() -> None:
     with pytest.raises(ValueError, match="team 1: n_robots"):
         BatchWorld([PRESETS["open"], make_scenario("open", n_robots=3)])
+    with pytest.raises(ValueError, match="team 1: traction='slip'"):
+        BatchWorld([PRESETS["open"], make_scenario("open", traction="slip")])
 
 
 def test_wrong_command_shape_raises() -> None:

@@ -64,12 +64,35 @@ def test_writes_equal_the_setters() -> None:
     assert controls.fast
 
 
-def test_only_kinematic_bodies_are_written() -> None:
-    _, dynamic, _ = _space(2)
+def test_added_forces_equal_the_setters() -> None:
+    space, dynamic, _ = _space(30)
+    robots = BodyMemory(dynamic, writable="force")
+    force = np.random.default_rng(2).normal(size=(30, 3))
+    twin_space, twin, _ = _space(30)
+    for _ in range(5):
+        robots.add_force(force)
+        for body, (fx, fy, torque) in zip(twin, force.tolist(), strict=True):
+            body.force = (body.force[0] + fx, body.force[1] + fy)
+            body.torque = body.torque + torque
+        space.step(0.01)
+        twin_space.step(0.01)
+        assert np.array_equal(_getters(dynamic), _getters(twin))
+    assert robots.fast
+
+
+def test_only_kinematic_velocities_and_dynamic_forces_are_written() -> None:
+    space, dynamic, kinematic = _space(2)
     with pytest.raises(ValueError, match="kinematic"):
         BodyMemory(dynamic, writable=True)
-    with pytest.raises(RuntimeError, match="read-only"):
+    with pytest.raises(ValueError, match="dynamic"):
+        BodyMemory(kinematic, writable="force")
+    space.sleep_time_threshold = 1.0
+    with pytest.raises(ValueError, match="never sleeps"):
+        BodyMemory(dynamic, writable="force")
+    with pytest.raises(RuntimeError, match="does not write velocities"):
         BodyMemory(dynamic).write_velocity(np.zeros((2, 3)))
+    with pytest.raises(RuntimeError, match="does not write forces"):
+        BodyMemory(kinematic, writable=True).add_force(np.zeros((2, 3)))
 
 
 def test_a_wrong_layout_falls_back_to_pymunk_before_any_write(monkeypatch) -> None:
@@ -87,6 +110,10 @@ def test_a_wrong_layout_falls_back_to_pymunk_before_any_write(monkeypatch) -> No
     controls.write_velocity(velocity)
     assert not controls.fast and np.array_equal(_getters(kinematic)[:, 3:], velocity)
     assert [(b.force, b.torque) for b in kinematic] == before  # nothing written astray
+    with pytest.warns(RuntimeWarning, match="one body at a time"):
+        pushed = BodyMemory(dynamic, writable="force")
+    pushed.add_force(velocity)
+    assert [(*b.force, b.torque) for b in dynamic] == [tuple(row) for row in velocity]
 
 
 def test_replaced_rows_read_the_new_bodies() -> None:
