@@ -14,9 +14,9 @@ in proportion to its slip (its velocity minus the commanded one), `slip_damping`
 half the grip limit (`slip_forces`), as a force on the robot that the joints then share.
 
 Speed: the control bodies (with slip tyres, the robots' forces) are set at every physics step
-from the robots' current headings, in one `pymunk.batch` read and one write; the body rows of robots and control bodies are slices of
-those buffers while no robot has been removed. Wheel speeds are converted to (v, omega) only
-while the acceleration ramp is still moving them.
+from the robots' current headings, in one `pymunk.batch` read and one write; the body rows of
+robots and control bodies are slices of those buffers while no robot has been removed. Wheel
+speeds are converted to (v, omega) only while the acceleration ramp is still moving them.
 """
 
 from __future__ import annotations
