@@ -14,7 +14,6 @@ episode; writes them as JSON.
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
 import numpy as np
@@ -24,30 +23,19 @@ from mrcap_env import PRESETS, make_scenario
 from mrcap_env.envs.transport import TransportEnv
 from policies.expert import FactorGraphExpert
 from training.common.jsonio import write_json
+from training.experiments.docs_tables import CLOSED_LOOP_COLUMNS, closed_loop_cell
 from training.experiments.rollout import run_episode
 
 SETTINGS = {"paper": {}, "fast": {"linear_solver": "BANDED_CHOLESKY"}}
 """Planner overrides of each setting, on top of the preset's own (`Scenario.planner`)."""
 
-METRICS = (
-    ("success", "success", None),
-    ("distance_to_goal_m", "dist. to goal [m]", 4),
-    ("avg_deviation_m", "avg deviation [m]", 3),
-    ("max_inter_robot_error_m", "max inter-robot err. [m]", 4),
-    ("path_length_m", "path [m]", 3),
-    ("time_to_goal_s", "time to goal [s]", 1),
-    ("collisions", "contacts", None),
-    ("min_clearance_m", "min clearance [m]", 3),
-    ("peak_joint_force_n", "peak joint force [N]", 1),
-    ("optimization_time_s", "planner time [s]", 3),
-)
-"""The episode metrics of the closed-loop table in docs/expert.md."""
 COLUMNS = (
-    *METRICS,
-    ("first_step_ms", "first step [ms]", 1),
-    ("slowest_later_step_ms", "slowest later step [ms]", 2),
-    ("mean_step_ms", "mean step [ms]", 3),
+    *CLOSED_LOOP_COLUMNS,
+    ("first_step_ms", "first step [ms]", ".1f"),
+    ("slowest_later_step_ms", "slowest later step [ms]", ".2f"),
+    ("mean_step_ms", "mean step [ms]", ".3f"),
 )
+"""The closed-loop table's columns (docs/expert.md), then the expert's step times."""
 
 
 class TimedPolicy:
@@ -90,19 +78,11 @@ def run(name: str, mode: str, setting: str, seed: int, repeats: int = 5) -> dict
         "mode": mode,
         "setting": setting,
         "seed": seed,
-        **{key: metrics[key] for key, _, _ in METRICS},
+        **{key: metrics[key] for key, _, _ in CLOSED_LOOP_COLUMNS},
         "first_step_ms": first_step_ms(scenario, mode, seed, repeats),
         "slowest_later_step_ms": float(ms[1:].max()),
         "mean_step_ms": float(ms.mean()),
     }
-
-
-def cell(value: object, digits: int | None) -> str:
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if digits is None:
-        return str(value)
-    return f"{value:.{digits}f}" if math.isfinite(value) else "–"
 
 
 def main() -> None:
@@ -125,7 +105,7 @@ def main() -> None:
     print("|" + "---|" * len(header))
     for r in rows:
         cells = [r["scenario"], r["mode"], str(r["seed"]), r["setting"]]
-        cells += [cell(r[key], digits) for key, _, digits in COLUMNS]
+        cells += [closed_loop_cell(r[key], fmt) for key, _, fmt in COLUMNS]
         print("| " + " | ".join(cells) + " |")
     command = "python benchmarks/bench_closed_loop.py " + " ".join(
         [f"--seed {args.seed}", "--random-seeds", *map(str, args.random_seeds)]

@@ -24,9 +24,14 @@ def _free_grid(obstacles: np.ndarray, radius: float, area: Area, cell: float):
     return free
 
 
+def _cells(xy: np.ndarray, area: Area, cell: float, shape: tuple[int, int]) -> np.ndarray:
+    """Grid cells (n, 2) (i, j) of positions (n, 2) [m]: the nearest, clipped to the grid."""
+    ij = np.rint((np.asarray(xy, dtype=float).reshape(-1, 2) - area[:2]) / cell)
+    return np.clip(ij, 0, np.array(shape) - 1).astype(int)
+
+
 def _cell(xy: np.ndarray, area: Area, cell: float, shape: tuple[int, int]) -> tuple[int, int]:
-    i = min(max(round((xy[0] - area[0]) / cell), 0), shape[0] - 1)
-    j = min(max(round((xy[1] - area[1]) / cell), 0), shape[1] - 1)
+    i, j = _cells(xy, area, cell, shape)[0]
     return int(i), int(j)
 
 
@@ -119,11 +124,9 @@ def _farthest_visible(points: np.ndarray, i: int, free: np.ndarray, area: Area, 
     first = np.cumsum(inner) - inner
     k = np.arange(len(segment)) - np.repeat(first, inner) + 1
     t = k * (1.0 / (counts - 1))[segment]  # as np.linspace(0, 1, count) computes it
-    xy = a + t[:, None] * delta[segment]
-    ci = np.clip(np.rint((xy[:, 0] - area[0]) / cell), 0, free.shape[0] - 1).astype(int)
-    cj = np.clip(np.rint((xy[:, 1] - area[1]) / cell), 0, free.shape[1] - 1).astype(int)
+    ij = _cells(a + t[:, None] * delta[segment], area, cell, free.shape)
     blocked = np.zeros(len(ends), dtype=bool)
-    np.logical_or.at(blocked, segment, ~free[ci, cj])
+    np.logical_or.at(blocked, segment, ~free[ij[:, 0], ij[:, 1]])
     visible = np.flatnonzero(~blocked)
     return int(visible[-1]) + i + 2 if len(visible) else i + 1
 

@@ -15,6 +15,7 @@ its JSON (each renderer's docstring names it), then ``make docs``.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import re
@@ -59,6 +60,10 @@ def _yes(value: Any, yes: str = "✓", no: str = "✗") -> str:
 def _paper(ours: str, paper: Any, fmt: Callable[[Any], str]) -> str:
     """`ours (paper)`, or `ours` where the paper gives no number."""
     return ours if paper is None else f"{ours} ({fmt(paper)})"
+
+
+def _mean(values: list[float]) -> float | None:
+    return sum(values) / len(values) if values else None
 
 
 def _table(header: Iterable[str], rows: Iterable[Iterable[str]]) -> str:
@@ -289,21 +294,31 @@ def scoreboard_random(results: Path, folder: str = "scoreboard-random") -> str:
     return markdown_table(data["rows"], data["reference"]).rstrip("\n")
 
 
-def scoreboard_random_dagger(results: Path) -> str:
-    """DAgger retrained on today's code against the expert (``--out
-    docs/results/scoreboard-random-dagger``)."""
-    return scoreboard_random(results, "scoreboard-random-dagger")
+SCOREBOARDS = (
+    "scoreboard-random",
+    "scoreboard-random-dagger",
+    "scoreboard-random-slip",
+    "scoreboard-random-slip-ppo",
+)
+"""The `random` scoreboards of docs/learned.md: each folder's table has the folder's name."""
 
 
-def scoreboard_random_slip(results: Path) -> str:
-    """The expert and the learners on slip tyres (``--set traction='"slip"' --out
-    docs/results/scoreboard-random-slip``)."""
-    return scoreboard_random(results, "scoreboard-random-slip")
-
-
-def scoreboard_random_slip_ppo(results: Path) -> str:
-    """PPO from BC fine-tuned on slip tyres (``--out docs/results/scoreboard-random-slip-ppo``)."""
-    return scoreboard_random(results, "scoreboard-random-slip-ppo")
+def scoreboard_contacts(results: Path) -> str:
+    """Mean peak joint force of the slip-tyre scoreboards' episodes, with and without a pole
+    contact (``docs/results/scoreboard-random-slip*``)."""
+    rows, shown = [], set()
+    for folder in ("scoreboard-random-slip", "scoreboard-random-slip-ppo"):
+        for policy, episodes in _load(results, f"{folder}/scoreboard.json")["episodes"].items():
+            if policy in shown:  # the reference of both, on the same seeds
+                continue
+            shown.add(policy)
+            touched = [e["peak_joint_force_n"] for e in episodes if e["collisions"]]
+            clear = [e["peak_joint_force_n"] for e in episodes if not e["collisions"]]
+            rows.append([f"`{policy}`", f"{len(touched)} of {len(episodes)}",
+                         _num(_mean(touched), ".1f"), _num(_mean(clear), ".1f")])  # fmt: skip
+    header = ("policy", "episodes with a contact", "peak force with a contact [N]",
+              "peak force without [N]")  # fmt: skip
+    return _table(header, rows)
 
 
 def hardware_1cm(results: Path) -> str:
@@ -333,6 +348,11 @@ CLOSED_LOOP_RUNS = tuple(
 )
 
 
+def closed_loop_cell(value: Any, fmt: str | None) -> str:
+    """A closed-loop table cell: a number in `fmt`, or yes/no where `fmt` is None."""
+    return _yes(value, "yes", "no") if fmt is None else _num(value, fmt)
+
+
 def closed_loop(results: Path) -> str:
     """The expert on every fixed preset, from ``mrcap evaluate --policy fg --scenario NAME
     --mode MODE --seed 0 --json docs/results/closed-loop/NAME-MODE.json``."""
@@ -340,9 +360,7 @@ def closed_loop(results: Path) -> str:
     for scenario, mode in CLOSED_LOOP_RUNS:
         record = _load(results, f"closed-loop/{scenario}-{mode}.json")["episodes"][0]
         cells = [scenario, mode]
-        for key, _, fmt in CLOSED_LOOP_COLUMNS:
-            value = record.get(key)
-            cells.append(_yes(value, "yes", "no") if fmt is None else _num(value, fmt))
+        cells += [closed_loop_cell(record.get(key), fmt) for key, _, fmt in CLOSED_LOOP_COLUMNS]
         rows.append(cells)
     return _table(["scenario", "mode", *(label for _, label, _ in CLOSED_LOOP_COLUMNS)], rows)
 
@@ -478,10 +496,8 @@ TABLES: dict[str, Renderer] = {
     "hardware": hardware,
     "hardware-noise": hardware_noise,
     "scoreboard-pocket": scoreboard_pocket,
-    "scoreboard-random": scoreboard_random,
-    "scoreboard-random-dagger": scoreboard_random_dagger,
-    "scoreboard-random-slip": scoreboard_random_slip,
-    "scoreboard-random-slip-ppo": scoreboard_random_slip_ppo,
+    **{folder: functools.partial(scoreboard_random, folder=folder) for folder in SCOREBOARDS},
+    "scoreboard-contacts": scoreboard_contacts,
     "closed-loop-steps": closed_loop_steps,
     "hardware-1cm": hardware_1cm,
     "closed-loop": closed_loop,
