@@ -7,8 +7,8 @@ Each fixed preset runs in both modes, and `random` (continuous mode) on the give
 per planner setting: `paper` (GTSAM's optimizer, the paper's solver) and `fast` (the same
 graph on its banded normal equations, `FactorGraphParams.fast`). Prints a Markdown table of
 the episode metrics and of the expert's time per step: its first step (the corridor search and
-the first solve; the median of 5 fresh experts), its slowest later step and its mean over the
-episode; writes them as JSON.
+the first solve; the median of 5 fresh experts) and the corridor search's part of it, its
+slowest later step and its mean over the episode; writes them as JSON.
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ SETTINGS = {"paper": {}, "fast": {"linear_solver": "BANDED_CHOLESKY"}}
 COLUMNS = (
     *CLOSED_LOOP_COLUMNS,
     ("first_step_ms", "first step [ms]", ".1f"),
+    ("first_corridor_ms", "of which the corridor [ms]", ".1f"),
     ("slowest_later_step_ms", "slowest later step [ms]", ".2f"),
     ("mean_step_ms", "mean step [ms]", ".3f"),
 )
@@ -55,16 +56,21 @@ class TimedPolicy:
         return getattr(self.policy, name)
 
 
-def first_step_ms(scenario, mode: str, seed: int, repeats: int) -> float:
-    """Median time [ms] of a fresh expert's first step (corridor search and first solve)."""
+def first_step_ms(scenario, mode: str, seed: int, repeats: int) -> dict[str, float]:
+    """Median times [ms] of a fresh expert's first step (the corridor search and the first
+    solve) and of its corridor search alone."""
     obs, _ = TransportEnv(scenario).reset(seed=seed)
-    times = []
+    times, corridor = [], []
     for _ in range(repeats):
         policy = TimedPolicy(FactorGraphExpert(scenario, mode=mode))
         policy.reset(seed=seed)
         policy(obs)
         times.append(policy.times[0])
-    return 1e3 * float(np.median(times))
+        corridor.append(policy.stats["corridor_time_s"])
+    return {
+        "first_step_ms": 1e3 * float(np.median(times)),
+        "first_corridor_ms": 1e3 * float(np.median(corridor)),
+    }
 
 
 def run(name: str, mode: str, setting: str, seed: int, repeats: int = 5) -> dict:
@@ -79,7 +85,7 @@ def run(name: str, mode: str, setting: str, seed: int, repeats: int = 5) -> dict
         "setting": setting,
         "seed": seed,
         **{key: metrics[key] for key, _, _ in CLOSED_LOOP_COLUMNS},
-        "first_step_ms": first_step_ms(scenario, mode, seed, repeats),
+        **first_step_ms(scenario, mode, seed, repeats),
         "slowest_later_step_ms": float(ms[1:].max()),
         "mean_step_ms": float(ms.mean()),
     }

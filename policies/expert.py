@@ -20,6 +20,7 @@ After step N both modes correct toward the goal until the env reports success.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -119,7 +120,8 @@ class FactorGraphExpert:
             `params`'. Default: the factor graph with `params`.
 
     After each call `last_info` holds the latest solver status, iterations, cost and solve
-    time; `stats` counts solver statuses and abandoned phases over the episode.
+    time; `stats` counts solver statuses and abandoned phases over the episode, and sums the
+    solver's and the corridor search's times [s].
     """
 
     def __init__(
@@ -172,6 +174,7 @@ class FactorGraphExpert:
             "not_converged": 0,
             "timeouts": 0,
             "solve_time_s": 0.0,
+            "corridor_time_s": 0.0,
         }
         self.last_info = {}
 
@@ -232,7 +235,9 @@ class FactorGraphExpert:
         N, T = self.params.N, self.params.Ts
         reference, u_ref = straight_reference(view["start"], np.zeros(2), N, T)
         if self.reference == "corridor":
+            started = time.perf_counter()
             path = self._corridor(view)
+            self.stats["corridor_time_s"] += time.perf_counter() - started
             if path is not None:
                 reference = resample(path, N + 1)
                 u_ref = np.diff(reference, axis=0) / T

@@ -1,11 +1,12 @@
-"""Grid search for a collision-free corridor for a disc among circular obstacles (pure NumPy)."""
+"""Grid search for a collision-free corridor for a disc among circular obstacles."""
 
 from __future__ import annotations
 
-import heapq
 import math
 
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 
 Area = tuple[float, float, float, float]
 
@@ -17,10 +18,13 @@ def _free_grid(obstacles: np.ndarray, radius: float, area: Area, cell: float):
     x0, y0, x1, y1 = area
     xs = np.arange(x0, x1 + cell, cell)
     ys = np.arange(y0, y1 + cell, cell)
-    gx, gy = np.meshgrid(xs, ys, indexing="ij")
-    free = np.ones(gx.shape, dtype=bool)
+    free = np.ones((len(xs), len(ys)), dtype=bool)
     for ox, oy, r in np.asarray(obstacles, dtype=float).reshape(-1, 3):
-        free &= np.hypot(gx - ox, gy - oy) > r + radius
+        # Only the cells of the obstacle's bounding box, widened by a cell, can be blocked.
+        reach = r + radius
+        i0, i1 = np.searchsorted(xs, [ox - reach - cell, ox + reach + cell])
+        j0, j1 = np.searchsorted(ys, [oy - reach - cell, oy + reach + cell])
+        free[i0:i1, j0:j1] &= np.hypot(xs[i0:i1, None] - ox, ys[None, j0:j1] - oy) > reach
     return free
 
 
@@ -36,7 +40,7 @@ def _cell(xy: np.ndarray, area: Area, cell: float, shape: tuple[int, int]) -> tu
 
 
 _MOVES = [(a, b, math.hypot(a, b)) for a in (-1, 0, 1) for b in (-1, 0, 1) if a or b]
-"""The 8 grid moves (di, dj, length in cells), in the order the search tries them."""
+"""The 8 grid moves (di, dj, length in cells)."""
 
 
 def grid_path(
@@ -73,41 +77,42 @@ def shortest_cells(
 ) -> np.ndarray | None:
     """Cells (P, 2) (i, j) of a shortest 8-connected path through `free` cells, or None.
 
-    Dijkstra's search on flat cell numbers of a grid with a blocked border (no bounds checks);
-    a flat number orders cells as their (i, j) pairs do, so ties pop in (i, j) order.
+    SciPy's Dijkstra gives every cell's distance from `src`; the path is then read back from
+    `dst`, each cell's predecessor being the neighbour on a shortest path that is nearest to
+    `src`, then lowest in (i, j). That is the neighbour a heap search that pops (distance, cell)
+    pairs and relaxes on strict improvement settles first, so ties between equal-length paths
+    resolve as in that search.
     """
     width = free.shape[1] + 2
     bordered = np.zeros((free.shape[0] + 2, width), dtype=bool)
-    bordered[1:-1, 1:-1] = free
-    # A blocked cell's cost is -inf, so that no path ever improves on it: one lookup per move.
-    cost = np.where(bordered.ravel(), math.inf, -math.inf).tolist()
+    bordered[1:-1, 1:-1] = free  # the blocked border spares every bounds check
     source, target = (src[0] + 1) * width + src[1] + 1, (dst[0] + 1) * width + dst[1] + 1
-    cost[source] = 0.0
-    parent: dict[int, int] = {}
-    queue = [(0.0, source)]
-    moves = [(a * width + b, length) for a, b, length in _MOVES]
-    pop, push = heapq.heappop, heapq.heappush
-    while queue:
-        c, node = pop(queue)
-        if node == target:
-            break
-        if c > cost[node]:
-            continue
-        for move, length in moves:
-            nxt = node + move
-            new = c + length
-            if new < cost[nxt]:
-                cost[nxt] = new
-                parent[nxt] = node
-                push(queue, (new, nxt))
-    if cost[target] == math.inf:
+    distance = dijkstra(_grid_graph(bordered.ravel(), width), indices=source)
+    if not np.isfinite(distance[target]):
         return None
+    distance = distance.tolist()
+    moves = [(a * width + b, length) for a, b, length in _MOVES]
     cells = [target]
-    while cells[-1] != source:
-        cells.append(parent[cells[-1]])
-    cells.reverse()
-    flat = np.array(cells)
+    while (node := cells[-1]) != source:
+        here = distance[node]
+        cells.append(
+            min((distance[node - m], node - m) for m, length in moves
+                if distance[node - m] + length == here)[1]
+        )  # fmt: skip
+    flat = np.array(cells[::-1])
     return np.column_stack([flat // width - 1, flat % width - 1])
+
+
+def _grid_graph(open_cells: np.ndarray, width: int) -> csr_matrix:
+    """The 8 moves of every cell of a flat grid of `width` columns whose border is closed, as a
+    sparse matrix of move lengths [cells]; a move into a closed cell is infinitely long."""
+    n = open_cells.size
+    steps = np.array([a * width + b for a, b, _ in _MOVES], dtype=np.int32)
+    lengths = np.array([length for _, _, length in _MOVES])
+    ends = np.clip(np.arange(n, dtype=np.int32)[:, None] + steps, 0, n - 1)  # clips border cells
+    weights = np.where(open_cells[ends], lengths, np.inf)
+    rows = np.arange(0, weights.size + 1, 8, dtype=np.int32)
+    return csr_matrix((weights.ravel(), ends.ravel(), rows), shape=(n, n))
 
 
 def _farthest_visible(points: np.ndarray, i: int, free: np.ndarray, area: Area, cell: float) -> int:

@@ -89,14 +89,17 @@ def as_obstacles(obstacles: ArrayLike | None) -> FloatArray:
 
 
 def hinge_residuals(
-    positions: FloatArray, obstacle_xy: FloatArray, radius: float, escape_dir: FloatArray
+    positions: FloatArray,
+    obstacle_xy: FloatArray,
+    radius: float | FloatArray,
+    escape_dir: FloatArray,
 ) -> tuple[FloatArray, FloatArray]:
     """Obstacle hinge e = max(0, 1 - d/R) and its gradient for m positions.
 
     Args:
         positions: Centroid positions (m, 2), m.
-        obstacle_xy: Obstacle centre (2,), m.
-        radius: Effective factor radius R_o, m.
+        obstacle_xy: Obstacle centre (2,) or one per position (m, 2), m.
+        radius: Effective factor radius R_o, one or one per position (m,), m.
         escape_dir: Unit vector (2,) used as the push direction where d = 0 exactly.
 
     Returns:
@@ -108,7 +111,7 @@ def hinge_residuals(
     residual = np.where(inside, 1.0 - distance / radius, 0.0)
     safe = np.maximum(distance, _MIN_DISTANCE)[:, None]
     direction = np.where(distance[:, None] > _MIN_DISTANCE, offsets / safe, escape_dir)
-    gradient = np.where(inside[:, None], -direction / radius, 0.0)
+    gradient = np.where(inside[:, None], -direction / np.asarray(radius)[..., None], 0.0)
     return residual, gradient
 
 

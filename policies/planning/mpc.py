@@ -26,6 +26,8 @@ errors (any other exception, including NLopt's ``invalid_argument``) do.
 
 from __future__ import annotations
 
+import functools
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -129,10 +131,7 @@ class _Horizon:
         self.params, self.current, self.reference, self.v_ref = p, current, reference, v_ref
         self.target, self.escape = target, escape
         H = self.H = len(reference)
-        T = p.Ts
-        # Motion residual e = A z - b (2H,), constant: e_n = p_{n+1} - p_n - T v_n, p_0 = current.
-        shift = np.eye(H) - np.eye(H, k=-1)
-        self.A = np.hstack([-T * np.eye(2 * H), np.kron(shift, np.eye(2))])
+        self.A = _motion_matrix(H, p.Ts)
         self.b = np.zeros(2 * H)
         self.b[:2] = current
         # Obstacle pairs (state index in the horizon, obstacle centre, effective radius).
@@ -147,8 +146,10 @@ class _Horizon:
         self.pair_xy = obstacles[index, :2]
         self.pair_radius = radius[index]
         self.n_constraints = len(states) if p.form == "C" else 0
+        # Where each pair's clearance gradient sits in the constraints' Jacobian.
+        self._pair_rows, self._pair_columns = np.arange(len(states)), 2 * H + 2 * states
         self.evaluations = 0
-        self._z: FloatArray | None = None
+        self._cached_z: bytes | None = None  # the bytes of the last point evaluated
         self.best_z: FloatArray | None = None
         self._best_key = (True, np.inf)
 
@@ -168,11 +169,8 @@ class _Horizon:
 
     def evaluate(self, z: FloatArray, gradients: bool) -> None:
         """Compute f, the constraints and (optionally) their gradients at z, unless cached."""
-        if (
-            self._z is not None
-            and (self._has_gradients or not gradients)
-            and np.array_equal(z, self._z)
-        ):
+        key = z.tobytes()
+        if key == self._cached_z and (self._has_gradients or not gradients):
             return
         p = self.params
         v, pos = self.split(z)
@@ -180,8 +178,8 @@ class _Horizon:
         track = pos - self.reference
         end = pos[-1] - self.target
         control = v - self.v_ref
-        f = p.w_state * np.sum(track**2) + p.w_terminal * (end @ end)
-        f += p.w_control * np.sum(control**2)
+        f = p.w_state * (track**2).sum() + p.w_terminal * (end @ end)
+        f += p.w_control * (control**2).sum()
         grad = np.concatenate([2 * p.w_control * control.ravel(), 2 * p.w_state * track.ravel()])
         grad[-2:] += 2 * p.w_terminal * end
         pair_pos = pos[self.pair_state]
@@ -189,7 +187,9 @@ class _Horizon:
         if p.form == "P":
             f += p.w_motion * (motion @ motion)
             grad += 2 * p.w_motion * (self.A.T @ motion)
-            hinge, hinge_grad = self._hinges(pair_pos)
+            hinge, hinge_grad = hinge_residuals(
+                pair_pos, self.pair_xy, self.pair_radius, self.escape
+            )
             f += p.w_obstacle * (hinge @ hinge)
             grad_pos = np.zeros((self.H, 2))
             np.add.at(grad_pos, self.pair_state, 2 * p.w_obstacle * hinge[:, None] * hinge_grad)
@@ -201,27 +201,16 @@ class _Horizon:
             )
             self._clearance, self._clearance_grad = clearance, clearance_grad
             violation = max(np.abs(motion).max(initial=0.0), clearance.max(initial=0.0))
-        self._z, self._has_gradients = z.copy(), gradients
+        self._cached_z, self._has_gradients = key, gradients
         self.f, self.grad, self.motion, self.violation = float(f), grad, motion, float(violation)
         self.evaluations += 1
         self._remember(z)
-
-    def _hinges(self, pair_pos: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """The factor graph's hinge max(0, 1 - d/R_o) for every pair, grouped by radius."""
-        hinge = np.zeros(len(pair_pos))
-        hinge_grad = np.zeros((len(pair_pos), 2))
-        for radius in np.unique(self.pair_radius):
-            rows = self.pair_radius == radius
-            hinge[rows], hinge_grad[rows] = hinge_residuals(
-                pair_pos[rows], self.pair_xy[rows], float(radius), self.escape
-            )
-        return hinge, hinge_grad
 
     def _remember(self, z: FloatArray) -> None:
         """Keep the best point: feasible before infeasible, then the lower f (or violation)."""
         infeasible = self.violation > self.params.error_tol
         key = (infeasible, self.violation if infeasible else self.f)
-        if np.isfinite(self.f) and np.all(np.isfinite(z)) and key < self._best_key:
+        if key < self._best_key and math.isfinite(self.f) and np.isfinite(z).all():
             self._best_key, self.best_z = key, z.copy()
 
     # NLopt callbacks (gradients written in place, only when asked for) -------------------------
@@ -243,8 +232,7 @@ class _Horizon:
         result[:] = self._clearance
         if grad.size > 0:
             grad[:] = 0.0
-            columns = 2 * self.H + 2 * self.pair_state
-            rows = np.arange(len(self.pair_state))
+            rows, columns = self._pair_rows, self._pair_columns
             grad[rows, columns] = self._clearance_grad[:, 0]
             grad[rows, columns + 1] = self._clearance_grad[:, 1]
 
@@ -370,6 +358,15 @@ class MPCPlanner:
         if code in _NOT_CONVERGED or (p.form == "C" and problem.violation > p.error_tol):
             return "not_converged"
         return "ok"
+
+
+@functools.lru_cache(maxsize=16)
+def _motion_matrix(H: int, T: float) -> FloatArray:
+    """A (2H, 4H) of the motion residual e = A z - b, e_n = p_{n+1} - p_n - T v_n (read-only)."""
+    shift = np.eye(H) - np.eye(H, k=-1)
+    A = np.hstack([-T * np.eye(2 * H), np.kron(shift, np.eye(2))])
+    A.flags.writeable = False
+    return A
 
 
 def _optimizer(params: MPCParams, problem: _Horizon) -> nlopt.opt:

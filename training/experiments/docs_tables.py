@@ -372,7 +372,7 @@ def closed_loop_steps(results: Path) -> str:
     rows: dict[tuple, dict[str, dict]] = {}
     for r in _load(results, "speed/closed_loop_steps.json")["rows"]:
         rows.setdefault((r["scenario"], r["mode"], r["seed"]), {})[r["setting"]] = r
-    keys = ("first_step_ms", "slowest_later_step_ms", "mean_step_ms")
+    keys = ("first_step_ms", "first_corridor_ms", "slowest_later_step_ms", "mean_step_ms")
     cells = []
     for (scenario, mode, seed), by_setting in rows.items():
         paper, fast = by_setting.get("paper", {}), by_setting.get("fast", {})
@@ -382,9 +382,34 @@ def closed_loop_steps(results: Path) -> str:
         cells.append([scenario, mode, str(seed)]
                      + [f"{_num(paper.get(k), '.2f')} / {_num(fast.get(k), '.2f')}" for k in keys]
                      + [_yes(same, "yes", "no")])  # fmt: skip
-    header = ("scenario", "mode", "seed", "first step [ms]", "slowest later step [ms]",
-              "mean step [ms]", "same path length (1e-6 m)")  # fmt: skip
+    header = ("scenario", "mode", "seed", "first step [ms]", "of which the corridor [ms]",
+              "slowest later step [ms]", "mean step [ms]", "same path length (1e-6 m)")  # fmt: skip
     return _table(header, cells)
+
+
+MPC_P_METRICS = (
+    ("distance_to_goal_m", ".4f"),
+    ("avg_deviation_m", ".3f"),
+    ("path_length_m", ".3f"),
+)
+
+
+def mpc_p_readings(results: Path) -> str:
+    """MPC-P on Exp 1 under each reading of Table II's tolerances (the paper's values in
+    parentheses), from ``python benchmarks/bench_mpc_p_readings.py --out
+    docs/results/bench/mpc_p_readings.json``."""
+    data = _load(results, "bench/mpc_p_readings.json")
+    rows = []
+    for r in data["rows"]:
+        paper = data["paper"][r["algorithm"]] if r["reading"] == "paper" else {}
+        rows.append([r["meaning"], f"MPC-P {r['algorithm']}",
+                     *(_paper(_num(r[k], f), paper.get(k), str) for k, f in MPC_P_METRICS),
+                     _yes(r["accepted"]), _yes(r["obstacle_free"]), str(r["solver_iterations"]),
+                     _num(r["time_ms"], ".1f")])  # fmt: skip
+    header = ("reading of Table II", "method", "goal [m]", "deviation [m]", "length [m]",
+              f"goal < {data['accepted_goal_m']} m", "obstacle-free", "evaluations",
+              "time [ms]")  # fmt: skip
+    return _table(header, rows)
 
 
 SPEED_BATCH = "speed/bench_batch.json"
@@ -499,6 +524,7 @@ TABLES: dict[str, Renderer] = {
     **{folder: functools.partial(scoreboard_random, folder=folder) for folder in SCOREBOARDS},
     "scoreboard-contacts": scoreboard_contacts,
     "closed-loop-steps": closed_loop_steps,
+    "mpc-p-readings": mpc_p_readings,
     "hardware-1cm": hardware_1cm,
     "closed-loop": closed_loop,
     "speed-batch": speed_batch,

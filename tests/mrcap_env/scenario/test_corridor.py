@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import heapq
+
 import numpy as np
 import pytest
 from scipy.sparse import coo_matrix
@@ -45,6 +47,57 @@ def test_shortest_cells_is_a_shortest_path_through_free_cells(seed: int) -> None
     assert free[cells[:, 0], cells[:, 1]].all()
     assert np.abs(steps).max() == 1 and (np.abs(steps).sum(axis=1) > 0).all()
     assert np.hypot(steps[:, 0], steps[:, 1]).sum() == pytest.approx(expected, abs=1e-9)
+
+
+def _heap_search(free: np.ndarray, src, dst) -> np.ndarray | None:
+    """The reference search: Dijkstra's with a heap of (distance, (i, j)), relaxing a cell only
+    on a strict improvement, stopping when the goal pops."""
+    cost, parent, queue = {src: 0.0}, {}, [(0.0, src)]
+    while queue:
+        c, (i, j) = heapq.heappop(queue)
+        if (i, j) == dst:
+            break
+        if c > cost[(i, j)]:
+            continue
+        for a, b, length in corridor._MOVES:
+            nxt = (i + a, j + b)
+            inside = 0 <= nxt[0] < free.shape[0] and 0 <= nxt[1] < free.shape[1]
+            if inside and free[nxt] and c + length < cost.get(nxt, np.inf):
+                cost[nxt], parent[nxt] = c + length, (i, j)
+                heapq.heappush(queue, (c + length, nxt))
+    if dst not in cost:
+        return None
+    cells = [dst]
+    while cells[-1] != src:
+        cells.append(parent[cells[-1]])
+    return np.array(cells[::-1])
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_shortest_cells_breaks_ties_as_a_heap_search_does(seed: int) -> None:
+    """Open grids have many equal-length paths; the one returned is the heap search's, cell for
+    cell, so the corridors do not depend on how the distances are computed."""
+    rng = np.random.default_rng(seed)
+    shape = tuple(rng.integers(2, 60, size=2))
+    free = rng.random(shape) > (0.0 if seed % 4 == 0 else rng.uniform(0.0, 0.45))
+    src, dst = tuple(rng.integers(0, shape)), tuple(rng.integers(0, shape))
+    free[src] = free[dst] = True
+    cells, expected = shortest_cells(free, src, dst), _heap_search(free, src, dst)
+    assert (cells is None) == (expected is None)
+    if expected is not None:
+        assert np.array_equal(cells, expected)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_free_grid_blocks_exactly_the_cells_within_reach_of_an_obstacle(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    obstacles = np.column_stack([rng.uniform(-5, 5, (6, 2)), rng.uniform(0.05, 2.0, 6)])
+    area, cell, radius = (-4.0, -3.0, 4.5, 3.5), 0.1, 0.6
+    xs, ys = np.arange(area[0], area[2] + cell, cell), np.arange(area[1], area[3] + cell, cell)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    gaps = np.hypot(gx[..., None] - obstacles[:, 0], gy[..., None] - obstacles[:, 1])
+    expected = (gaps > obstacles[:, 2] + radius).all(axis=-1)
+    assert np.array_equal(corridor._free_grid(obstacles, radius, area, cell), expected)
 
 
 def test_a_walled_off_goal_has_no_path() -> None:

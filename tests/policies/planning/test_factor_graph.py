@@ -131,6 +131,19 @@ def test_hinge_gradient_matches_central_differences():
         np.testing.assert_allclose(gradient, numeric, atol=1e-5)
 
 
+def test_hinge_with_one_radius_per_position_equals_one_call_per_obstacle():
+    rng = np.random.default_rng(4)
+    obstacles = np.array([[1.0, 0.4, 0.75], [2.0, -0.4, 0.95]])  # (x, y, R_o)
+    points, escape = rng.uniform(0.0, 3.0, (12, 2)), np.array([0.0, 1.0])
+    pairs = np.repeat(np.arange(2), 6)
+    residual, gradient = hinge_residuals(points, obstacles[pairs, :2], obstacles[pairs, 2], escape)
+    for o, (x, y, radius) in enumerate(obstacles):
+        alone = hinge_residuals(points[pairs == o], np.array([x, y]), radius, escape)
+        np.testing.assert_array_equal(residual[pairs == o], alone[0])
+        np.testing.assert_array_equal(gradient[pairs == o], alone[1])
+    assert (residual > 0).any() and (residual == 0).any()
+
+
 def test_hinge_is_finite_at_the_obstacle_centre():
     obstacle, escape = np.array([1.0, 0.4]), np.array([0.0, 1.0])
     residual, gradient = hinge_residuals(obstacle[None], obstacle, 0.75, escape)

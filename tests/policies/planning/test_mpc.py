@@ -176,6 +176,24 @@ def test_mpc_p_is_cheaper_and_less_accurate_than_mpc_c(mpc_c, mpc_p):
     assert "early_exit" in mpc_p.statuses
 
 
+@pytest.mark.parametrize(
+    ("reading", "accepted"),
+    [({}, False), ({"error_tol": 0.0}, True), ({"terminal_target": "goal"}, True)],
+)
+def test_mpc_p_with_table_ii_meets_the_papers_goal_rule_under_some_readings(reading, accepted):
+    """The paper kept parameter sets ending < 0.06 m from the goal (docs/paper.md)."""
+    result = run_exp1(MPCParams.paper("P", "G", **reading))
+    assert (goal_distance(result) < 0.06) == accepted
+
+
+def test_mpc_p_solved_to_convergence_reaches_the_goal():
+    """Table II's weights are not what leaves MPC-P short: its 1e-2 tolerances are."""
+    converged = {"error_tol": 0.0, "relative_tol": 1e-8, "absolute_tol": 1e-8}
+    result = run_exp1(MPCParams.paper("P", "G", **converged))
+    assert goal_distance(result) < 1e-3
+    assert not collides(result)
+
+
 def test_mpc_p_plans_states_off_its_own_dynamics():
     planner = MPCPlanner(MPCParams.paper("P"))
     ref, u_ref = straight_reference(EXP1_PAPER_START[:2], EXP1_PAPER_GOAL[:2], FG.N, FG.Ts)

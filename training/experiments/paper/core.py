@@ -46,10 +46,14 @@ class Method:
     takes Table II's column and the factor graph's N, Ts and radii."""
     overrides: tuple[tuple[str, Any], ...] = ()
     """Factor-graph fields changed for this planner only (e.g. an MPC's safety radius)."""
+    options: tuple[tuple[str, Any], ...] = ()
+    """The planner's own fields (an MPC: `MPCParams` fields over Table II's column)."""
 
     def planner(self, params: FactorGraphParams) -> Planner:
         return make_planner(
-            self.planner_method, dataclasses.replace(params, **dict(self.overrides))
+            self.planner_method,
+            dataclasses.replace(params, **dict(self.overrides)),
+            dict(self.options),
         )
 
 
