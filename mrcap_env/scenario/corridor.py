@@ -28,14 +28,17 @@ def _free_grid(obstacles: np.ndarray, radius: float, area: Area, cell: float):
     return free
 
 
-def _cells(xy: np.ndarray, area: Area, cell: float, shape: tuple[int, int]) -> np.ndarray:
-    """Grid cells (n, 2) (i, j) of positions (n, 2) [m]: the nearest, clipped to the grid."""
-    ij = np.rint((np.asarray(xy, dtype=float).reshape(-1, 2) - area[:2]) / cell)
-    return np.clip(ij, 0, np.array(shape) - 1).astype(int)
+def _cells(
+    x: np.ndarray, y: np.ndarray, area: Area, cell: float, shape: tuple[int, int]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Grid cells (i, j) of positions (x, y) [m]: the nearest, clipped to the grid."""
+    i = np.clip(np.rint((np.asarray(x, dtype=float) - area[0]) / cell), 0, shape[0] - 1)
+    j = np.clip(np.rint((np.asarray(y, dtype=float) - area[1]) / cell), 0, shape[1] - 1)
+    return i.astype(int), j.astype(int)
 
 
 def _cell(xy: np.ndarray, area: Area, cell: float, shape: tuple[int, int]) -> tuple[int, int]:
-    i, j = _cells(xy, area, cell, shape)[0]
+    i, j = _cells(xy[0], xy[1], area, cell, shape)
     return int(i), int(j)
 
 
@@ -121,18 +124,16 @@ def _farthest_visible(points: np.ndarray, i: int, free: np.ndarray, area: Area, 
     a, ends = points[i], points[i + 2 :]
     if len(ends) == 0:
         return i + 1
-    delta = ends - a
-    counts = np.maximum(2, np.ceil(np.hypot(delta[:, 0], delta[:, 1]) / (0.5 * cell)) + 1)
-    counts = counts.astype(int)
+    dx, dy = ends[:, 0] - a[0], ends[:, 1] - a[1]
+    counts = np.maximum(2, np.ceil(np.hypot(dx, dy) / (0.5 * cell)) + 1).astype(int)
     inner = counts - 2  # samples strictly between the ends
     segment = np.repeat(np.arange(len(ends)), inner)
     first = np.cumsum(inner) - inner
     k = np.arange(len(segment)) - np.repeat(first, inner) + 1
     t = k * (1.0 / (counts - 1))[segment]  # as np.linspace(0, 1, count) computes it
-    ij = _cells(a + t[:, None] * delta[segment], area, cell, free.shape)
-    blocked = np.zeros(len(ends), dtype=bool)
-    np.logical_or.at(blocked, segment, ~free[ij[:, 0], ij[:, 1]])
-    visible = np.flatnonzero(~blocked)
+    rows, columns = _cells(a[0] + t * dx[segment], a[1] + t * dy[segment], area, cell, free.shape)
+    blocked = np.bincount(segment[~free[rows, columns]], minlength=len(ends))
+    visible = np.flatnonzero(blocked == 0)
     return int(visible[-1]) + i + 2 if len(visible) else i + 1
 
 
