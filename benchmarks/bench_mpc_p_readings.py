@@ -2,9 +2,9 @@
 
 Runs MPC-P (G and GF) in the pure kinematic simulation of Exp 1 with Table II's weights and its
 1e-2 tolerances, read in several ways (`READINGS`), beside a run solved to convergence (not
-Table II's tolerances: the floor of the formulation). Prints the paper's Table I metrics and
-whether the run meets the acceptance rule of the paper's parameter search (distance to goal
-< 0.06 m); writes them as JSON.
+Table II's tolerances: the floor of the formulation). Prints a Markdown table of the paper's
+Table I metrics and whether the run meets the acceptance rule of the paper's parameter search
+(distance to goal < 0.06 m), as docs/paper.md renders it; writes them as JSON.
 
 Usage: python benchmarks/bench_mpc_p_readings.py [--repeats 3]
 [--out docs/results/bench/mpc_p_readings.json]
@@ -16,6 +16,7 @@ import argparse
 
 from mrcap_env.scenario.presets import EXP1_PAPER_OBSTACLES
 from training.common.jsonio import write_json
+from training.experiments.docs_tables import mpc_p_readings_table
 from training.experiments.paper.core import Method, interleave, kinematic_run, summarize
 from training.experiments.paper.published import PAPER_TABLE1
 
@@ -72,16 +73,11 @@ def main() -> None:
             **{k: run[k] for k in KEYS},
             "accepted": run["distance_to_goal_m"] < ACCEPTED_GOAL_M,
         })  # fmt: skip
-    print("| reading | alg. | goal [m] | accepted | deviation [m] | path [m] | evaluations | ms |")
-    print("|---|---|---|---|---|---|---|---|")
-    for r in rows:
-        print(f"| {r['reading']} | {r['algorithm']} | {r['distance_to_goal_m']:.4f} | "
-              f"{r['accepted']} | {r['avg_deviation_m']:.4f} | {r['path_length_m']:.3f} | "
-              f"{r['solver_iterations']} | {r['time_ms']:.1f} |")  # fmt: skip
     paper = {alg: PAPER_TABLE1[f"mpc-p-{alg.lower()}"] for alg in ("G", "GF")}
     command = f"python benchmarks/bench_mpc_p_readings.py --repeats {args.repeats}"
-    write_json(args.out, {"command": command, "accepted_goal_m": ACCEPTED_GOAL_M,
-                          "paper": paper, "rows": rows})  # fmt: skip
+    result = {"command": command, "accepted_goal_m": ACCEPTED_GOAL_M, "paper": paper, "rows": rows}
+    print(mpc_p_readings_table(result))
+    write_json(args.out, result)
     print(f"wrote {args.out}")
 
 

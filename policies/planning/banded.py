@@ -44,7 +44,7 @@ def _pbsv() -> Callable[..., tuple[FloatArray, FloatArray, int]]:
 
 
 def load() -> None:
-    """Import the LAPACK routine now (ImportError naming the `fast` extra without SciPy)."""
+    """Import the LAPACK routine now, so that its import time is not a first plan's."""
     _pbsv()
 
 

@@ -395,10 +395,13 @@ MPC_P_METRICS = (
 
 
 def mpc_p_readings(results: Path) -> str:
-    """MPC-P on Exp 1 under each reading of Table II's tolerances (the paper's values in
-    parentheses), from ``python benchmarks/bench_mpc_p_readings.py --out
-    docs/results/bench/mpc_p_readings.json``."""
-    data = _load(results, "bench/mpc_p_readings.json")
+    """MPC-P on Exp 1 under each reading of Table II's tolerances, from ``python
+    benchmarks/bench_mpc_p_readings.py --out docs/results/bench/mpc_p_readings.json``."""
+    return mpc_p_readings_table(_load(results, "bench/mpc_p_readings.json"))
+
+
+def mpc_p_readings_table(data: dict[str, Any]) -> str:
+    """The table of `bench_mpc_p_readings`' result, the paper's values in parentheses."""
     rows = []
     for r in data["rows"]:
         paper = data["paper"][r["algorithm"]] if r["reading"] == "paper" else {}
