@@ -227,15 +227,12 @@ class _Team:
         self.objects: list = [payload, payload_shape]
         self.robots, self.controls, self.pins, self.parts = [], [], [], []
         load = grip_limit(sc)
-        slip = sc.traction == "slip"
         for offset, anchor in zip(sc.formation_offsets, anchors, strict=True):
             position = (anchor[0] + ox, anchor[1] + oy)
             parts = robot_parts(sc, payload, offset, position, float(start[2]), load, team)
-            body, shape, pin, control, grip, turn = parts
-            if slip:
-                parts = parts[:4]  # no traction joints
+            body, shape, pin, control, *traction = parts
             space.add(body, shape, control)
-            keeper.add(parts[2:3] + parts[4:])
+            keeper.add((pin, *traction))
             self.robots.append(body)
             self.controls.append(control)
             self.pins.append(pin)
@@ -247,7 +244,7 @@ class _Team:
             space.add(circle)
             self.obstacle_shapes.append(circle)
         self.pending = sorted(sc.events, key=lambda e: e.time)
-        self.order = [joint for p in self.parts for joint in p[2:3] + p[4:]]
+        self.order = [joint for _, _, pin, _, *traction in self.parts for joint in (pin, *traction)]
         """The team's joints in the order its single-team space holds them."""
 
     def remove(self, keeper: _ConstraintOrder) -> None:

@@ -189,7 +189,8 @@ def robot_parts(
     load: float,
     team: pymunk.ShapeFilter,
 ) -> tuple:
-    """One robot's Pymunk objects, not yet in a space: (body, shape, pin, control, grip, turn).
+    """One robot's Pymunk objects, not yet in a space: (body, shape, pin, control, grip, turn),
+    without the traction joints grip and turn under `traction="slip"`.
 
     The body sits at `position` [m] facing `heading` [rad], pinned to the payload at `offset`
     (payload frame, m); `load` [N] is the traction force limit of its tyres.
@@ -205,6 +206,8 @@ def robot_parts(
     pin.collide_bodies = False
     control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
     control.position = body.position
+    if scenario.traction == "slip":
+        return body, shape, pin, control
     grip = pymunk.PivotJoint(control, body, (0.0, 0.0), (0.0, 0.0))
     grip.max_bias = 0.0
     grip.max_force = load
@@ -274,8 +277,6 @@ class World:
         for offset in self.offsets:
             parts = robot_parts(scenario, payload, offset, payload.local_to_world(tuple(offset)),
                                 float(start[2]), load, team)  # fmt: skip
-            if self._slip:
-                parts = parts[:4]  # no traction joints
             space.add(*parts)
             self.robots.append(parts[0])
             self.controls.append(parts[3])

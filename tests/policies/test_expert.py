@@ -68,7 +68,7 @@ def test_expert_on_random_layouts(seed: int) -> None:
 )  # fmt: skip
 def test_expert_reaches_goal_on_slip_tyres(name: str, mode: str) -> None:
     """The expert needs no change for tyres that push in proportion to their slip, and loads
-    the joints no more than on the default tyres (0.6 N at most)."""
+    the joints by less than 1 N (about 0.6 N on the default tyres)."""
     scenario = make_scenario(name, traction="slip")
     episode = run_episode(TransportEnv(scenario), FactorGraphExpert(scenario, mode=mode), seed=0)
     m = episode.metrics

@@ -48,36 +48,37 @@ def test_reads_equal_the_getters_to_the_last_bit() -> None:
     assert robots.fast and controls.fast
 
 
-def test_writes_equal_the_setters() -> None:
-    space, _, kinematic = _space(30)
-    controls = BodyMemory(kinematic, writable=True)
-    velocity = np.random.default_rng(1).normal(size=(30, 3))
-    controls.write_velocity(velocity)
-    assert np.array_equal(_getters(kinematic)[:, 3:], velocity)
-    twin_space, _, twin = _space(30)
-    for body, (vx, vy, omega) in zip(twin, velocity.tolist(), strict=True):
-        body.velocity, body.angular_velocity = (vx, vy), omega
-    for _ in range(5):
-        space.step(0.01)
-        twin_space.step(0.01)
-    assert np.array_equal(_getters(kinematic), _getters(twin))
-    assert controls.fast
+def _set_velocity(body: pymunk.Body, vx: float, vy: float, omega: float) -> None:
+    body.velocity, body.angular_velocity = (vx, vy), omega
 
 
-def test_added_forces_equal_the_setters() -> None:
-    space, dynamic, _ = _space(30)
-    robots = BodyMemory(dynamic, writable="force")
-    force = np.random.default_rng(2).normal(size=(30, 3))
-    twin_space, twin, _ = _space(30)
+def _add_force(body: pymunk.Body, fx: float, fy: float, torque: float) -> None:
+    body.force = (body.force[0] + fx, body.force[1] + fy)
+    body.torque = body.torque + torque
+
+
+@pytest.mark.parametrize(
+    ("writable", "kinematic", "setter"),
+    [(True, True, _set_velocity), ("force", False, _add_force)],
+)
+def test_writes_equal_the_setters(writable, kinematic: bool, setter) -> None:
+    """Five steps, each written through the accessor in one space and through Pymunk's setters
+    in a twin space: the two spaces stay equal, bit for bit."""
+    space, twin_space = _space(30), _space(30)
+    written, twin = space[2 if kinematic else 1], twin_space[2 if kinematic else 1]
+    memory = BodyMemory(written, writable=writable)
+    values = np.random.default_rng(1).normal(size=(30, 3))
+    write = memory.write_velocity if kinematic else memory.add_force
     for _ in range(5):
-        robots.add_force(force)
-        for body, (fx, fy, torque) in zip(twin, force.tolist(), strict=True):
-            body.force = (body.force[0] + fx, body.force[1] + fy)
-            body.torque = body.torque + torque
-        space.step(0.01)
-        twin_space.step(0.01)
-        assert np.array_equal(_getters(dynamic), _getters(twin))
-    assert robots.fast
+        write(values)
+        for body, row in zip(twin, values.tolist(), strict=True):
+            setter(body, *row)
+        space[0].step(0.01)
+        twin_space[0].step(0.01)
+        assert np.array_equal(
+            _getters(space[1] + space[2]), _getters(twin_space[1] + twin_space[2])
+        )
+    assert memory.fast
 
 
 def test_only_kinematic_velocities_and_dynamic_forces_are_written() -> None:
