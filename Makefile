@@ -1,4 +1,5 @@
-# `make demo` runs the main job, `make test` the tests; both install into .venv first if needed.
+# `make demo` runs the main job, `make test` the fast tests, `make test-all` every test (CI);
+# each installs into .venv first if needed.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -23,7 +24,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 test-all: $(STAMP)
-	$(BIN)/python -m pytest -q -m ""
+	$(BIN)/python -m pytest -q -m "" --durations=15
 
 lint: $(STAMP)
 	$(BIN)/ruff check mrcap_env policies training tests benchmarks

@@ -108,12 +108,21 @@ PRESETS: dict[str, Scenario] = {
     "open": Scenario(name="open", goal=(5.0, 0.0, 0.0), time_limit=900.0),
     "pocket": _pocket(),
     "random": Scenario(name="random", layout=RandomLayout(), time_limit=900.0),
+    "tiny": Scenario(
+        name="tiny",
+        n_robots=2,
+        goal=(1.0, 0.0, 0.0),
+        time_limit=20.0,
+        start_jitter=0.1,
+        planner={"N": 5, "Ts": 2.0},
+    ),
 }
 """Every named scenario. `exp2` is the paper's Gazebo trial, `hw-*` its hardware trials
 (start near (0, 0), goal (3, 0), planner N = 10; a 0.40 m disturbance at t = 30 s; two poles on
 the way; robot 3 detached at t = 40 s during avoidance), `open` has no obstacles, `pocket` is
 a dead end for a local view (a concave arc of poles before the goal), `random` draws a layout
-per reset.
+per reset, `tiny` is `open` shrunk to 2 robots and 1 m (the expert arrives in about 10 s) for
+smoke runs and fast tests.
 """
 
 

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from mrcap_env.metrics import episode as metrics
@@ -385,7 +385,6 @@ def test_summarize_many() -> None:
 coordinate = st.floats(-10.0, 10.0, allow_nan=False, allow_infinity=False)
 
 
-@settings(max_examples=25, deadline=None)
 @given(
     data=st.data(),
     n_steps=st.integers(2, 8),

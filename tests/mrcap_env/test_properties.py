@@ -1,14 +1,14 @@
 """Property-based checks over generated scenarios and actions."""
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mrcap_env import make_scenario
 from mrcap_env.envs.transport import TransportEnv
 from policies.expert import FactorGraphExpert
 
-SETTINGS = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(max_examples=settings.default.max_examples // 2)  # physics episodes
 
 
 @st.composite

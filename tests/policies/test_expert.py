@@ -8,7 +8,12 @@ from mrcap_env.envs.transport import TransportEnv
 from policies.expert import FactorGraphExpert, planner_params
 from training.experiments.rollout import run_episode
 
-CLOSED_LOOP = [name for name in PRESETS if name != "random"]
+CLOSED_LOOP = [
+    pytest.param(name, marks=() if name == "tiny" else pytest.mark.slow)
+    for name in PRESETS
+    if name != "random"
+]
+"""Every fixed preset; the full ones' episodes run in `make test-all`, `tiny`'s in `make test`."""
 
 
 @pytest.mark.parametrize("mode", ["paper", "continuous"])
@@ -52,6 +57,7 @@ def test_expert_works_for_any_start_heading_and_team_size(heading: float) -> Non
         assert episode.metrics["success"], (mode, episode.metrics)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
 def test_expert_on_random_layouts(seed: int) -> None:
     scenario = make_scenario("random")
@@ -61,6 +67,7 @@ def test_expert_on_random_layouts(seed: int) -> None:
     assert episode.metrics["collisions"] == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("name", "mode"),
     [("exp1", "paper"), ("hw-disturbance", "paper"), ("hw-failure", "continuous"),

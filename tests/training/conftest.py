@@ -1,4 +1,4 @@
-"""Fixtures of the learning tests: a tiny scenario (2 robots, 1 m, no obstacles, 20 s)."""
+"""Fixtures of the learning tests on the `tiny` preset (2 robots, 1 m, no obstacles, 20 s)."""
 
 from __future__ import annotations
 
@@ -9,16 +9,12 @@ import torch
 
 import policies.baselines  # noqa: F401  (registers random, zero)
 import policies.learned.loaders  # noqa: F401  (registers bc:, dagger:, ppo:, sac:, ppo-shared:)
-from mrcap_env.scenario.presets import make_scenario
+from mrcap_env.scenario.presets import PRESETS, make_scenario
 
-TINY = {
-    "n_robots": 2,
-    "goal": [1.0, 0.0, 0.0],
-    "time_limit": 20.0,
-    "start_jitter": 0.1,
-    "planner": {"N": 5, "Ts": 2.0},
-}
-"""`open` shrunk: the expert reaches the goal in about 10 s (100 steps)."""
+TINY_FIELDS = ("n_robots", "goal", "time_limit", "start_jitter", "planner")
+
+TINY = {key: getattr(PRESETS["tiny"], key) for key in TINY_FIELDS}
+"""The `tiny` preset as overrides of `open`: the expert reaches the goal in about 10 s."""
 TINY_SET = [arg for key, value in TINY.items() for arg in ("--set", f"{key}={json.dumps(value)}")]
 """The same as `mrcap ... --set` arguments."""
 
@@ -43,7 +39,7 @@ def one_torch_thread():
 
 @pytest.fixture(scope="session")
 def tiny():
-    return make_scenario("open", **TINY)
+    return make_scenario("tiny")
 
 
 @pytest.fixture(scope="session")

@@ -11,6 +11,7 @@ from training.cli.main import COMMANDS, build_parser, main
 from training.cli.options import MODES, REFERENCES
 
 
+@pytest.mark.slow
 def test_evaluate_writes_json_png_gif(tmp_path, capsys) -> None:
     out = tmp_path / "out.json"
     code = main(

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from mrcap_env import PRESETS, Scenario, make_scenario
@@ -95,7 +95,6 @@ def test_time_only_and_step_only_disturbances() -> None:
     assert plan_step_at(30.0, 8.0) == 3 and plan_step_at(0.0, 8.0) == 0
 
 
-@settings(max_examples=40, deadline=None)
 @given(step=st.integers(0, 500), Ts=st.floats(1e-3, 100.0))
 def test_plan_step_at_inverts_plan_step_time(step, Ts) -> None:
     assert plan_step_at(plan_step_time(step, Ts), Ts) == step
@@ -139,7 +138,6 @@ def scenarios(draw) -> Scenario:
                                                       st.integers(1, 50))))  # fmt: skip
 
 
-@settings(max_examples=30, deadline=None)
 @given(scenario=scenarios())
 def test_any_scenario_round_trips(scenario) -> None:
     assert load_scenario(dump_scenario(scenario)) == scenario

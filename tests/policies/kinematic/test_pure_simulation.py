@@ -155,7 +155,7 @@ def test_exp1_rotated_start_heading(exp1, heading_deg):
     _assert_rigidly_moved(exp1, np.radians(heading_deg), np.zeros(2))
 
 
-@settings(max_examples=4, deadline=None)
+@settings(max_examples=max(2, settings.default.max_examples // 6))  # Exp 1 runs per example
 @given(
     angle=st.floats(-np.pi, np.pi),
     dx=st.floats(-10.0, 10.0),

@@ -15,8 +15,13 @@ from policies.planning.params import FactorGraphParams
 from training.experiments.paper.core import Method, kinematic_run
 from training.experiments.rollout import run_episode
 
-CLOSED_LOOP = [name for name in PRESETS if name not in ("random", "pocket")]
-"""Every fixed preset but the dead end, where a local view is meant to fail."""
+CLOSED_LOOP = [
+    pytest.param(name, marks=() if name == "tiny" else pytest.mark.slow)
+    for name in PRESETS
+    if name not in ("random", "pocket")
+]
+"""Every fixed preset but the dead end, where a local view is meant to fail (the full ones in
+`make test-all`)."""
 
 
 def _plan(planner: HQPPlanner, current, obstacles=None, k: int = 0):
@@ -138,6 +143,7 @@ def test_hqp_reaches_goal_without_contact_on_every_preset(name: str, mode: str) 
     assert m["collisions"] == 0 and m["solver_failures"] == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_hqp_keeps_clear_while_it_plans_on_random_layouts(seed: int) -> None:
     """Contact-free up to step N; a team HQP's local view has stranded may then touch a pole
@@ -160,6 +166,7 @@ def test_hqp_is_deterministic() -> None:
     np.testing.assert_array_equal(*runs)
 
 
+@pytest.mark.slow
 def test_the_pocket_traps_the_local_view_and_not_the_full_map_plan() -> None:
     scenario = make_scenario("pocket")
     horizon = scenario.planner.get("N", 20) * scenario.planner.get("Ts", 8.0)

@@ -63,6 +63,7 @@ def test_bootstrap_interval_is_seeded_and_brackets_the_mean() -> None:
     assert a[0] < 0.6 < a[1] and 0.4 < a[0] and a[1] < 0.8
 
 
+@pytest.mark.slow
 def test_scoreboard_runs_every_policy_on_the_same_seeds(bc_run, tiny_set, tmp_path) -> None:
     out = tmp_path / "sb"
     assert (
@@ -137,6 +138,7 @@ def test_policy_specs_import_light_and_never_training() -> None:
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
+@pytest.mark.slow
 def test_ray_backend_gives_the_local_results(tiny_set, tmp_path) -> None:
     import json
 

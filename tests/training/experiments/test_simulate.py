@@ -9,12 +9,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 from mrcap_env import PRESETS, make_scenario
 from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.metrics.episode import CENTROID_ROTATION_THRESHOLD_RAD, SUMMARY_KEYS
+from mrcap_env.metrics.measures import SYSTEM_RADIUS_M
 from mrcap_env.scenario import formations
 from mrcap_env.scenario.config import Scenario
 from mrcap_env.scenario.files import (
@@ -29,7 +30,7 @@ from training.experiments.simulate import KINEMATIC_KEYS, run_kinematic, run_phy
 
 EXAMPLE = Path(__file__).parents[3] / "examples" / "my-slalom.yaml"
 WALL_CLOCK = ("optimization_time_s", "wall_time_s", "solve_time_s")
-PROPERTY = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+PROPERTY = settings()  # the profile's budget (tests/conftest.py)
 
 
 def example_with(tmp_path: Path, **planner: int) -> Path:
@@ -208,9 +209,21 @@ def layouts(draw) -> Scenario:
         assume(False)
 
 
+CHECK_FLAGS = ("collisions", "collision", "paper_collision")
+"""Metrics that threshold the centroid's distance to a pole at the 0.5 m check radius."""
+
+
+def on_the_check_radius(record: dict) -> bool:
+    """Whether the centroid passes a pole at the check radius, to rounding: there two paths
+    equal to 1e-9 may fall on either side of it, and the flags of `CHECK_FLAGS` with them."""
+    distances = (record["min_obstacle_distance_m"], record["paper_min_obstacle_distance_m"])
+    return any(abs(d - SYSTEM_RADIUS_M) < 1e-6 for d in distances)
+
+
 def assert_same_metrics(a: dict, b: dict) -> None:
+    boundary = on_the_check_radius(a) or on_the_check_radius(b)
     for key, value in a.items():
-        if key in WALL_CLOCK or key == "centroid_xy":
+        if key in WALL_CLOCK or key == "centroid_xy" or (boundary and key in CHECK_FLAGS):
             continue
         if isinstance(value, float):
             assert b[key] == pytest.approx(value, abs=1e-6, nan_ok=True), key
@@ -245,6 +258,12 @@ def test_moving_a_layout_moves_the_trajectory_and_keeps_every_metric(scenario, a
 
 @PROPERTY
 @given(scenario=layouts(), counts=st.lists(st.integers(2, 9), min_size=2, max_size=2))
+@example(  # the centroid passes the pole at exactly the 0.5 m check radius
+    scenario=make_scenario("open", start=(0.0, 0.0, 1.5), goal=(4.0, 0.0, 0.0),
+                           obstacles=((2.0, -0.5, 0.05),), n_robots=2, formation="square",
+                           planner={"N": 4, "Ts": 8.0, "obstacle_gating": "reference"}),
+    counts=[2, 3],
+)  # fmt: skip
 def test_the_number_of_robots_does_not_change_the_centroid_path(scenario, counts) -> None:
     runs = []
     for count in counts:

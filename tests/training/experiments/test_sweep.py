@@ -236,6 +236,7 @@ def test_the_best_file_of_an_mpc_sweep_runs_that_mpc_in_mrcap_simulate(tmp_path)
     assert make_policy("mpc-c:gf", scenario).planner.params.w_control == 0.5
 
 
+@pytest.mark.slow
 def test_tiny_sweep_on_ray_writes_results_and_the_best_scenario(tmp_path, ray_local) -> None:
     space = write_space(tmp_path / "tiny.yaml", TINY)
     result = run_sweep(space, tmp_path / "out", quiet=True)
@@ -257,6 +258,7 @@ def test_tiny_sweep_on_ray_writes_results_and_the_best_scenario(tmp_path, ray_lo
     assert math.isclose(rerun["avg_deviation_m"], best.means["avg_deviation_m"], rel_tol=1e-12)
 
 
+@pytest.mark.slow
 def test_interrupted_sweep_resumes_without_redoing_finished_trials(
     tmp_path, ray_local, monkeypatch
 ) -> None:
@@ -298,6 +300,7 @@ def test_resume_refuses_the_results_of_another_space(tmp_path) -> None:
                   backend="local", quiet=True)  # fmt: skip
 
 
+@pytest.mark.slow
 def test_physics_sweep_applies_reward_and_scenario_values(tmp_path, ray_local) -> None:
     data = {
         "name": "reward",

@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 
 import numpy as np
+import pytest
 from stable_baselines3 import PPO
 
 from mrcap_env.scenario.presets import make_scenario
@@ -55,6 +56,7 @@ def test_ppo_trains_on_the_batched_world() -> None:
     assert len(model.ep_info_buffer) > 0 and "r" in model.ep_info_buffer[0]
 
 
+@pytest.mark.slow
 def test_worker_processes_give_the_episodes_of_one_batch() -> None:
     """Two SB3 worker processes of 2 teams each see what one process of 4 teams sees."""
     make = functools.partial(BatchVecEnv, "open", 2, time_limit=0.5, start_jitter=0.3)

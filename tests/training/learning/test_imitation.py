@@ -137,6 +137,7 @@ def test_takeover_gate_hands_control_to_the_expert_past_the_threshold(tiny) -> N
     assert not never.executed_actions.any() and np.abs(never.actions).max() > 0.1
 
 
+@pytest.mark.slow
 def test_bc_beats_a_random_policy(bc_run, tiny) -> None:
     config = run_config(bc_run)
     assert config["algo"] == "bc" and config["hyperparams"]["gradient_steps"] == 1500
@@ -154,6 +155,7 @@ def test_bc_beats_a_random_policy(bc_run, tiny) -> None:
     assert sum(m["success"] for m in learned) >= sum(m["success"] for m in random)
 
 
+@pytest.mark.slow
 def test_bc_run_folder(bc_run) -> None:
     result = json.loads((bc_run / "result.json").read_text())
     assert result["gradient_steps"] == 1500 and result["demo_steps"] >= 1500
@@ -177,6 +179,7 @@ def _weights(run):
     return {k: v for k, v in state.items()}
 
 
+@pytest.mark.slow
 def test_bc_is_deterministic_and_resumes_after_an_interruption(
     bc_run, train_args, tmp_path, monkeypatch
 ) -> None:
@@ -210,6 +213,7 @@ def test_bc_is_deterministic_and_resumes_after_an_interruption(
     assert all(torch.equal(a[k], c[k]) for k in a)  # the resumed run is the same run
 
 
+@pytest.mark.slow
 def test_dagger_relabels_learner_rollouts_and_resumes(
     tiny, train_args, tmp_path, monkeypatch
 ) -> None:
