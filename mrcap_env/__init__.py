@@ -60,7 +60,15 @@ for _id, _args in ENV_IDS.items():  # `gym.make_vec` of these: Gymnasium's sync/
     if _id not in registry:
         register(id=_id, entry_point="mrcap_env.envs.transport:TransportEnv", **_args)
 
-from mrcap_env import parallel_env  # noqa: E402  (after registration; a callable module)
+
+def __getattr__(name: str) -> Any:
+    """`mrcap_env.parallel_env` on first use: PettingZoo and the physics load only then."""
+    if name == "parallel_env":
+        import importlib
+
+        return importlib.import_module("mrcap_env.parallel_env")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "ENV_ID",

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
+
+if TYPE_CHECKING:  # SciPy is imported on the first search, so `import mrcap_env` stays light
+    from scipy.sparse import csr_matrix
 
 Area = tuple[float, float, float, float]
 
@@ -86,6 +88,8 @@ def shortest_cells(
     pairs and relaxes on strict improvement settles first, so ties between equal-length paths
     resolve as in that search.
     """
+    from scipy.sparse.csgraph import dijkstra
+
     width = free.shape[1] + 2
     bordered = np.zeros((free.shape[0] + 2, width), dtype=bool)
     bordered[1:-1, 1:-1] = free  # the blocked border spares every bounds check
@@ -109,6 +113,8 @@ def shortest_cells(
 def _grid_graph(open_cells: np.ndarray, width: int) -> csr_matrix:
     """The 8 moves of every cell of a flat grid of `width` columns whose border is closed, as a
     sparse matrix of move lengths [cells]; a move into a closed cell is infinitely long."""
+    from scipy.sparse import csr_matrix
+
     n = open_cells.size
     steps = np.array([a * width + b for a, b, _ in _MOVES], dtype=np.int32)
     lengths = np.array([length for _, _, length in _MOVES])
