@@ -7,13 +7,17 @@ keyword, the scenario's own time limit) and one id per use in `ENV_IDS`, each wi
 
 from __future__ import annotations
 
-from typing import Any
+import sys
+from typing import TYPE_CHECKING, Any
 
 from gymnasium.envs.registration import register, registry
 
 from mrcap_env.observation.layout import ObservationLayout
 from mrcap_env.scenario.config import Disturbance, RandomLayout, RobotFailure, RobotSpec, Scenario
 from mrcap_env.scenario.presets import PRESETS, make_scenario
+
+if TYPE_CHECKING:
+    from mrcap_env.envs.parallel import TransportParallelEnv
 
 ENV_ID = "mrcap/Transport-v0"
 
@@ -61,13 +65,41 @@ for _id, _args in ENV_IDS.items():  # `gym.make_vec` of these: Gymnasium's sync/
         register(id=_id, entry_point="mrcap_env.envs.transport:TransportEnv", **_args)
 
 
-def __getattr__(name: str) -> Any:
-    """`mrcap_env.parallel_env` on first use: PettingZoo and the physics load only then."""
-    if name == "parallel_env":
-        import importlib
+def register_pettingzoo() -> None:
+    """Register `ENV_ID` in PettingZoo's parallel and AEC registries, by string entry points.
 
-        return importlib.import_module("mrcap_env.parallel_env")
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    Called on importing `mrcap_env.envs.parallel` (so `mrcap_env.pettingzoo_api` too), and by
+    `import mrcap_env` if PettingZoo is already imported, which is then free.
+    """
+    import pettingzoo
+
+    if ENV_ID not in pettingzoo.parallel_registry:
+        pettingzoo.register("parallel", ENV_ID, "mrcap_env.envs.parallel:parallel_env")
+    if ENV_ID not in pettingzoo.aec_registry:
+        pettingzoo.register("aec", ENV_ID, "mrcap_env.envs.parallel:env")
+
+
+if "pettingzoo" in sys.modules:
+    register_pettingzoo()
+
+
+def parallel_env(
+    scenario: str | Scenario = "exp1", render_mode: str | None = None, **overrides: Any
+) -> TransportParallelEnv:
+    """The multi-agent transport env, a native PettingZoo `ParallelEnv` (one agent per robot).
+
+    A plain function (PettingZoo and the physics load on the first call), so cloudpickle and
+    pickle send it, or a lambda that calls it, to worker processes (Ray/RLlib's `register_env`,
+    TorchRL's `ParallelEnv`). PettingZoo's `env`/`raw_env` are in `mrcap_env.pettingzoo_api`.
+
+    Args:
+        scenario: A preset name (`PRESETS`) or a `Scenario`.
+        render_mode: None, `"rgb_array"` or `"human"`.
+        **overrides: Any `Scenario` or `RobotSpec` field (`n_robots=6`); unknown names raise.
+    """
+    from mrcap_env.envs.parallel import TransportParallelEnv
+
+    return TransportParallelEnv(scenario, render_mode=render_mode, **overrides)
 
 
 __all__ = [
@@ -83,4 +115,5 @@ __all__ = [
     "Scenario",
     "make_scenario",
     "parallel_env",
+    "register_pettingzoo",
 ]

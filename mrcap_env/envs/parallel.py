@@ -10,18 +10,15 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-import pettingzoo
 from gymnasium import spaces
 from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
+from mrcap_env import register_pettingzoo
 from mrcap_env.envs.transport import TransportEnv, check_action
 from mrcap_env.observation.agent import AgentObservationLayout, agent_names
 from mrcap_env.scenario.config import Scenario
 from mrcap_env.state import WorldState
-
-ENV_ID = "mrcap/Transport-v0"
-"""PettingZoo id (its own registries; the same name as the Gymnasium env it mirrors)."""
 
 
 class TransportParallelEnv(ParallelEnv):
@@ -250,7 +247,4 @@ def env(
     return parallel_to_aec(parallel_env(scenario, render_mode=render_mode, **overrides))
 
 
-if ENV_ID not in pettingzoo.parallel_registry:
-    pettingzoo.register("parallel", ENV_ID, "mrcap_env.envs.parallel:parallel_env")
-if ENV_ID not in pettingzoo.aec_registry:
-    pettingzoo.register("aec", ENV_ID, "mrcap_env.envs.parallel:env")
+register_pettingzoo()

@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import io
 import json
+import multiprocessing
+import pickle
 
 import gymnasium as gym
 import numpy as np
@@ -14,6 +17,7 @@ from gymnasium.envs.registration import EnvSpec
 from gymnasium.utils.env_checker import check_env
 
 import mrcap_env
+import mrcap_env.envs.parallel
 from mrcap_env import ENV_ID, ENV_IDS, PRESETS, TRAINING_TIME_LIMITS, make_scenario
 from mrcap_env.errors import UsageError
 from mrcap_env.scenario.files import ScenarioFileError, scenario_to_dict
@@ -98,15 +102,37 @@ def test_a_mapping_with_overrides_and_a_bad_mapping() -> None:
         gym.make(ENV_ID, scenario={**fields, "n_robots": 0})
 
 
-def test_parallel_env_module_is_pettingzoo_style_and_callable() -> None:
+def test_pettingzoo_api_is_a_pettingzoo_style_module() -> None:
     from pettingzoo import AECEnv, ParallelEnv
 
-    from mrcap_env import parallel_env
+    from mrcap_env import pettingzoo_api
 
-    assert isinstance(parallel_env.parallel_env(scenario="open"), ParallelEnv)
-    assert isinstance(parallel_env(scenario="open"), ParallelEnv)
-    for make in (parallel_env.env, parallel_env.raw_env):
+    assert pettingzoo_api.parallel_env is mrcap_env.envs.parallel.parallel_env
+    assert isinstance(pettingzoo_api.parallel_env(scenario="open"), ParallelEnv)
+    assert isinstance(mrcap_env.parallel_env(scenario="open"), ParallelEnv)
+    for make in (pettingzoo_api.env, pettingzoo_api.raw_env):
         aec = make(scenario="open")
         assert isinstance(aec, AECEnv)
         aec.reset(seed=0)
         assert aec.agent_selection == "robot_0"
+
+
+def _agents_of(payload: bytes) -> list[str]:
+    """In a worker: unpickle an env maker, build the env, and return its agents."""
+    import cloudpickle
+
+    return cloudpickle.loads(payload)().possible_agents
+
+
+def test_parallel_env_and_a_lambda_over_it_pickle_into_a_spawned_worker() -> None:
+    """What Ray/RLlib's `register_env` and TorchRL's `ParallelEnv` do with an env maker."""
+    import cloudpickle
+
+    assert pickle.loads(pickle.dumps(mrcap_env.parallel_env)) is mrcap_env.parallel_env
+    assert cloudpickle.loads(cloudpickle.dumps(mrcap_env.parallel_env)) is mrcap_env.parallel_env
+    makers = [
+        cloudpickle.dumps(functools.partial(mrcap_env.parallel_env, "open", n_robots=3)),
+        cloudpickle.dumps(lambda: mrcap_env.parallel_env(scenario="open", n_robots=3)),
+    ]
+    with multiprocessing.get_context("spawn").Pool(1) as pool:
+        assert pool.map(_agents_of, makers) == [["robot_0", "robot_1", "robot_2"]] * 2

@@ -33,3 +33,15 @@ def test_import_registers_every_id() -> None:
     env = gym.make(mrcap_env.ENV_ID, scenario="open")
     assert env.reset(seed=0)[0].shape == env.observation_space.shape
     env.close()
+
+
+def test_import_after_pettingzoo_registers_there_too() -> None:
+    probe = (
+        "import pettingzoo, mrcap_env, sys; "
+        "assert 'mrcap_env.envs.parallel' not in sys.modules; "
+        "print(pettingzoo.make('parallel', mrcap_env.ENV_ID, scenario='open').possible_agents)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", probe], check=True, capture_output=True, text=True, cwd=ROOT
+    )
+    assert out.stdout.strip() == str(["robot_0", "robot_1", "robot_2", "robot_3"])
