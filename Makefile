@@ -33,7 +33,8 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_env.py
 	$(BIN)/python benchmarks/bench_planner.py
 
-# Rewrites the result tables in README.md and docs/ from the JSON under docs/results/.
+# Rewrites the result tables in README.md and docs/ from the JSON under docs/results/, and the
+# command reference in docs/cli.md from the `mrcap` parser.
 docs: $(STAMP)
 	$(BIN)/python -m training.experiments.docs_tables
 

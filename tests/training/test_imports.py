@@ -76,11 +76,17 @@ def test_cycle_finder_finds_a_cycle() -> None:
     assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
 
 
+CLI_READERS = ("training.cli", "training.experiments.docs_cli")
+"""Modules that may import `training.cli`: the command line, and the renderer of its reference
+page, which reads the parser itself."""
+
+
 def test_layers() -> None:
-    """Only the command line imports `training.cli`; `training.common` imports no other layer;
-    `mrcap_env` and `policies` never import `training`."""
+    """Only the command line (and its reference's renderer) imports `training.cli`;
+    `training.common` imports no other layer; `mrcap_env` and `policies` never import
+    `training`."""
     for name, imported in _graph().items():
-        if not name.startswith("training.cli"):
+        if not name.startswith(CLI_READERS):
             assert not {m for m in imported if m.startswith("training.cli")}, name
         if name.startswith("training.common"):
             assert all(m.startswith("training.common") for m in imported if "training" in m), name

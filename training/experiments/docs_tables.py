@@ -1,5 +1,8 @@
 """Result tables in README.md and docs/*.md, rendered from the JSON the commands wrote.
 
+A few blocks are rendered from the code's declarations instead (their renderers say which):
+`cli` (docs/cli.md, from the `mrcap` parser through `docs_cli`), `metrics`, `env-ids`.
+
 A generated table sits between two marker comments::
 
     <!-- table:NAME -->
@@ -510,7 +513,15 @@ def rl_zoo3(results: Path, name: str = "ecosystem/rl-zoo3-ppo-open-twist.json") 
     return _table(["env steps", "eval return", "eval episode [steps]", "eval success"], rows)
 
 
+def cli(results: Path) -> str:
+    """The reference of every `mrcap` command, from its parser (`docs_cli`; no results)."""
+    from training.experiments.docs_cli import render_cli
+
+    return render_cli()
+
+
 TABLES: dict[str, Renderer] = {
+    "cli": cli,
     "metrics": metric_reference,
     "table1": table1,
     "fig4-obstacles": fig4_obstacles,

@@ -83,3 +83,35 @@ def test_check_exits_nonzero_when_stale(monkeypatch: pytest.MonkeyPatch, tmp_pat
     assert docs_tables.main(["--check"]) == 1
     assert docs_tables.main([]) == 0
     assert docs_tables.main(["--check"]) == 0
+
+
+def test_cli_reference_names_every_command_and_option() -> None:
+    from training.cli.main import build_parser
+    from training.experiments.docs_cli import subcommands
+
+    page = (docs_tables.ROOT / "docs" / "cli.md").read_text()
+    for name, _, _, sub in subcommands(build_parser()):
+        assert f"#### `mrcap {name}`" in page, name
+        for action in sub._actions:
+            for option in action.option_strings:
+                assert option in ("-h", "--help") or f"`{option}`" in page, (name, option)
+
+
+def test_cli_reference_follows_the_parser() -> None:
+    import argparse
+
+    from training.experiments.docs_cli import render_cli
+
+    parser = argparse.ArgumentParser(prog="mrcap")
+    sub = parser.add_subparsers(dest="command")
+    run = sub.add_parser("run", aliases=["go"], help="run it")
+    run.add_argument("file", metavar="FILE|ID", help="what to run")
+    run.add_argument("--out", required=True, help="folder [none]")
+    run.add_argument("--world", choices=("a", "b"), default="a", help="which world [a]")
+    run.add_argument("--fast", action="store_true", help="skip checks")
+    page = render_cli(parser)
+    assert "#### `mrcap run` (also `go`)" in page and "Run it." in page
+    assert "mrcap run [options] --out OUT FILE|ID\n" in page
+    assert "| `FILE\\|ID` |  | what to run |" in page
+    assert "| `--world` | `a`, `b` | which world [a] |" in page
+    assert "| `--fast` |  | skip checks |" in page
