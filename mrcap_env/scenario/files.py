@@ -25,10 +25,7 @@ naming the file and the field. `dump_scenario` writes the form `load_scenario` r
 
 from __future__ import annotations
 
-import ast
 import dataclasses
-import functools
-import inspect
 import json
 import math
 import numbers
@@ -44,7 +41,6 @@ from typing import Any, Literal
 import yaml
 
 from mrcap_env.errors import UsageError, did_you_mean
-from mrcap_env.scenario import config
 from mrcap_env.scenario.config import (
     NOISE_PRESETS,
     Disturbance,
@@ -56,10 +52,7 @@ from mrcap_env.scenario.config import (
     Scenario,
     resolve_noise,
 )
-
-POINT_OBSTACLE_RADIUS = 0.05
-"""Radius of an obstacle written as `[x, y]` [m]: a thin pole, as in the `exp1` and `hw-*`
-presets. The pure kinematic simulation uses only the centres."""
+from mrcap_env.scenario.field_docs import POINT_OBSTACLE_RADIUS, comment
 
 SUFFIXES = (".yaml", ".yml", ".json")
 """File name endings of scenario files (`.json` is read as JSON, the others as YAML)."""
@@ -627,14 +620,23 @@ def _file_names(message: str) -> str:
 # --------------------------------------------------------------------------- writing
 
 
-def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
+def scenario_to_dict(scenario: Scenario, *, every_field: bool = False) -> dict[str, Any]:
     """The scenario as a scenario file's plain data (lists, dicts, numbers, text).
 
     The keys a hand-written file always has (name, start, goal, obstacles, robots, planner,
     as in `examples/my-slalom.yaml`) are always written; every other field only where it
-    differs from its default. `scenario_from_dict` of the result equals `scenario` (events
-    are written disturbances first, then failures).
+    differs from its default, or with `every_field` every one (`layout` as None if unset).
+    `scenario_from_dict` of the result equals `scenario` (events are written disturbances
+    first, then failures).
     """
+    if every_field:
+        data = scenario_to_dict(scenario)
+        data["robots"] = {**data["robots"], **_changed(scenario.robot, None)}
+        rest = {k: _plain(getattr(scenario, k)) for k in _PLAIN if k != "name"}
+        rest["layout"] = None if scenario.layout is None else _changed(scenario.layout, None)
+        rest["reward"] = _changed(scenario.reward, None)
+        rest["noise"] = _changed(scenario.noise, None)
+        return {k: data.get(k, rest.get(k)) for k in KEYS if k in data or k in rest}
     data: dict[str, Any] = {
         "name": scenario.name,
         "start": list(scenario.start),
@@ -667,25 +669,49 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     return data
 
 
-def dump_scenario(scenario: Scenario) -> str:
+def dump_scenario(scenario: Scenario, *, template: bool = False) -> str:
     """The scenario as a commented YAML scenario file; `load_scenario` of it is equal to it.
 
-    Each line carries the field's unit (from the config docstrings); see `scenario_to_dict`
-    for which fields are written.
+    Each line carries the field's meaning and unit (`field_docs`, from the config docstrings);
+    see `scenario_to_dict` for which fields are written. A `template` writes every field, and
+    the sections the scenario leaves out (`layout`, `disturbance`, `failure`) as comments
+    that list their fields with their defaults.
     """
     lines = ["# An mrcap-gym scenario file (SI units: m, kg, s, rad)."]
-    for key, value in scenario_to_dict(scenario).items():
-        comment = _comment(key)
+    for key, value in scenario_to_dict(scenario, every_field=template).items():
+        note = comment(key)
         if key in ("robots", "layout", "reward", "noise") and value:
-            lines.append(f"{key}:{comment}")
-            lines.extend(f"  {k}: {_flow(v)}{_comment(f'{key}.{k}')}" for k, v in value.items())
+            lines.append(f"{key}:{note}")
+            lines.extend(f"  {k}: {_flow(v)}{comment(f'{key}.{k}')}" for k, v in value.items())
         elif key in ("obstacles", "disturbance", "failure") and isinstance(value, list) \
                 and len(value) > 1:  # fmt: skip
-            lines.append(f"{key}:{comment}")
+            lines.append(f"{key}:{note}")
             lines.extend(f"  - {_flow(v)}" for v in value)
+        elif template and key == "layout" and value is None:
+            lines += _commented_section(key, _changed(RandomLayout(), None))
         else:
-            lines.append(f"{key}: {_flow(value)}{comment}")
+            lines.append(f"{key}: {_flow(value)}{note}")
+    if template:
+        written = scenario_to_dict(scenario)
+        absent = {  # None: a required field, with no default to show
+            "disturbance": {"step": None, **_changed(Disturbance(time=0.0), None), "time": None},
+            "failure": {**_changed(RobotFailure(time=0.0, robot=0), None), "time": None,
+                        "robot": None},
+        }  # fmt: skip
+        for key, fields in absent.items():
+            if key not in written:
+                lines += _commented_section(key, fields)
     return "\n".join(lines) + "\n"
+
+
+def _commented_section(key: str, fields: dict[str, Any]) -> list[str]:
+    """A section the scenario leaves out, as comments: each field with its default (a field
+    without one is left blank)."""
+    lines = [f"# {key}:{comment(key)}"]
+    for name, default in fields.items():
+        value = "" if default is None else f" {_flow(default)}"
+        lines.append(f"#   {name}:{value}{comment(f'{key}.{name}')}")
+    return lines
 
 
 def _disturbance_dict(event: Disturbance) -> dict[str, Any]:
@@ -713,53 +739,6 @@ def _plain(value: Any) -> Any:
 def _flow(value: Any) -> str:
     text = yaml.dump(value, Dumper=_Dumper, default_flow_style=True, sort_keys=False, width=2**16)
     return text.removesuffix("\n...\n").strip()
-
-
-_COMMENTS = {
-    "start": "x [m], y [m], heading [rad]",
-    "goal": "x [m], y [m], heading [rad] (the heading is not required)",
-    "obstacles": f"x [m], y [m], radius [m]; [x, y] gets {POINT_OBSTACLE_RADIUS} m",
-    "robots.count": "number of robots I",
-    "robots.formation": "(R_i [m], psi_i [rad]) per robot, or a name: "
-    + ", ".join(config.formations.NAMES),
-    "planner": "planner parameters (policies/planning/params.py), e.g. N, Ts [s]",
-    "disturbance": "dx, dy [m]; step: after the motion of that plan step (pure simulation); "
-    "time [s]: physics",
-    "failure": "time [s], robot index, mode: detach or unpowered",
-    "layout": "start, goal and obstacles drawn at every reset",
-    "reward": "reward weights",
-    "noise": "sensor and actuator noise (all zero: none)",
-}
-_DOC_CLASSES = {"": "Scenario", "robots.": "RobotSpec", "layout.": "RandomLayout",
-                "reward.": "RewardWeights", "noise.": "Noise"}  # fmt: skip
-
-
-def _comment(key: str) -> str:
-    text = _COMMENTS.get(key)
-    if text is None:
-        section, _, name = key.rpartition(".")
-        text = _field_docs().get(_DOC_CLASSES.get(section + "." if section else ""), {}).get(name)
-    return f"  # {text}" if text else ""
-
-
-@functools.cache
-def _field_docs() -> dict[str, dict[str, str]]:
-    """First line of each config field's docstring, by class and field (none without source)."""
-    try:
-        tree = ast.parse(inspect.getsource(config))
-    except (OSError, TypeError):
-        return {}
-    docs: dict[str, dict[str, str]] = {}
-    for node in tree.body:
-        if isinstance(node, ast.ClassDef):
-            docs[node.name] = {
-                a.target.id: b.value.value.strip().split("\n")[0]
-                for a, b in zip(node.body, node.body[1:], strict=False)
-                if isinstance(a, ast.AnnAssign) and isinstance(a.target, ast.Name)
-                and isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant)
-                and isinstance(b.value.value, str)
-            }  # fmt: skip
-    return docs
 
 
 __all__ = [

@@ -14,9 +14,9 @@ def dump(args: argparse.Namespace) -> None:
     """Print a preset (or a file, normalised) as a scenario file."""
     scenario = read_scenario(args.name)
     if args.json:
-        print(json.dumps(scenario_to_dict(scenario), indent=2))
+        print(json.dumps(scenario_to_dict(scenario, every_field=args.template), indent=2))
     else:
-        print(dump_scenario(scenario), end="")
+        print(dump_scenario(scenario, template=args.template), end="")
 
 
 def validate(args: argparse.Namespace) -> None:
@@ -36,6 +36,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     du = commands.add_parser("dump", help="print a preset as a scenario file")
     du.add_argument("name", metavar="NAME", help=f"preset ({', '.join(PRESETS)}) or file")
     du.add_argument("--json", action="store_true", help="JSON instead of commented YAML")
+    du.add_argument(
+        "--template",
+        action="store_true",
+        help="every field with its value or default, and the left-out sections as comments",
+    )
     du.set_defaults(func=dump)
     va = commands.add_parser("validate", help="check scenario files, planner parameters too")
     va.add_argument("files", metavar="FILE", nargs="+", help="scenario file (.yaml/.yml/.json)")

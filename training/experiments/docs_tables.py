@@ -1,7 +1,8 @@
 """Result tables in README.md and docs/*.md, rendered from the JSON the commands wrote.
 
 A few blocks are rendered from the code's declarations instead (their renderers say which):
-`cli` (docs/cli.md, from the `mrcap` parser through `docs_cli`), `metrics`, `env-ids`.
+`cli` (docs/cli.md, from the `mrcap` parser through `docs_cli`), `scenario-fields`
+(docs/scenarios.md, from the config docstrings), `metrics`, `env-ids`.
 
 A generated table sits between two marker comments::
 
@@ -513,6 +514,14 @@ def rl_zoo3(results: Path, name: str = "ecosystem/rl-zoo3-ppo-open-twist.json") 
     return _table(["env steps", "eval return", "eval episode [steps]", "eval success"], rows)
 
 
+def scenario_fields(results: Path) -> str:
+    """Every scenario-file key, from the config docstrings (`field_docs.markdown_reference`)."""
+    from mrcap_env.scenario.field_docs import markdown_reference
+    from mrcap_env.scenario.files import KEYS
+
+    return markdown_reference(KEYS)
+
+
 def cli(results: Path) -> str:
     """The reference of every `mrcap` command, from its parser (`docs_cli`; no results)."""
     from training.experiments.docs_cli import render_cli
@@ -522,6 +531,7 @@ def cli(results: Path) -> str:
 
 TABLES: dict[str, Renderer] = {
     "cli": cli,
+    "scenario-fields": scenario_fields,
     "metrics": metric_reference,
     "table1": table1,
     "fig4-obstacles": fig4_obstacles,

@@ -112,6 +112,13 @@ def test_scenario_dump_writes_presets_that_load_back(capsys) -> None:
     assert load_scenario(capsys.readouterr().out) == PRESETS["exp1"]
     assert main(["scenario", "dump", "hw-failure", "--json"]) == 0
     assert scenario_from_dict(json.loads(capsys.readouterr().out)) == PRESETS["hw-failure"]
+    assert main(["scenario", "dump", "exp1", "--template"]) == 0
+    template = capsys.readouterr().out
+    assert load_scenario(template) == PRESETS["exp1"]
+    assert "traction: coulomb  # Tyre model" in template and "#   min_distance: 6.0" in template
+    assert main(["scenario", "dump", "hw-failure", "--json", "--template"]) == 0
+    full = json.loads(capsys.readouterr().out)
+    assert scenario_from_dict(full) == PRESETS["hw-failure"] and "slip_damping" in full
 
 
 def test_scenario_validate_accepts_the_example(capsys) -> None:
