@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 
 from mrcap_env.scenario.presets import EXP1_PAPER_OBSTACLES
+from policies.planning.factory import planner_label
 from training.common.jsonio import write_json
 from training.experiments.docs_tables import mpc_p_readings_table
 from training.experiments.paper.core import Method, interleave, kinematic_run, summarize
@@ -42,8 +43,8 @@ def methods() -> dict[str, Method]:
     """MPC-P G and GF under every reading, keyed ``READING/ALGORITHM``."""
     return {
         f"{reading}/{algorithm}": Method(
-            f"mpc-p-{algorithm.lower()}-{reading}",
-            f"MPC-P {algorithm}",
+            f"mpc-p:{algorithm.lower()}-{reading}",
+            planner_label(f"mpc-p:{algorithm}"),
             f"mpc-p:{algorithm}",
             options=tuple(options.items()),
         )  # fmt: skip

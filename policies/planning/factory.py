@@ -10,8 +10,10 @@
 Every planner gets the factor graph's parameters: an MPC takes N, Ts and the radii from them
 (`MPCParams.matching`), so all planners solve the same task. An MPC's own fields come from its
 `options` (a scenario's ``planner.mpc`` section). `mrcap simulate`, `mrcap sweep`, `mrcap bench`
-and the `--policy` names of `policies.catalog` all build their planner here: adding a planner
-is one entry in :data:`PLANNERS`.
+and the `--policy` names of `policies.catalog` all build their planner here, and the paper's
+tables and figures name and colour it from here (`planner_label`, `planner_colour`): adding a
+planner is one entry in :data:`PLANNERS`. A method is spelled ``name:variant`` (``mpc-c:g``,
+`canonical_method`) wherever it is a key: in results, tables and `--methods`.
 """  # noqa: E501
 
 from __future__ import annotations
@@ -41,6 +43,14 @@ class PlannerKind:
     """Allowed ``:VARIANT`` suffixes, the default first; empty: none."""
     scenario_options: Callable[[Scenario], Mapping[str, Any]] | None = None
     """The planner's own options from a scenario; None: its ``planner.mpc`` section."""
+    label: str = ""
+    """Its name in tables and figures (``MPC-C``); a variant adds its own (``MPC-C GF``)."""
+    colours: tuple[str, ...] = ()
+    """Its colour in figures (hex), one per variant in the order of `variants`, else one."""
+
+    def methods(self) -> tuple[str, ...]:
+        """Its methods, each spelled as `canonical_method` spells it (``mpc-c:g``, ``fg``)."""
+        return tuple(f"{self.name}:{v}" for v in self.variants) or (self.name,)
 
 
 def _factor_graph(params: FactorGraphParams, variant: str | None, options: Mapping) -> Planner:
@@ -82,24 +92,36 @@ def _hqp_options(scenario: Scenario) -> Mapping[str, Any]:
 PLANNERS: dict[str, PlannerKind] = {
     kind.name: kind
     for kind in (
-        PlannerKind(name="fg", summary="the MR.CAP factor graph", build=_factor_graph),
+        PlannerKind(
+            name="fg",
+            summary="the MR.CAP factor graph",
+            build=_factor_graph,
+            label="FG",
+            colours=("#1b6fb5",),
+        ),
         PlannerKind(
             name="mpc-c",
             summary="MPC-C (motion model and obstacles as constraints)",
             build=_mpc("C"),
             variants=("g", "gf"),
+            label="MPC-C",
+            colours=("#d1495b", "#f08a4b"),
         ),
         PlannerKind(
             name="mpc-p",
             summary="MPC-P (motion model and obstacles as penalties)",
             build=_mpc("P"),
             variants=("g", "gf"),
+            label="MPC-P",
+            colours=("#2a9d54", "#8bc34a"),
         ),
         PlannerKind(
             name="hqp",
             summary="HQP (prioritised QPs: formation and limits, local avoidance, goal)",
             build=_hqp,
             scenario_options=_hqp_options,
+            label="HQP",
+            colours=("#e0a100",),
         ),
     )
 }
@@ -140,6 +162,20 @@ def canonical_method(method: str) -> str:
     return name if variant is None else f"{name}:{variant}"
 
 
+def planner_label(method: str) -> str:
+    """The method's name in tables: ``"mpc-c"`` -> ``"MPC-C G"``, ``"hqp"`` -> ``"HQP"``."""
+    name, variant = parse_method(method)
+    label = PLANNERS[name].label
+    return label if variant is None else f"{label} {variant.upper()}"
+
+
+def planner_colour(method: str) -> str:
+    """The method's colour in figures (hex): one per planner and variant."""
+    name, variant = parse_method(method)
+    kind = PLANNERS[name]
+    return kind.colours[kind.variants.index(variant) if variant else 0]
+
+
 def make_planner(
     method: str, params: FactorGraphParams, options: Mapping[str, Any] | None = None
 ) -> Planner:
@@ -171,5 +207,7 @@ __all__ = [
     "make_planner",
     "method_choices",
     "parse_method",
+    "planner_colour",
+    "planner_label",
     "scenario_planner",
 ]

@@ -33,6 +33,7 @@ from training.experiments.paper.closed_loop import (
     hardware,
     table3,
 )
+from training.experiments.paper.core import with_method_keys
 from training.experiments.paper.kinematic import (
     FIG4_METHODS,
     TABLE1_METHODS,
@@ -145,7 +146,7 @@ def report(args: argparse.Namespace) -> str:
         path = folder / f"{name}.json"
         if not path.exists():
             continue
-        result: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
+        result: dict[str, Any] = with_method_keys(json.loads(path.read_text(encoding="utf-8")))
         draw(folder, result)
         sections.append(f"```text\n{format_table(result)}\n```\n\n![{name}]({name}.png)")
     if not sections:

@@ -29,6 +29,8 @@ from pathlib import Path
 from typing import Any
 
 from mrcap_env.metrics.spec import markdown_reference
+from training.experiments.paper.core import FG_KEYS, METHODS
+from training.experiments.paper.kinematic import FIG4_METHODS
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "docs" / "results"
@@ -113,14 +115,9 @@ def _fig4_by(
     return fig4, by
 
 
-FIG4_LABELS = {
-    "fg": "FG",
-    "fg-fast": "FG banded",
-    "mpc-c-g": "MPC-C G",
-    "mpc-p-g": "MPC-P G",
-    "hqp": "HQP",
-}
-FG_VARIANTS = ("fg", "fg-fast")
+FIG4_LABELS = {k: METHODS[k].label.removesuffix(" (ours)") for k in FIG4_METHODS}
+"""Fig. 4's methods and their column names (`core.METHODS`, from the planner factory)."""
+FG_VARIANTS = FG_KEYS
 
 
 def fig4_obstacles(results: Path, name: str = "bench/fig4.json") -> str:

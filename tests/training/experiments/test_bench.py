@@ -39,17 +39,17 @@ def without_times(value):
 
 def test_table1_prints_ours_beside_the_paper(tmp_path, capsys):
     assert (
-        main(["bench", "table1", *TINY, "--methods", "fg,mpc-c-g,mpc-p-g", "--out", str(tmp_path)])
+        main(["bench", "table1", *TINY, "--methods", "fg,mpc-c-g,mpc-p:g", "--out", str(tmp_path)])
         == 0
     )
     data, rows = load(tmp_path, "table1")
     by = {r["method"]: r for r in data["rows"]}
-    assert set(by) == {"fg", "mpc-c-g", "mpc-p-g"} and len(rows) == 3
+    assert set(by) == {"fg", "mpc-c:g", "mpc-p:g"} and len(rows) == 3
     assert by["fg"]["ratio_to_fg"] == 1.0 and by["fg"]["paper"] == {}
-    assert by["mpc-c-g"]["paper"] == PAPER_TABLE1["mpc-c-g"]
-    assert by["mpc-c-g"]["distance_to_goal_m"] < 0.01 and by["mpc-c-g"]["obstacle_free"]
+    assert by["mpc-c:g"]["paper"] == PAPER_TABLE1["mpc-c:g"]
+    assert by["mpc-c:g"]["distance_to_goal_m"] < 0.01 and by["mpc-c:g"]["obstacle_free"]
     assert by["fg"]["distance_to_goal_m"] < 1e-3 and by["fg"]["obstacle_free"]
-    assert by["fg"]["avg_deviation_m"] <= by["mpc-c-g"]["avg_deviation_m"]
+    assert by["fg"]["avg_deviation_m"] <= by["mpc-c:g"]["avg_deviation_m"]
     out = capsys.readouterr().out
     assert "Table I" in out and "34.93" in out and "MPC-P G" in out
 
@@ -66,7 +66,7 @@ def test_table1_is_deterministic_except_times(tmp_path):
                     "--repeats",
                     "2",
                     "--methods",
-                    "fg,mpc-p-g",
+                    "fg,mpc-p:g",
                     "--seed",
                     "3",
                     "--out",
@@ -102,9 +102,9 @@ def test_fig4_sweeps_robots_and_obstacle_sets(tmp_path, capsys):
     assert len(data["sweeps"]["robots"]) == cases and len(data["sweeps"]["obstacles"]) == cases
     assert len(rows) == 2 * cases
     assert data["obstacle_sets"]["1"] == [list(o) for o in OBSTACLE_SETS[1]]
-    assert set(data["summary"]["robot_fit"]) == {"fg", "fg-fast", "mpc-c-g", "mpc-p-g", "hqp"}
+    assert set(data["summary"]["robot_fit"]) == {"fg", "fg-fast", "mpc-c:g", "mpc-p:g", "hqp"}
     for variant in ("fg_fastest", "fg_fast_fastest"):
-        assert set(data["summary"][variant]) == {"mpc-c-g", "mpc-p-g", "hqp"}
+        assert set(data["summary"][variant]) == {"mpc-c:g", "mpc-p:g", "hqp"}
     by = {(r["obstacles"], r["method"]): r for r in data["sweeps"]["obstacles"]}
     for count in (0, 1):  # the banded solver plans the same path as GTSAM's
         fg, fast = by[count, "fg"], by[count, "fg-fast"]
@@ -127,7 +127,7 @@ def test_scalability_is_an_alias(tmp_path):
                 "--obstacles",
                 "1,2",
                 "--methods",
-                "fg,mpc-p-g",
+                "fg,mpc-p:g",
                 "--out",
                 str(tmp_path),
             ]
@@ -140,6 +140,10 @@ def test_scalability_is_an_alias(tmp_path):
 
 def test_table3_runs_the_closed_loop(tmp_path, capsys):
     assert main(["bench", "table3", *TINY, "--methods", "fg,mpc-c", "--out", str(tmp_path)]) == 0
+    assert {r["method"] for r in json.loads((tmp_path / "table3.json").read_text())["rows"]} == {
+        "fg",
+        "mpc-c:g",
+    }
     data, _ = load(tmp_path, "table3")
     by = {r["method"]: r for r in data["rows"]}
     for row in by.values():
@@ -206,7 +210,7 @@ def test_hardware_runs_the_three_trials(tmp_path, capsys):
 
 
 def test_report_regenerates_tables_and_figures_from_the_json(tmp_path, capsys):
-    assert main(["bench", "table1", *TINY, "--methods", "fg,mpc-p-g", "--out", str(tmp_path)]) == 0
+    assert main(["bench", "table1", *TINY, "--methods", "fg,mpc-p:g", "--out", str(tmp_path)]) == 0
     printed = capsys.readouterr().out
     (tmp_path / "table1.png").unlink()
     assert (
@@ -218,3 +222,33 @@ def test_report_regenerates_tables_and_figures_from_the_json(tmp_path, capsys):
     assert printed.split("\nwrote")[0] in markdown  # the same table, from the JSON
     assert (tmp_path / "table1.png").stat().st_size > 0
     assert main(["bench", "report", "--out", str(tmp_path / "empty")]) == 2
+    earlier = tmp_path / "earlier"  # a result written when the key was spelled mpc-p-g
+    earlier.mkdir()
+    text = (tmp_path / "table1.json").read_text().replace('"mpc-p:g"', '"mpc-p-g"')
+    (earlier / "table1.json").write_text(text)
+    assert main(["bench", "report", "--out", str(earlier)]) == 0
+    assert capsys.readouterr().out.split("\n\n![")[0] == markdown.split("\n\n![")[0]
+
+
+def test_every_spelling_of_a_method_reads_as_its_key(capsys):
+    assert [bench_core.method_key(s) for s in ("mpc-c", "mpc-c:g", "mpc-c-g", "MPC")] == [
+        "mpc-c:g",
+        "mpc-c:g",
+        "mpc-c:g",
+        "MPC",
+    ]
+    assert bench_core.method_key("mpc-c-gf-r0.5") == "mpc-c:gf-r0.5" in bench_core.METHODS
+    assert bench_core.selected("mpc-p-g,fg", tuple(bench_core.METHODS)) == ["fg", "mpc-p:g"]
+    assert "mpc-p-g is deprecated" in capsys.readouterr().err
+
+
+def test_labels_and_colours_come_from_the_planner_factory():
+    from policies.planning.factory import PLANNERS, planner_colour, planner_label
+
+    for kind in PLANNERS.values():
+        for method in kind.methods():
+            row = bench_core.METHODS[method]
+            assert row.label.removesuffix(" (ours)") == planner_label(method)
+            assert row.colour == planner_colour(method)
+    colours = [m.colour for m in bench_core.METHODS.values()]
+    assert len(set(colours)) == len(colours)

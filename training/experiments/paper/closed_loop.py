@@ -18,6 +18,7 @@ from mrcap_env.scenario.presets import make_scenario
 from policies.catalog import make_policy
 from training.experiments.paper import figures as bench_figures
 from training.experiments.paper.core import (
+    METHODS,
     Run,
     check_counts,
     fmt_num,
@@ -32,8 +33,9 @@ from training.experiments.paper.core import (
 from training.experiments.paper.published import PAPER_TABLE3
 from training.experiments.rollout import run_episode
 
-TABLE3_POLICIES = {"fg": "fg", "mpc-c": "mpc-c:g", "mpc-p": "mpc-p:g", "hqp": "hqp"}
-"""Table III rows: key → ``--policy`` spec (the registry's closed-loop policies)."""
+TABLE3_POLICIES = ("fg", "mpc-c:g", "mpc-p:g", "hqp")
+"""Table III's methods (`core.METHODS` keys), each also its ``--policy`` spec (the registry's
+closed-loop policies)."""
 
 
 CLOSED_LOOP_KEYS = (
@@ -56,7 +58,7 @@ PAPER_HARDWARE_GOAL_M = 0.01
 
 def closed_loop_run(key: str, env: TransportEnv, mode: str, reference: str, seed: int) -> Run:
     """One episode of a method on `env`; metrics, the inter-robot error over time, the path."""
-    policy = make_policy(TABLE3_POLICIES[key], env.scenario, mode=mode, reference=reference)
+    policy = make_policy(key, env.scenario, mode=mode, reference=reference)
     episode = run_episode(env, policy, seed)
     trace = episode.trace
     errors = [
@@ -75,7 +77,7 @@ def closed_loop_run(key: str, env: TransportEnv, mode: str, reference: str, seed
 def _measure(args: argparse.Namespace, scenarios: list[str], desc: str) -> dict[str, list[Run]]:
     """Interleaved closed-loop runs of every (scenario, method) case."""
     envs = {name: TransportEnv(_scenario(name, args)) for name in scenarios}
-    keys = selected(args.methods, tuple(TABLE3_POLICIES))
+    keys = selected(args.methods, TABLE3_POLICIES)
     cases = {
         f"{name}/{key}": (
             lambda env=env, key=key: closed_loop_run(key, env, args.mode, args.reference, args.seed)
@@ -106,7 +108,7 @@ def _rows(runs: dict[str, list[Run]], scenario: str, paper: dict[str, dict]) -> 
         name, _, key = case.partition("/")
         if name != scenario:
             continue
-        row = {"method": key, "label": LABELS[key], **summarize(case_runs)}
+        row = {"method": key, "label": METHODS[key].label, **summarize(case_runs)}
         if key != "fg" and f"{name}/fg" in runs:
             row["ratio_to_fg"] = paired_ratio(case_runs, runs[f"{name}/fg"])
         row["paper"] = paper.get(key, {})
@@ -165,7 +167,6 @@ def draw_table3(out: str | Path, result: dict[str, Any]) -> None:
     bench_figures.table3_figure(Path(out) / "table3.png", result["rows"], scenario)
 
 
-LABELS = {"fg": "FG (ours)", "mpc-c": "MPC-C G", "mpc-p": "MPC-P G", "hqp": "HQP"}
 TABLE3_ROWS = {
     "avg_deviation_m": "average deviation [m]",
     "max_inter_robot_error_m": "max inter-robot error [m]",

@@ -13,6 +13,8 @@ import argparse
 import csv
 import dataclasses
 import io
+import re
+import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,7 +27,12 @@ from mrcap_env.metrics import episode as metrics
 from mrcap_env.scenario.presets import EXP1_PAPER_GOAL, EXP1_PAPER_START
 from policies.kinematic.pure_simulation import square_formation
 from policies.kinematic.run import KinematicTask, run
-from policies.planning.factory import make_planner
+from policies.planning.factory import (
+    canonical_method,
+    make_planner,
+    planner_colour,
+    planner_label,
+)
 from policies.planning.params import FactorGraphParams
 from policies.planning.protocol import Planner
 from training.common.atomic import atomic_write
@@ -40,6 +47,8 @@ class Method:
     """A centroid planner of the benchmark: the factor graph, an MPC or the HQP baseline."""
 
     key: str
+    """Its key in `--methods` and the results: the planner's method (``mpc-c:g``), with a
+    suffix for a variant of the benchmark's own (``fg-fast``, ``mpc-c:g-r0.5``)."""
     label: str
     planner_method: str = "fg"
     """The planner (`policies.planning.factory.PLANNERS`), e.g. ``fg`` or ``mpc-c:gf``; an MPC
@@ -48,6 +57,13 @@ class Method:
     """Factor-graph fields changed for this planner only (e.g. an MPC's safety radius)."""
     options: tuple[tuple[str, Any], ...] = ()
     """The planner's own fields (an MPC: `MPCParams` fields over Table II's column)."""
+    own_colour: str | None = None
+    """Its colour in the figures (hex) if not its planner's (`planner_colour`)."""
+
+    @property
+    def colour(self) -> str:
+        """Its colour in the figures (hex)."""
+        return self.own_colour or planner_colour(self.planner_method)
 
     def planner(self, params: FactorGraphParams) -> Planner:
         return make_planner(
@@ -57,16 +73,26 @@ class Method:
         )
 
 
-def _mpc(form: str, algorithm: str, *, collision_radius: bool = False) -> Method:
-    key, label = f"mpc-{form.lower()}-{algorithm.lower()}", f"MPC-{form} {algorithm}"
-    method = f"mpc-{form.lower()}:{algorithm.lower()}"
-    if not collision_radius:
-        return Method(key, label, method)
-    return Method(f"{key}-r0.5", f"{label}, R=0.5", method, overrides=(("safety_radius", 0.0),))
+def _planner(method: str) -> Method:
+    """A planner as the factory names and colours it; the factor graph is the paper's "ours"."""
+    label = planner_label(method) + (" (ours)" if method == "fg" else "")
+    return Method(method, label, method)
 
 
-FG = Method("fg", "FG (ours)")
-FG_FAST = Method("fg-fast", "FG banded", "fg", overrides=(("linear_solver", "BANDED_CHOLESKY"),))
+def _collision_radius(method: str, colour: str) -> Method:
+    """An MPC with its obstacle constraint at the 0.5 m collision radius (safety radius 0)."""
+    return Method(f"{method}-r0.5", f"{planner_label(method)}, R=0.5", method,
+                  overrides=(("safety_radius", 0.0),), own_colour=colour)  # fmt: skip
+
+
+FG = _planner("fg")
+FG_FAST = Method(
+    "fg-fast",
+    f"{planner_label('fg')} banded",
+    "fg",
+    overrides=(("linear_solver", "BANDED_CHOLESKY"),),
+    own_colour="#62b6e8",
+)
 """The same factor graph and LM schedule on its banded normal equations
 (`FactorGraphParams.fast`): the paper's plans to rounding, in a fraction of the time."""
 FG_KEYS = (FG.key, FG_FAST.key)
@@ -75,13 +101,10 @@ METHODS: dict[str, Method] = {
     for m in (
         FG,
         FG_FAST,
-        _mpc("C", "G"),
-        _mpc("C", "GF"),
-        _mpc("P", "G"),
-        _mpc("P", "GF"),
-        _mpc("C", "G", collision_radius=True),
-        _mpc("C", "GF", collision_radius=True),
-        Method("hqp", "HQP", "hqp"),
+        *(_planner(m) for m in ("mpc-c:g", "mpc-c:gf", "mpc-p:g", "mpc-p:gf")),
+        _collision_radius("mpc-c:g", "#7b3294"),
+        _collision_radius("mpc-c:gf", "#c2a5cf"),
+        _planner("hqp"),
     )
 }
 """Every benchmarked planner. The ``-r0.5`` rows put MPC-C's obstacle constraint at the 0.5 m
@@ -197,11 +220,51 @@ def write_outputs(
     print(f"wrote {folder / name}.json, .csv, .png")
 
 
+_DASHED = re.compile(r"(mpc-[cp])-(gf?)")
+"""The earlier spelling of an MPC's key in `mrcap bench table1/fig4` (``mpc-c-g``)."""
+
+
+def method_key(spelling: str) -> str:
+    """A method's key (``mpc-c:g``) from any spelling `mrcap bench` took: the key itself, the
+    planner's short name (``mpc-c``) or the earlier dashed key (``mpc-c-g``, ``mpc-c-g-r0.5``);
+    an unknown spelling is returned as it is."""
+    base, suffix = (spelling[:-5], "-r0.5") if spelling.endswith("-r0.5") else (spelling, "")
+    if dashed := _DASHED.fullmatch(base):
+        base = f"{dashed[1]}:{dashed[2]}"
+    try:
+        return canonical_method(base) + suffix
+    except ValueError:
+        return spelling
+
+
+def with_method_keys(value: Any) -> Any:
+    """A result read back (JSON) with every method spelled as its key (`method_key`), in dict
+    keys and in text values, so results written under an earlier spelling read as today's."""
+    if isinstance(value, dict):
+        return {_as_key(k): with_method_keys(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [with_method_keys(v) for v in value]
+    return _as_key(value) if isinstance(value, str) else value
+
+
+def _as_key(text: str) -> str:
+    key = method_key(text)
+    return key if key in METHODS else text
+
+
 def selected(spec: str, known: Sequence[str]) -> list[str]:
-    chosen = [s.strip() for s in spec.split(",") if s.strip()]
+    """The methods of `known` that the comma-separated `spec` names, in `known`'s order.
+
+    Each name may be spelled as `method_key` reads it; an earlier spelling prints a note.
+    """
+    given = [s.strip() for s in spec.split(",") if s.strip()]
+    chosen = [method_key(s) for s in given]
     unknown = [s for s in chosen if s not in known]
     if unknown or not chosen:
         raise ValueError(f"--methods {spec!r}: choose from {','.join(known)}")
+    for old, new in zip(given, chosen, strict=True):
+        if _DASHED.match(old):
+            print(f"note: --methods {old} is deprecated; it is spelled {new} now", file=sys.stderr)
     return [k for k in known if k in chosen]
 
 

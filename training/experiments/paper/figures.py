@@ -14,21 +14,16 @@ from matplotlib.patches import Circle
 
 from mrcap_env.metrics.episode import SYSTEM_RADIUS_M
 from training.common.atomic import atomic_write
+from training.experiments.paper.core import METHODS, method_key
 
 DPI = 120
-COLORS = {
-    "fg": "#1b6fb5",
-    "fg-fast": "#62b6e8",
-    "mpc-c-g": "#d1495b",
-    "mpc-c-gf": "#f08a4b",
-    "mpc-p-g": "#2a9d54",
-    "mpc-p-gf": "#8bc34a",
-    "mpc-c-g-r0.5": "#7b3294",
-    "mpc-c-gf-r0.5": "#c2a5cf",
-    "mpc-c": "#d1495b",
-    "mpc-p": "#2a9d54",
-    "hqp": "#e0a100",
-}
+
+
+def colour(method: str) -> str | None:
+    """A method's colour (`core.METHODS`, from the planner factory), read under any spelling
+    `mrcap bench` wrote (results written before the keys were `mpc-c:g`); None if unknown."""
+    method = method_key(method)
+    return METHODS[method].colour if method in METHODS else None
 
 
 def _save(fig: Figure, path: str | os.PathLike) -> None:
@@ -64,7 +59,7 @@ def table1_figure(
             "o-",
             markersize=2.5,
             linewidth=1.2,
-            color=COLORS.get(r["method"]),
+            color=colour(r["method"]),
             label=f"{r['label']}: {r['time_ms']:.1f} ms, dev {r['avg_deviation_m']:.3f} m, {free}",
         )
     ax.set_aspect("equal", adjustable="datalim")
@@ -91,7 +86,7 @@ def fig4_figure(
             if not rows:
                 continue
             x = [r[axis] for r in rows]
-            ax.plot(x, [r["time_ms"] for r in rows], "o-", color=COLORS.get(key), label=labels[key])
+            ax.plot(x, [r["time_ms"] for r in rows], "o-", color=colour(key), label=labels[key])
         if axis == "robots" and sweeps[axis]:
             ax.set_xscale("log", base=2)
             values = sorted({r[axis] for r in sweeps[axis]})
@@ -115,7 +110,7 @@ def table3_figure(
     paths.plot(*np.column_stack([start, goal]), color="0.75", linewidth=1, label="reference")
     for r in rows:
         xy = np.asarray(r["centroid_xy"])
-        color = COLORS.get(r["method"])
+        color = colour(r["method"])
         paths.plot(xy[:, 0], xy[:, 1], color=color, linewidth=1.2, label=r["label"])
         errors.plot(
             r["times_s"],
@@ -152,7 +147,7 @@ def hardware_figure(
             paths.add_patch(Circle((x, y), radius, color="0.3"))
         for r in rows:
             xy = np.asarray(r["centroid_xy"])
-            color = COLORS.get(r["method"])
+            color = colour(r["method"])
             paths.plot(xy[:, 0], xy[:, 1], color=color, linewidth=1.2, label=r["label"])
             errors.plot(
                 r["times_s"],

@@ -41,7 +41,7 @@ from training.experiments.paper.published import (
 )
 
 TABLE1_METHODS = tuple(METHODS)
-FIG4_METHODS = ("fg", "fg-fast", "mpc-c-g", "mpc-p-g", "hqp")
+FIG4_METHODS = ("fg", "fg-fast", "mpc-c:g", "mpc-p:g", "hqp")
 TABLE1_CSV_KEYS = (
     "time_ms",
     "ratio_to_fg",
@@ -392,4 +392,6 @@ def _paper_at(values: tuple[float, ...] | None, count: int) -> float | None:
 
 
 def _short(key: str) -> str:
-    return {"fg": "FG", "fg-fast": "FGb", "mpc-c-g": "C", "mpc-p-g": "P", "hqp": "H"}.get(key, key)
+    """A column prefix: ``FG``, ``FGb`` (banded), ``C``, ``P`` (the MPCs' forms), ``H``."""
+    label = METHODS[key].label if key in METHODS else key
+    return {"fg": "FG", "fg-fast": "FGb"}.get(key) or label.removeprefix("MPC-")[0]
