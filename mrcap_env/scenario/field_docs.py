@@ -27,10 +27,7 @@ from mrcap_env.scenario.config import (
     RobotSpec,
     Scenario,
 )
-
-POINT_OBSTACLE_RADIUS = 0.05
-"""Radius of an obstacle written as `[x, y]` [m]: a thin pole, as in the `exp1` and `hw-*`
-presets. The pure kinematic simulation uses only the centres."""
+from mrcap_env.scenario.reader import KEYS, POINT_OBSTACLE_RADIUS
 
 SECTIONS: dict[str, type] = {
     "robots": RobotSpec,
@@ -147,7 +144,7 @@ def _defaults(cls: type) -> dict[str, str]:
 HEADER = "| key | default | unit | meaning |\n|---|---|---|---|"
 
 
-def markdown_reference(keys: tuple[str, ...]) -> str:
+def markdown_reference(keys: tuple[str, ...] = KEYS) -> str:
     """Every key of a scenario file, top level in file order (`keys`), then each section.
 
     Each row gives the key, its default (as the file writes it), the units its docstring states

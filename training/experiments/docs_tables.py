@@ -514,9 +514,8 @@ def rl_zoo3(results: Path, name: str = "ecosystem/rl-zoo3-ppo-open-twist.json") 
 def scenario_fields(results: Path) -> str:
     """Every scenario-file key, from the config docstrings (`field_docs.markdown_reference`)."""
     from mrcap_env.scenario.field_docs import markdown_reference
-    from mrcap_env.scenario.files import KEYS
 
-    return markdown_reference(KEYS)
+    return markdown_reference()
 
 
 def cli(results: Path) -> str:
