@@ -16,13 +16,8 @@ from gymnasium.vector.utils import batch_space
 from mrcap_env import kinematics
 from mrcap_env.envs.transport import ACTION_MODES, REWARD_TERMS
 from mrcap_env.noise import PoseSensor, noise_generators
-from mrcap_env.observation.agent import NEIGHBOUR_ALIVE, NEIGHBOUR_XY, AgentObservationLayout
-from mrcap_env.observation.layout import (
-    OBSTACLE_PRESENT,
-    OBSTACLE_RADIUS,
-    OBSTACLE_XY,
-    ObservationLayout,
-)
+from mrcap_env.observation.agent import AgentObservationLayout
+from mrcap_env.observation.layout import ObservationLayout
 from mrcap_env.scenario.config import Scenario
 from mrcap_env.scenario.presets import make_scenario, sample_layout
 from mrcap_env.world.batch import BatchState, BatchWorld, check_batch_actions, check_team_count
@@ -324,110 +319,21 @@ class TransportVectorEnv(VectorEnv):
         return self._seen
 
     def _observe(self, state: BatchState, teams: np.ndarray | None = None) -> np.ndarray:
-        """(B, D) float32 observations, as `ObservationLayout.build` makes them per team."""
+        """(B, D) float32 observations (`ObservationLayout.build_batch`), through the sensors."""
         state = self._measure(state, teams)
-        lay = self.layout
-        s, n, k = lay.slices, lay.n_robots, lay.n_obstacles
-        obs = np.empty((self.num_envs, lay.size))
-        pose = state.payload_pose
-        x, y, heading = pose[:, 0], pose[:, 1], pose[:, 2]
-        c, si = np.cos(heading), np.sin(heading)
-        obs[:, s["payload_to_goal"]] = np.column_stack([self.goal[:, 0] - x, self.goal[:, 1] - y])
-        obs[:, s["payload_heading"]] = np.column_stack([c, si])
-        obs[:, s["payload_twist"]] = state.payload_twist
-        obs[:, s["start_to_goal"]] = self.goal[:, :2] - self.start[:, :2]
-        obs[:, s["start_heading"]] = np.column_stack(
-            [np.cos(self.start[:, 2]), np.sin(self.start[:, 2])]
+        obstacles, valid = self.world.padded_obstacles
+        return self.layout.build_batch(
+            state, self.start, self.goal, obstacles, self._wheel_limit, self._time_limit, valid
         )
-        robots = state.robot_poses
-        dx, dy = robots[..., 0] - x[:, None], robots[..., 1] - y[:, None]
-        alive = state.robot_alive
-        local = np.stack(
-            [c[:, None] * dx + si[:, None] * dy, -si[:, None] * dx + c[:, None] * dy], -1
-        )
-        headings = np.stack([np.cos(robots[..., 2]), np.sin(robots[..., 2])], axis=-1)
-        obs[:, s["robot_offset"]] = np.where(alive[..., None], local, 0.0).reshape(-1, 2 * n)
-        obs[:, s["robot_heading"]] = np.where(alive[..., None], headings, 0.0).reshape(-1, 2 * n)
-        obs[:, s["robot_wheels"]] = (
-            state.robot_wheels.reshape(-1, 2 * n) / self._wheel_limit[:, None]
-        )
-        obs[:, s["robot_alive"]] = alive
-        block = np.zeros((self.num_envs, k, 4))
-        obstacles, valid = self.world._obstacle_pad, self.world._obstacle_valid
-        if k and obstacles.shape[1]:
-            rel = obstacles[..., :2] - pose[:, None, :2]
-            gap = np.where(valid, np.hypot(rel[..., 0], rel[..., 1]) - obstacles[..., 2], np.inf)
-            nearest = np.argsort(gap, axis=1, kind="stable")[:, :k]
-            m = nearest.shape[1]
-            present = np.take_along_axis(valid, nearest, axis=1)
-            block[:, :m, :2] = np.take_along_axis(rel, nearest[..., None], axis=1)
-            block[:, :m, 2] = np.take_along_axis(obstacles[..., 2], nearest, axis=1)
-            block[:, :m, 3] = 1.0
-            block[:, :m] *= present[..., None]
-        obs[:, s["obstacles"]] = block.reshape(self.num_envs, 4 * k)
-        obs[:, s["time_left"]] = np.maximum(0.0, 1.0 - state.time / self._time_limit)[:, None]
-        return obs.astype(np.float32)
 
     def agent_observations(self, state: BatchState | None = None) -> np.ndarray:
-        """(B, I, D) float32: every robot's local observation, as the multi-agent env's.
-
-        Team b's rows are `AgentObservationLayout.build` of its state, goal and obstacles.
-        """
+        """(B, I, D) float32: every robot's local observation, as the multi-agent env's
+        (`AgentObservationLayout.build_batch` of each team's state, goal and obstacles)."""
         state = self._state if state is None else state
-        lay = self.local_layout
-        B, n, k, s = self.num_envs, lay.n_robots, lay.n_obstacles, lay.slices
-        attached = np.isfinite(state.robot_poses).all(axis=2)
-        poses = np.where(attached[..., None], state.robot_poses, 0.0)
-        xy, heading = poses[..., :2], poses[..., 2]
-        payload = state.payload_pose
-        others = (np.arange(n)[:, None] + np.arange(1, n)[None, :]) % n
-        obstacles, valid = self.world._obstacle_pad, self.world._obstacle_valid
-        m = min(k, obstacles.shape[1])
-        vectors = np.empty((B, n, 3 + (n - 1) + m, 2))
-        vectors[:, :, 0] = payload[:, None, :2] - xy
-        vectors[:, :, 1] = (self.goal[:, :2] - payload[:, :2])[:, None]
-        vectors[:, :, 2] = state.payload_twist[:, None, :2]
-        vectors[:, :, 3 : n + 2] = (xy[:, others] - xy[:, :, None]) * attached[:, others][..., None]
-        if m:
-            rel = obstacles[:, None, :, :2] - xy[:, :, None]
-            gap = np.hypot(rel[..., 0], rel[..., 1]) - obstacles[:, None, :, 2]
-            gap = np.where(valid[:, None], gap, np.inf)
-            nearest = np.argsort(gap, axis=2, kind="stable")[..., :m]
-            present = np.take_along_axis(np.broadcast_to(valid[:, None], gap.shape), nearest, 2)
-            chosen = np.take_along_axis(obstacles[:, None], nearest[..., None], axis=2)
-            vectors[:, :, n + 2 :] = chosen[..., :2] - xy[:, :, None]
-        cos, sin = np.cos(heading)[..., None], np.sin(heading)[..., None]
-        x, y = vectors[..., 0], vectors[..., 1]
-        local = np.stack([cos * x + sin * y, -sin * x + cos * y], axis=-1)
-
-        obs = np.zeros((B, n, lay.size))
-        obs[..., s["payload_offset"]] = local[:, :, 0]
-        relative = payload[:, None, 2] - heading
-        obs[..., s["payload_heading"]] = np.stack([np.cos(relative), np.sin(relative)], -1)
-        obs[..., s["payload_to_goal"]] = local[:, :, 1]
-        twist = obs[..., s["payload_twist"]]
-        twist[..., :2] = local[:, :, 2]
-        twist[..., 2] = state.payload_twist[:, None, 2]
-        obs[..., s["wheels"]] = state.robot_wheels / self._wheel_limit[:, None, None]
-        obs[..., s["alive"]] = state.robot_alive[..., None]
-        neighbours = obs[..., s["neighbours"]].reshape(B, n, n - 1, 3)
-        neighbours[..., NEIGHBOUR_XY] = local[:, :, 3 : n + 2]
-        neighbours[..., NEIGHBOUR_ALIVE] = state.robot_alive[:, others]
-        obs[..., s["neighbours"]] = neighbours.reshape(B, n, -1)
-        if m:
-            block = np.zeros((B, n, k, 4))
-            block[:, :, :m, OBSTACLE_XY] = local[:, :, n + 2 :]
-            block[:, :, :m, OBSTACLE_RADIUS] = chosen[..., 2]
-            block[:, :, :m, OBSTACLE_PRESENT] = 1.0
-            block[:, :, :m] *= present[..., None]
-            obs[..., s["obstacles"]] = block.reshape(B, n, 4 * k)
-        obs[..., : s["time_left"].start] = np.where(
-            attached[..., None], obs[..., : s["time_left"].start], 0.0
+        obstacles, valid = self.world.padded_obstacles
+        return self.local_layout.build_batch(
+            state, self.goal, obstacles, self._wheel_limit, self._time_limit, valid
         )
-        obs[..., s["time_left"]] = np.maximum(0.0, 1.0 - state.time / self._time_limit)[
-            :, None, None
-        ]
-        return obs.astype(np.float32)
 
     def _info(
         self,

@@ -17,8 +17,11 @@ from mrcap_env.observation.layout import (
     OBSTACLE_XY,
     SliceDecoding,
     consecutive_slices,
+    nearest_obstacles,
+    per_team,
+    team_view,
 )
-from mrcap_env.state import WorldState
+from mrcap_env.state import BatchState, WorldState
 
 NEIGHBOUR_XY = slice(0, 2)
 """Columns of a neighbour row (`get(obs, "neighbours")[..., j, :]`): offset dx, dy [m]."""
@@ -120,53 +123,70 @@ class AgentObservationLayout(SliceDecoding):
         max_wheel_speed: float,
         time_limit: float,
     ) -> np.ndarray:
-        """Every robot's observation, (I, D) float32, from a world state and the episode.
+        """Every robot's observation, (I, D) float32: `build_batch` of a batch of one."""
+        return self.build_batch(
+            team_view(state), np.asarray(goal)[None],
+            np.asarray(obstacles, dtype=float).reshape(1, -1, 3), max_wheel_speed, time_limit,
+        )[0]  # fmt: skip
 
-        All world-axes vectors are gathered in one (I, V, 2) array and rotated at once.
+    def build_batch(
+        self,
+        state: BatchState,
+        goal: np.ndarray,
+        obstacles: np.ndarray,
+        max_wheel_speed: float | np.ndarray,
+        time_limit: float | np.ndarray,
+        obstacle_valid: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Every robot's observation of every team, (B, I, D) float32.
+
+        Args as `ObservationLayout.build_batch` (no start). All world-axes vectors are
+        gathered in one (B, I, V, 2) array and rotated at once.
         """
         n, k, s = self.n_robots, self.n_obstacles, self.slices
-        attached = np.isfinite(state.robot_poses).all(axis=1)
-        poses = np.where(attached[:, None], state.robot_poses, 0.0)
-        xy, heading = poses[:, :2], poses[:, 2]
+        attached = np.isfinite(state.robot_poses).all(axis=2)
+        poses = np.where(attached[..., None], state.robot_poses, 0.0)
+        xy, heading = poses[..., :2], poses[..., 2]
         payload = state.payload_pose
+        B = len(payload)
         # Row i lists robots i+1, i+2, ... (mod I).
         others = (np.arange(n)[:, None] + np.arange(1, n)[None, :]) % n
-        nearest = np.zeros((n, 0), dtype=int)
-        if k and len(obstacles):
-            rel = obstacles[None, :, :2] - xy[:, None, :]
-            gap = np.hypot(rel[..., 0], rel[..., 1]) - obstacles[None, :, 2]
-            nearest = np.argsort(gap, axis=1, kind="stable")[:, :k]
-        m = nearest.shape[1]
-        vectors = np.empty((n, 3 + (n - 1) + m, 2))
-        vectors[:, 0] = payload[:2] - xy
-        vectors[:, 1] = goal[:2] - payload[:2]
-        vectors[:, 2] = state.payload_twist[:2]
-        vectors[:, 3 : n + 2] = (xy[others] - xy[:, None, :]) * attached[others][..., None]
+        m = min(k, obstacles.shape[1])
+        vectors = np.empty((B, n, 3 + (n - 1) + m, 2))
+        vectors[:, :, 0] = payload[:, None, :2] - xy
+        vectors[:, :, 1] = (goal[:, :2] - payload[:, :2])[:, None]
+        vectors[:, :, 2] = state.payload_twist[:, None, :2]
+        vectors[:, :, 3 : n + 2] = (xy[:, others] - xy[:, :, None]) * attached[:, others][..., None]
         if m:
-            vectors[:, n + 2 :] = obstacles[nearest, :2] - xy[:, None, :]
-        cos, sin = np.cos(heading)[:, None], np.sin(heading)[:, None]
+            rel, radius, present = nearest_obstacles(obstacles, obstacle_valid, xy, k)
+            vectors[:, :, n + 2 :] = rel
+        cos, sin = np.cos(heading)[..., None], np.sin(heading)[..., None]
         x, y = vectors[..., 0], vectors[..., 1]
         local = np.stack([cos * x + sin * y, -sin * x + cos * y], axis=-1)
 
-        obs = np.zeros((n, self.size))
-        obs[:, s["payload_offset"]] = local[:, 0]
-        relative = payload[2] - heading
-        obs[:, s["payload_heading"]] = np.column_stack([np.cos(relative), np.sin(relative)])
-        obs[:, s["payload_to_goal"]] = local[:, 1]
-        twist = obs[:, s["payload_twist"]]
-        twist[:, :2], twist[:, 2] = local[:, 2], state.payload_twist[2]
-        obs[:, s["wheels"]] = state.robot_wheels / max_wheel_speed
-        obs[:, s["alive"]] = state.robot_alive[:, None]
-        neighbours = obs[:, s["neighbours"]].reshape(n, n - 1, 3)
-        neighbours[..., NEIGHBOUR_XY] = local[:, 3 : n + 2]
-        neighbours[..., NEIGHBOUR_ALIVE] = state.robot_alive[others]
-        block = obs[:, s["obstacles"]].reshape(n, k, 4)
+        obs = np.zeros((B, n, self.size))
+        obs[..., s["payload_offset"]] = local[:, :, 0]
+        relative = payload[:, None, 2] - heading
+        obs[..., s["payload_heading"]] = np.stack([np.cos(relative), np.sin(relative)], -1)
+        obs[..., s["payload_to_goal"]] = local[:, :, 1]
+        twist = obs[..., s["payload_twist"]]
+        twist[..., :2], twist[..., 2] = local[:, :, 2], state.payload_twist[:, None, 2]
+        limit = per_team(max_wheel_speed)[:, None, None]
+        obs[..., s["wheels"]] = state.robot_wheels / limit
+        obs[..., s["alive"]] = state.robot_alive[..., None]
+        neighbours = obs[..., s["neighbours"]].reshape(B, n, n - 1, 3)
+        neighbours[..., NEIGHBOUR_XY] = local[:, :, 3 : n + 2]
+        neighbours[..., NEIGHBOUR_ALIVE] = state.robot_alive[:, others]
         if m:
-            block[:, :m, OBSTACLE_XY] = local[:, n + 2 :]
-            block[:, :m, OBSTACLE_RADIUS] = obstacles[nearest, 2]
-            block[:, :m, OBSTACLE_PRESENT] = 1.0
+            block = obs[..., s["obstacles"]].reshape(B, n, k, 4)
+            block[:, :, :m, OBSTACLE_XY] = local[:, :, n + 2 :]
+            block[:, :, :m, OBSTACLE_RADIUS] = radius
+            block[:, :, :m, OBSTACLE_PRESENT] = 1.0
+            if present is not None:  # padding: no obstacle in this slot (and no -0.0)
+                block[:, :, :m][~present] = 0.0
         obs[~attached, : s["time_left"].start] = 0.0
-        obs[:, s["time_left"]] = max(0.0, 1.0 - state.time / time_limit)
+        left = np.maximum(0.0, 1.0 - state.time / per_team(time_limit))
+        obs[..., s["time_left"]] = left[:, None, None]
         return obs.astype(np.float32)
 
     def get(self, obs: np.ndarray, name: str) -> np.ndarray:

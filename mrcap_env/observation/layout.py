@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from functools import cached_property
+from types import SimpleNamespace
 from typing import ClassVar
 
 import numpy as np
 
-from mrcap_env.state import WorldState
+from mrcap_env.state import BatchState, WorldState
 
 FLAG_THRESHOLD = 0.5
 """A 0/1 flag entry reads as set above this."""
@@ -29,6 +29,57 @@ def consecutive_slices(sizes: dict[str, int]) -> dict[str, slice]:
         out[name] = slice(start, start + size)
         start += size
     return out
+
+
+def team_view(state: WorldState) -> SimpleNamespace:
+    """The arrays the layouts read of one team's state, as a batch of one (views)."""
+    return SimpleNamespace(
+        time=np.array([state.time], dtype=float),
+        payload_pose=np.asarray(state.payload_pose)[None],
+        payload_twist=np.asarray(state.payload_twist)[None],
+        robot_poses=np.asarray(state.robot_poses)[None],
+        robot_wheels=np.asarray(state.robot_wheels)[None],
+        robot_alive=np.asarray(state.robot_alive)[None],
+    )
+
+
+def per_team(value: float | np.ndarray) -> np.ndarray:
+    """A number or (B,) values as a float array of at least one dimension."""
+    return value if isinstance(value, np.ndarray) else np.array([value], dtype=float)
+
+
+def nearest_obstacles(
+    obstacles: np.ndarray, valid: np.ndarray | None, points: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The up to k obstacles nearest (by edge distance) to each of P points of each team.
+
+    Args:
+        obstacles: (B, M, 3) circles x, y, radius [m]; valid: (B, M) real ones (None: all).
+        points: (B, P, >=2) positions x, y [m].
+        k: Slots per point.
+
+    Returns:
+        Offsets (B, P, m, 2) obstacle centre minus point [m] and radii (B, P, m) [m],
+        m = min(k, M), nearest first (ties: lower index); and (B, P, m) True where the slot
+        holds a real obstacle (None when all do); slots without one hold zeros.
+    """
+    B, M = obstacles.shape[:2]
+    rel = obstacles[:, None, :, :2] - points[:, :, None, :2]
+    gap = np.hypot(rel[..., 0], rel[..., 1]) - obstacles[:, None, :, 2]
+    if valid is not None:
+        gap = np.where(valid[:, None], gap, np.inf)
+    rows = np.argsort(gap, axis=2, kind="stable")[..., :k]
+    if B > 1:
+        rows = rows + (M * np.arange(B)).reshape(B, 1, 1)
+    # One flat gather (cheaper than take_along_axis for small batches).
+    chosen = obstacles.reshape(-1, 3)[rows]
+    rel, radius = chosen[..., :2] - points[:, :, None, :2], chosen[..., 2]
+    if valid is None:
+        return rel, radius, None
+    present = valid.reshape(-1)[rows]
+    rel[~present] = 0.0
+    radius[~present] = 0.0
+    return rel, radius, present
 
 
 class SliceDecoding:
@@ -154,47 +205,72 @@ class ObservationLayout(SliceDecoding):
         max_wheel_speed: float,
         time_limit: float,
     ) -> np.ndarray:
-        """Assemble the observation from a world state and the episode's layout.
+        """One team's observation (D,) float32: `build_batch` of a batch of one."""
+        return self.build_batch(
+            team_view(state), np.asarray(start)[None], np.asarray(goal)[None],
+            np.asarray(obstacles, dtype=float).reshape(1, -1, 3), max_wheel_speed, time_limit,
+        )[0]  # fmt: skip
 
-        Called at every env step, so it writes into one buffer through views (few NumPy calls).
+    def build_batch(
+        self,
+        state: BatchState,
+        start: np.ndarray,
+        goal: np.ndarray,
+        obstacles: np.ndarray,
+        max_wheel_speed: float | np.ndarray,
+        time_limit: float | np.ndarray,
+        obstacle_valid: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Every team's observation (B, D) float32 from stacked states and episode layouts.
+
+        Args:
+            state: The teams' states (`BatchState`, or any object with its (B, ...) arrays).
+            start, goal: (B, 3) start and goal poses [m, m, rad].
+            obstacles: (B, M, 3) obstacle circles x, y, radius [m], padded where teams differ.
+            max_wheel_speed, time_limit: Wheel speed limit [rad/s] and time limit [s], a number
+                or one per team (B,).
+            obstacle_valid: (B, M) True where `obstacles` holds a real obstacle; None: all.
+
+        Called at every env step, so it writes into one zeroed buffer through views.
         """
         s = self.slices
         n, k = self.n_robots, self.n_obstacles
-        obs = np.empty(self.size, dtype=np.float64)
         pose = state.payload_pose
-        x, y, heading = float(pose[0]), float(pose[1]), float(pose[2])
-        c, si = math.cos(heading), math.sin(heading)
-        obs[s["payload_to_goal"]] = goal[0] - x, goal[1] - y
-        obs[s["payload_heading"]] = c, si
-        obs[s["payload_twist"]] = state.payload_twist
-        obs[s["start_to_goal"]] = goal[0] - start[0], goal[1] - start[1]
-        obs[s["start_heading"]] = math.cos(start[2]), math.sin(start[2])
+        B = len(pose)
+        obs = np.zeros((B, self.size))
+        obs[:, s["payload_to_goal"]] = goal[:, :2] - pose[:, :2]
+        cos_sin = obs[:, s["payload_heading"]]
+        c, si = np.cos(pose[:, 2:], out=cos_sin[:, :1]), np.sin(pose[:, 2:], out=cos_sin[:, 1:])
+        obs[:, s["payload_twist"]] = state.payload_twist
+        obs[:, s["start_to_goal"]] = goal[:, :2] - start[:, :2]
+        start_heading = obs[:, s["start_heading"]]
+        np.cos(start[:, 2:], out=start_heading[:, :1])
+        np.sin(start[:, 2:], out=start_heading[:, 1:])
         robots = state.robot_poses
-        dx, dy = robots[:, 0] - x, robots[:, 1] - y
-        local = obs[s["robot_offset"]].reshape(n, 2)
-        local[:, 0] = c * dx + si * dy
-        local[:, 1] = -si * dx + c * dy
-        headings = obs[s["robot_heading"]].reshape(n, 2)
-        headings[:, 0] = np.cos(robots[:, 2])
-        headings[:, 1] = np.sin(robots[:, 2])
+        dx, dy = robots[..., 0] - pose[:, :1], robots[..., 1] - pose[:, 1:2]
+        local = obs[:, s["robot_offset"]].reshape(B, n, 2)
+        local[..., 0] = c * dx + si * dy
+        local[..., 1] = -si * dx + c * dy
+        headings = obs[:, s["robot_heading"]].reshape(B, n, 2)
+        headings[..., 0] = np.cos(robots[..., 2])
+        headings[..., 1] = np.sin(robots[..., 2])
         alive = state.robot_alive
         if not alive.all():
             dead = ~alive
             local[dead] = 0.0
             headings[dead] = 0.0
-        np.divide(state.robot_wheels.reshape(-1), max_wheel_speed, out=obs[s["robot_wheels"]])
-        obs[s["robot_alive"]] = alive
-        block = obs[s["obstacles"]].reshape(k, 4)
-        block[:] = 0.0
-        if k and len(obstacles):
-            rel = obstacles[:, :2] - pose[:2]
-            gap = np.hypot(rel[:, 0], rel[:, 1]) - obstacles[:, 2]
-            nearest = np.argsort(gap, kind="stable")[:k]
-            m = len(nearest)
-            block[:m, OBSTACLE_XY] = rel[nearest]
-            block[:m, OBSTACLE_RADIUS] = obstacles[nearest, 2]
-            block[:m, OBSTACLE_PRESENT] = 1.0
-        obs[s["time_left"]] = max(0.0, 1.0 - state.time / time_limit)
+        limit = per_team(max_wheel_speed)[:, None]
+        np.divide(state.robot_wheels.reshape(B, 2 * n), limit, out=obs[:, s["robot_wheels"]])
+        obs[:, s["robot_alive"]] = alive
+        if k and obstacles.shape[1]:
+            block = obs[:, s["obstacles"]].reshape(B, k, 4)
+            rel, radius, present = nearest_obstacles(obstacles, obstacle_valid, pose[:, None], k)
+            m = rel.shape[-2]
+            block[:, :m, OBSTACLE_XY] = rel[:, 0]
+            block[:, :m, OBSTACLE_RADIUS] = radius[:, 0]
+            block[:, :m, OBSTACLE_PRESENT] = 1.0 if present is None else present[:, 0]
+        time_left = obs[:, s["time_left"]]
+        np.maximum(0.0, 1.0 - state.time[:, None] / per_team(time_limit)[:, None], out=time_left)
         return obs.astype(np.float32)
 
     def get(self, obs: np.ndarray, name: str) -> np.ndarray:

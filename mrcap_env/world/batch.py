@@ -16,14 +16,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 import pymunk
 
 from mrcap_env.noise import Actuators, unicycle
 from mrcap_env.scenario.config import Disturbance, RobotFailure, Scenario
-from mrcap_env.state import WorldState
+from mrcap_env.state import BatchState
 from mrcap_env.world.bodies import BodyMemory
 from mrcap_env.world.physics import (
     _LEFT_RIGHT,
@@ -88,53 +87,6 @@ def cell_size(scenarios: Sequence[Scenario]) -> float:
         travel = sc.robot.max_speed * sc.time_limit + shifts
         reach = max(reach, extent + travel + 2.0 * sc.team_radius + 1.0)
     return float(2.0 ** math.ceil(math.log2(2.0 * reach)))
-
-
-@dataclass(frozen=True)
-class BatchState:
-    """`WorldState` of every team, stacked (teams first, each team's own frame, SI units)."""
-
-    time: np.ndarray
-    """(B,) sim time [s]."""
-    payload_pose: np.ndarray
-    """(B, 3) payload centroid x, y [m], heading [rad]."""
-    payload_twist: np.ndarray
-    """(B, 3) payload vx, vy [m/s], yaw rate [rad/s]."""
-    robot_poses: np.ndarray
-    """(B, I, 3) robot centre x, y [m] and heading [rad]; NaN when detached."""
-    robot_wheels: np.ndarray
-    """(B, I, 2) measured wheel speeds [rad/s]."""
-    robot_commands: np.ndarray
-    """(B, I, 2) commanded wheel speeds after clipping and rate limits [rad/s]."""
-    robot_alive: np.ndarray
-    """(B, I) True while attached and powered."""
-    lateral_speed: np.ndarray
-    """(B, I) sideways slip speed [m/s]."""
-    joint_force: np.ndarray
-    """(B, I) peak payload-joint force over the last control period [N]."""
-    joint_error: np.ndarray
-    """(B, I) robot centre to attachment point distance [m]."""
-    clearance: np.ndarray
-    """(B,) smallest body-obstacle distance [m] (inf without obstacles)."""
-    contact: np.ndarray
-    """(B,) True where any body touches an obstacle."""
-
-    def team(self, b: int) -> WorldState:
-        """Team b's state as the single-team `WorldState`."""
-        return WorldState(
-            time=float(self.time[b]),
-            payload_pose=self.payload_pose[b].copy(),
-            payload_twist=self.payload_twist[b].copy(),
-            robot_poses=self.robot_poses[b].copy(),
-            robot_wheels=self.robot_wheels[b].copy(),
-            robot_commands=self.robot_commands[b].copy(),
-            robot_alive=self.robot_alive[b].copy(),
-            lateral_speed=self.lateral_speed[b].copy(),
-            joint_force=self.joint_force[b].copy(),
-            joint_error=self.joint_error[b].copy(),
-            clearance=float(self.clearance[b]),
-            contact=bool(self.contact[b]),
-        )
 
 
 class _ConstraintOrder:
@@ -409,6 +361,13 @@ class BatchWorld:
     def obstacles(self, b: int) -> np.ndarray:
         """Team b's obstacles (M, 3) x, y, radius [m] in its own frame."""
         return self._obstacles[b]
+
+    @property
+    def padded_obstacles(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every team's obstacles (B, M, 3) x, y, radius [m] in its own frame, padded with
+        zeros to the largest count, and (B, M) True where a row is a real obstacle."""
+        self._refresh()
+        return self._obstacle_pad, self._obstacle_valid
 
     def _update_next_event(self, b: int) -> None:
         pending = self._teams[b].pending

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -108,3 +110,34 @@ def test_helpers_invert_the_local_observations() -> None:
     np.testing.assert_allclose(layout.elapsed_time(obs, TIME_LIMIT), state.time, atol=1e-4)
     with pytest.raises(ValueError, match="wheels"):
         layout.flag(obs, "wheels")
+
+
+@pytest.mark.parametrize("local", [False, True])
+def test_a_batch_builds_what_each_team_builds(local: bool) -> None:
+    """Teams with different obstacle counts (padded) get their own observation bitwise."""
+    rng = np.random.default_rng(2)
+    states = [_state(rng, alive) for alive in ([True] * 4, [True, False, True, True])]
+    fields = ("payload_pose", "payload_twist", "robot_poses", "robot_wheels", "robot_alive")
+    batch = SimpleNamespace(
+        time=np.array([s.time for s in states]),
+        **{f: np.stack([getattr(s, f) for s in states]) for f in fields},
+    )
+    padded = np.zeros((2, 2, 3))
+    padded[0], padded[1, :1] = OBSTACLES, OBSTACLES[:1]
+    valid = np.array([[True, True], [True, False]])
+    teams = [OBSTACLES, OBSTACLES[:1]]
+    starts, goals = np.stack([START, -START]), np.stack([GOAL, GOAL + 1.0])
+    limits, times = np.array([7.9, 6.0]), np.array([TIME_LIMIT, 60.0])
+    if local:
+        layout = AgentObservationLayout(N_ROBOTS, N_SLOTS)
+        built = layout.build_batch(batch, goals, padded, limits, times, valid)
+        singles = [layout.build(states[b], goals[b], teams[b], limits[b], times[b]) for b in (0, 1)]
+    else:
+        layout = ObservationLayout(N_ROBOTS, N_SLOTS)
+        built = layout.build_batch(batch, starts, goals, padded, limits, times, valid)
+        singles = [
+            layout.build(states[b], starts[b], goals[b], teams[b], limits[b], times[b])
+            for b in (0, 1)
+        ]
+    assert built.dtype == np.float32
+    assert built.tobytes() == np.stack(singles).tobytes()
