@@ -11,17 +11,17 @@ import numpy as np
 from gymnasium import spaces
 
 from mrcap_env import kinematics
+from mrcap_env.envs.rules import REWARD_TERMS, TeamRules
 from mrcap_env.noise import PoseSensor, noise_generators
 from mrcap_env.observation.layout import ObservationLayout
 from mrcap_env.scenario.config import Scenario
 from mrcap_env.scenario.files import scenario_from_mapping
 from mrcap_env.scenario.layout import episode_layout
 from mrcap_env.scenario.presets import make_scenario
-from mrcap_env.state import WorldState
+from mrcap_env.state import BatchState, WorldState
 from mrcap_env.world.physics import World
 
 ACTION_MODES = ("wheels", "twist")
-REWARD_TERMS = ("progress", "collision", "joint_stress", "effort", "success")
 
 
 def check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
@@ -140,7 +140,7 @@ class TransportEnv(gym.Env):
         size = 2 * n if action_mode == "wheels" else 3
         self.action_space = spaces.Box(-1.0, 1.0, (size,), np.float32)
         self.twist_scale = self.scenario.twist_limits
-        self._weights = tuple(getattr(self.scenario.reward, k) for k in REWARD_TERMS)
+        self._rules = TeamRules([self.scenario])
         self._offsets = self.scenario.formation_offsets
         self.world: World | None = None
         self._wheel_log: list[np.ndarray] | None = []
@@ -163,10 +163,12 @@ class TransportEnv(gym.Env):
         self._wheel_log: list[np.ndarray] | None = []
         self.planned_path = None
         self._state = self.world.state()
-        self._distance = self._distance_to_goal(self._state)
+        batch = self._state.batch()
+        self._distance = self._rules.distances(batch, goal[None])
         self._steps = 0
         obs = self._observe()
-        info = self._info(self._state, dict.fromkeys(REWARD_TERMS, 0.0), 0, False, self._distance)
+        zero = np.zeros(1)
+        info = self._info(batch, dict.fromkeys(REWARD_TERMS, zero), 0, zero, self._distance)
         if self.render_mode == "human":
             self.render()
         return obs, info
@@ -187,28 +189,14 @@ class TransportEnv(gym.Env):
         self._steps += 1
         state = self.world.state()
         self._state = state
-        sc = self.scenario
-        distance = self._distance_to_goal(state)
-        speed = float(np.hypot(state.payload_twist[0], state.payload_twist[1]))
-        success = distance <= sc.goal_tolerance and speed <= sc.settle_speed
-        live = state.robot_alive
-        all_alive = live.all()
-        driven = wheels if all_alive else wheels[live]
-        terms = {
-            "progress": self._distance - distance,
-            "collision": float(state.contact),
-            "joint_stress": float(state.joint_force.max(initial=0.0)),
-            "effort": float(((driven / sc.robot.max_wheel_speed) ** 2).sum()),
-            "success": float(success),
-        }
-        self._distance = distance
-        reward = float(sum(w * v for w, v in zip(self._weights, terms.values(), strict=True)))
-        terminated = bool(success or not (all_alive or live.any()))
-        truncated = bool(not terminated and state.time >= sc.time_limit - 1e-9)
+        batch = state.batch()
+        out = self._rules.outcome(batch, self.goal[None], self._distance, wheels[None])
+        self._distance = out.distance
         if self.render_mode == "human":
             self.render()
-        info = self._info(state, terms, clipped, success, distance)
-        return self._observe(), reward, terminated, truncated, info
+        info = self._info(batch, out.terms, clipped, out.success, out.distance)
+        reward, terminated, truncated = out.reward[0], out.terminated[0], out.truncated[0]
+        return self._observe(), float(reward), bool(terminated), bool(truncated), info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -283,10 +271,6 @@ class TransportEnv(gym.Env):
             headings, velocities, twist[2], robot.wheel_radius, robot.track, robot.max_wheel_speed
         )
 
-    def _distance_to_goal(self, state: WorldState) -> float:
-        pose = state.payload_pose
-        return float(np.hypot(self.goal[0] - pose[0], self.goal[1] - pose[1]))
-
     def _observe(self) -> np.ndarray:
         """The observation of the current state, through the sensor if there is noise."""
         self._measured = self._state if self._sensor is None else self._sensor.measure(self._state)
@@ -301,22 +285,12 @@ class TransportEnv(gym.Env):
 
     def _info(
         self,
-        state: WorldState,
-        terms: dict[str, float],
+        state: BatchState,
+        terms: dict[str, np.ndarray],
         clipped: int,
-        success: bool,
-        distance: float,
+        success: np.ndarray,
+        distance: np.ndarray,
     ) -> dict[str, Any]:
-        return {
-            "reward_terms": terms,
-            **{f"reward_{k}": v for k, v in terms.items()},
-            "is_success": bool(success),
-            "time": state.time,
-            "distance_to_goal": distance,
-            "clearance": state.clearance,
-            "contact": state.contact,
-            "max_joint_force": terms["joint_stress"],
-            "max_lateral_slip": float(np.abs(state.lateral_speed).max(initial=0.0)),
-            "alive": state.robot_alive.copy(),
-            "clipped": clipped,
-        }
+        """`TeamRules.info` of this batch of one, as Python numbers."""
+        info = TeamRules.info(state, terms, np.array([clipped]), success, distance)
+        return TeamRules.team_info(info, 0)

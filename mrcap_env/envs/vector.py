@@ -14,7 +14,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from mrcap_env import kinematics
-from mrcap_env.envs.transport import ACTION_MODES, REWARD_TERMS
+from mrcap_env.envs.rules import REWARD_TERMS, TeamRules
+from mrcap_env.envs.transport import ACTION_MODES
 from mrcap_env.noise import PoseSensor, noise_generators
 from mrcap_env.observation.agent import AgentObservationLayout
 from mrcap_env.observation.layout import ObservationLayout
@@ -124,11 +125,8 @@ class TransportVectorEnv(VectorEnv):
             return np.asarray(values, dtype=float)
 
         scs = self.scenarios
-        self._weights = np.array([[getattr(s.reward, k) for k in REWARD_TERMS] for s in scs])
-        self._wheel_limit = column([s.robot.max_wheel_speed for s in scs])
-        self._time_limit = column([s.time_limit for s in scs])
-        self._tolerance = column([s.goal_tolerance for s in scs])
-        self._settle = column([s.settle_speed for s in scs])
+        self._rules = rules = TeamRules(scs)
+        self._wheel_limit, self._time_limit = rules.wheel_limit, rules.time_limit
         self._twist_scale = np.stack([s.twist_limits for s in scs])
         self._slot_radius = np.repeat(column([s.robot.wheel_radius for s in scs]), n)
         self._slot_track = np.repeat(column([s.robot.track for s in scs]), n)
@@ -169,9 +167,10 @@ class TransportVectorEnv(VectorEnv):
             self._reset_team(int(b))
         self._needs_reset[mask] = False
         self._state = state = self.world.state()
-        self._distance[mask] = self._distances(state)[mask]
+        self._distance[mask] = self._rules.distances(state, self.goal)[mask]
         zeros = np.zeros(self.num_envs)
-        info = self._info(state, dict.fromkeys(REWARD_TERMS, zeros), np.zeros(self.num_envs, int))
+        terms = dict.fromkeys(REWARD_TERMS, zeros)
+        info = self._info(state, terms, np.zeros(self.num_envs, int), np.zeros(self.num_envs, bool))
         return self._observe(state), info
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
@@ -191,29 +190,16 @@ class TransportVectorEnv(VectorEnv):
             for b in np.flatnonzero(resetting):
                 self._reset_team(int(b))
         state = self.world.state()
-        distance = self._distances(state)
-        speed = np.hypot(state.payload_twist[:, 0], state.payload_twist[:, 1])
-        success = (distance <= self._tolerance) & (speed <= self._settle)
-        alive = state.robot_alive
-        driven = np.where(alive[..., None], wheels, 0.0)
-        terms = {
-            "progress": self._distance - distance,
-            "collision": state.contact.astype(float),
-            "joint_stress": state.joint_force.max(axis=1, initial=0.0),
-            "effort": ((driven / self._wheel_limit[:, None, None]) ** 2).sum(axis=(1, 2)),
-            "success": success.astype(float),
-        }
+        out = self._rules.outcome(state, self.goal, self._distance, wheels)
+        terms, success = out.terms, out.success
+        terminated, truncated = out.terminated, out.truncated
+        rewards = out.reward
         if restart:
-            success[resetting] = False
-            for value in terms.values():
+            for value in (success, terminated, truncated):
+                value[resetting] = False
+            for value in (*terms.values(), rewards):
                 value[resetting] = 0.0
-        self._distance = distance
-        rewards = sum(self._weights[:, i] * terms[k] for i, k in enumerate(REWARD_TERMS))
-        terminated = success | ~alive.any(axis=1)
-        truncated = ~terminated & (state.time >= self._time_limit - 1e-9)
-        if restart:
-            terminated[resetting] = False
-            truncated[resetting] = False
+        self._distance = out.distance
         obs = self._observe(state)
         self._state = state
         info = self._info(state, terms, clipped, success)
@@ -267,10 +253,6 @@ class TransportVectorEnv(VectorEnv):
             None if sensing is None else PoseSensor(sc.noise, sc.control_period, sensing)
         )
         self.world.reset_team(b, start, obstacles, actuation)
-
-    def _distances(self, state: BatchState) -> np.ndarray:
-        pose = state.payload_pose
-        return np.hypot(self.goal[:, 0] - pose[:, 0], self.goal[:, 1] - pose[:, 1])
 
     def wheel_commands(self, actions: np.ndarray) -> np.ndarray:
         """Wheel speeds (B, I, 2) [rad/s] for normalised actions (B, A) of the action mode."""
@@ -340,27 +322,14 @@ class TransportVectorEnv(VectorEnv):
         state: BatchState,
         terms: dict[str, np.ndarray],
         clipped: np.ndarray,
-        success: np.ndarray | None = None,
+        success: np.ndarray,
     ) -> dict[str, Any]:
+        """`TeamRules.info`, each entry with its Gymnasium `_key` mask (every team)."""
         full = np.ones(self.num_envs, dtype=bool)
-        values = {
-            "reward_terms": {k: np.asarray(v, dtype=float).copy() for k, v in terms.items()},
-            **{f"reward_{k}": np.asarray(v, dtype=float).copy() for k, v in terms.items()},
-            "is_success": np.zeros(self.num_envs, bool) if success is None else success.copy(),
-            "time": state.time.copy(),
-            "distance_to_goal": self._distance.copy(),
-            "clearance": state.clearance.copy(),
-            "contact": state.contact.copy(),
-            "max_joint_force": np.asarray(terms["joint_stress"], dtype=float).copy(),
-            "max_lateral_slip": np.abs(state.lateral_speed).max(axis=1, initial=0.0),
-            "alive": state.robot_alive.copy(),
-            "clipped": np.asarray(clipped, dtype=int).copy(),
-        }
         info: dict[str, Any] = {}
-        for key, value in values.items():
+        for key, value in TeamRules.info(state, terms, clipped, success, self._distance).items():
             info[key] = value
             info[f"_{key}"] = full.copy()
-        info["_reward_terms"] = full.copy()
         return info
 
     def _same_step_reset(
@@ -372,7 +341,7 @@ class TransportVectorEnv(VectorEnv):
         for b in np.flatnonzero(done):
             self._reset_team(int(b))
         self._state = state = self.world.state()
-        self._distance[done] = self._distances(state)[done]
+        self._distance[done] = self._rules.distances(state, self.goal)[done]
         obs = obs.copy()
         obs[done] = self._observe(state, np.flatnonzero(done))[done]
         info = dict(info)

@@ -1,0 +1,136 @@
+"""What a step of `mrcap/Transport-v0` scores and reports, for B teams at once.
+
+The single env (`TransportEnv`, a batch of one) and the vector env (`TransportVectorEnv`) both
+take their reward terms, success, termination, truncation and `info` from `TeamRules`, so the
+two cannot drift apart.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mrcap_env.scenario.config import Scenario
+from mrcap_env.state import BatchState
+
+REWARD_TERMS = ("progress", "collision", "joint_stress", "effort", "success")
+
+_SCALAR: dict[str, Callable[[Any], Any]] = {
+    "is_success": bool,
+    "contact": bool,
+    "clipped": int,
+    "alive": np.copy,
+}
+"""How one team's entry of an `info` array becomes the single env's value (default float)."""
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """One step's result for every team, (B,) arrays."""
+
+    terms: dict[str, np.ndarray]
+    """Unweighted reward terms by name (`REWARD_TERMS`)."""
+    reward: np.ndarray
+    """Weighted sum of the terms."""
+    success: np.ndarray
+    """The centroid is within the goal tolerance, slower than the settle speed."""
+    terminated: np.ndarray
+    """Success, or no robot left powered."""
+    truncated: np.ndarray
+    """Not terminated, and the time limit is reached."""
+    distance: np.ndarray
+    """Distance of the centroid to the goal [m]."""
+
+
+class TeamRules:
+    """Reward weights, goal tolerances and time limits of B teams, applied to their states.
+
+    Args:
+        scenarios: One scenario per team.
+    """
+
+    def __init__(self, scenarios: Sequence[Scenario]) -> None:
+        def column(values: list[float]) -> np.ndarray:
+            return np.asarray(values, dtype=float)
+
+        self.weights = np.array([[getattr(s.reward, k) for k in REWARD_TERMS] for s in scenarios])
+        """(B, terms) reward weights."""
+        self.wheel_limit = column([s.robot.max_wheel_speed for s in scenarios])
+        """(B,) wheel speed limits [rad/s]."""
+        self.time_limit = column([s.time_limit for s in scenarios])
+        """(B,) time limits [s]."""
+        self.tolerance = column([s.goal_tolerance for s in scenarios])
+        self.settle = column([s.settle_speed for s in scenarios])
+
+    @staticmethod
+    def distances(state: BatchState, goal: np.ndarray) -> np.ndarray:
+        """(B,) distance of each centroid to its goal (B, 3) [m]."""
+        pose = state.payload_pose
+        return np.hypot(goal[:, 0] - pose[:, 0], goal[:, 1] - pose[:, 1])
+
+    def outcome(
+        self, state: BatchState, goal: np.ndarray, previous: np.ndarray, wheels: np.ndarray
+    ) -> Outcome:
+        """Score the step that led to `state`.
+
+        Args:
+            state: The teams' states after the step.
+            goal: (B, 3) goal poses [m, m, rad].
+            previous: (B,) distances to the goal before the step [m].
+            wheels: (B, I, 2) wheel speeds commanded for the step [rad/s].
+        """
+        distance = self.distances(state, goal)
+        twist = state.payload_twist
+        speed = np.hypot(twist[:, 0], twist[:, 1])
+        success = (distance <= self.tolerance) & (speed <= self.settle)
+        alive = state.robot_alive
+        driven = wheels if alive.all() else np.where(alive[..., None], wheels, 0.0)
+        terms = {
+            "progress": previous - distance,
+            "collision": state.contact.astype(float),
+            "joint_stress": state.joint_force.max(axis=1, initial=0.0),
+            "effort": ((driven / self.wheel_limit[:, None, None]) ** 2).sum(axis=(1, 2)),
+            "success": success.astype(float),
+        }
+        reward = sum(self.weights[:, i] * terms[k] for i, k in enumerate(REWARD_TERMS))
+        terminated = success | ~alive.any(axis=1)
+        truncated = ~terminated & (state.time >= self.time_limit - 1e-9)
+        return Outcome(terms, reward, success, terminated, truncated, distance)
+
+    @staticmethod
+    def info(
+        state: BatchState,
+        terms: dict[str, np.ndarray],
+        clipped: np.ndarray,
+        success: np.ndarray,
+        distance: np.ndarray,
+    ) -> dict[str, Any]:
+        """The step's `info` as (B, ...) arrays (`reward_terms` a dict of them)."""
+        terms = {k: np.asarray(v, dtype=float).copy() for k, v in terms.items()}
+        return {
+            "reward_terms": terms,
+            **{f"reward_{k}": v.copy() for k, v in terms.items()},
+            "is_success": np.asarray(success, dtype=bool).copy(),
+            "time": np.asarray(state.time, dtype=float).copy(),
+            "distance_to_goal": np.asarray(distance, dtype=float).copy(),
+            "clearance": np.asarray(state.clearance, dtype=float).copy(),
+            "contact": np.asarray(state.contact, dtype=bool).copy(),
+            "max_joint_force": terms["joint_stress"].copy(),
+            "max_lateral_slip": np.abs(state.lateral_speed).max(axis=1, initial=0.0),
+            "alive": state.robot_alive.copy(),
+            "clipped": np.asarray(clipped, dtype=int).copy(),
+        }
+
+    @staticmethod
+    def team_info(info: dict[str, Any], b: int) -> dict[str, Any]:
+        """Team b's entries of a batched `info`, as the single env reports them (Python
+        numbers and bools, `alive` an (I,) array)."""
+        terms = info["reward_terms"]
+        out: dict[str, Any] = {"reward_terms": {k: float(v[b]) for k, v in terms.items()}}
+        for key, value in info.items():
+            if key != "reward_terms":
+                out[key] = _SCALAR.get(key, float)(value[b])
+        return out
