@@ -95,7 +95,8 @@ class TeamRules:
             "effort": ((driven / self.wheel_limit[:, None, None]) ** 2).sum(axis=(1, 2)),
             "success": success.astype(float),
         }
-        reward = sum(self.weights[:, i] * terms[k] for i, k in enumerate(REWARD_TERMS))
+        # Summed in REWARD_TERMS order, as a sum of the weighted terms one by one would.
+        reward = (self.weights * np.stack(list(terms.values()), axis=1)).sum(axis=1)
         terminated = success | ~alive.any(axis=1)
         truncated = ~terminated & (state.time >= self.time_limit - 1e-9)
         return Outcome(terms, reward, success, terminated, truncated, distance)
@@ -107,21 +108,28 @@ class TeamRules:
         clipped: np.ndarray,
         success: np.ndarray,
         distance: np.ndarray,
+        *,
+        copy: bool = True,
     ) -> dict[str, Any]:
-        """The step's `info` as (B, ...) arrays (`reward_terms` a dict of them)."""
-        terms = {k: np.asarray(v, dtype=float).copy() for k, v in terms.items()}
+        """The step's `info` as (B, ...) arrays (`reward_terms` a dict of them).
+
+        With `copy` (the default) no entry shares memory with the arguments or another entry;
+        without, entries may be views (for a caller that only reads them).
+        """
+        own = np.array if copy else np.asarray
+        flat = {f"reward_{k}": own(v, dtype=float) for k, v in terms.items()}
         return {
-            "reward_terms": terms,
-            **{f"reward_{k}": v.copy() for k, v in terms.items()},
-            "is_success": np.asarray(success, dtype=bool).copy(),
-            "time": np.asarray(state.time, dtype=float).copy(),
-            "distance_to_goal": np.asarray(distance, dtype=float).copy(),
-            "clearance": np.asarray(state.clearance, dtype=float).copy(),
-            "contact": np.asarray(state.contact, dtype=bool).copy(),
-            "max_joint_force": terms["joint_stress"].copy(),
+            "reward_terms": {k: own(v, dtype=float) for k, v in terms.items()},
+            **flat,
+            "is_success": own(success, dtype=bool),
+            "time": own(state.time, dtype=float),
+            "distance_to_goal": own(distance, dtype=float),
+            "clearance": own(state.clearance, dtype=float),
+            "contact": own(state.contact, dtype=bool),
+            "max_joint_force": own(terms["joint_stress"], dtype=float),
             "max_lateral_slip": np.abs(state.lateral_speed).max(axis=1, initial=0.0),
-            "alive": state.robot_alive.copy(),
-            "clipped": np.asarray(clipped, dtype=int).copy(),
+            "alive": own(state.robot_alive),
+            "clipped": own(clipped, dtype=int),
         }
 
     @staticmethod

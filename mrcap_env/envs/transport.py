@@ -292,5 +292,5 @@ class TransportEnv(gym.Env):
         distance: np.ndarray,
     ) -> dict[str, Any]:
         """`TeamRules.info` of this batch of one, as Python numbers."""
-        info = TeamRules.info(state, terms, np.array([clipped]), success, distance)
+        info = TeamRules.info(state, terms, np.array([clipped]), success, distance, copy=False)
         return TeamRules.team_info(info, 0)

@@ -14,6 +14,7 @@ from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.envs.vector import TransportVectorEnv
 from mrcap_env.errors import UsageError
 from mrcap_env.metrics.episode import EpisodeTrace, summarize_episode
+from mrcap_env.metrics.recorder import TraceRecorder
 from policies.batch import BatchPolicy
 from policies.catalog import Policy
 
@@ -38,23 +39,13 @@ def run_episode(
     """
     obs, info = env.reset(seed=seed)
     policy.reset(seed=seed)
-    rows: dict[str, list] = {
-        k: [] for k in ("t", "pose", "robots", "alive", "clearance", "contact", "force", "slip")
-    }
+    recorder = TraceRecorder(1)
     frames, plans = [], []
     steps = 0
     offset = env.goal[:2]
 
     def log() -> None:
-        s = env.state
-        rows["t"].append(s.time)
-        rows["pose"].append(s.payload_pose)
-        rows["robots"].append(s.robot_poses[:, :2])
-        rows["alive"].append(s.robot_alive)
-        rows["clearance"].append(s.clearance)
-        rows["contact"].append(s.contact)
-        rows["force"].append(s.joint_force)
-        rows["slip"].append(np.abs(s.lateral_speed))
+        recorder.log(env.state.batch())
 
     log()
     wall = time.perf_counter()
@@ -80,38 +71,11 @@ def run_episode(
             break
     wall = time.perf_counter() - wall
     stats = getattr(policy, "stats", {})
-    solve_time = float(stats.get("solve_time_s", np.nan))
-    failures = int(stats.get("failed", 0))
     if record:
         frames.append(env.render())
-    pose = np.array(rows["pose"])
-    trace = EpisodeTrace(
-        times=np.array(rows["t"]),
-        centroid_xy=pose[:, :2],
-        centroid_heading=pose[:, 2],
-        robot_xy=np.array(rows["robots"]),
-        alive=np.array(rows["alive"]),
-        start_xy=env.start[:2],
-        goal_xy=env.goal[:2],
-        obstacles=env.obstacles,
-        clearance=np.array(rows["clearance"]),
-        contacts=np.array(rows["contact"]),
-        joint_force=np.array(rows["force"]),
-        lateral_speed=np.array(rows["slip"]),
-        optimization_time_s=solve_time if np.isfinite(solve_time) else 0.0,
-        goal_tolerance=env.scenario.goal_tolerance,
-        success=bool(info["is_success"]),
-    )
-    metrics = summarize_episode(trace)
-    metrics.update(
-        seed=seed,
-        steps=steps,
-        sim_time_s=float(rows["t"][-1]),
-        wall_time_s=wall,
-        solver_failures=failures,
-        solver_plans=int(stats.get("plans", 0)),
-        truncated=bool(truncated),
-    )
+    layout = (env.start, env.goal, env.obstacles, env.scenario.goal_tolerance)
+    run = (seed, steps, wall, bool(truncated))
+    trace, metrics = _summary(recorder, 0, layout, stats, bool(info["is_success"]), run)
     return Episode(trace=trace, metrics=metrics, frames=frames, planned_paths=plans)
 
 
@@ -132,23 +96,12 @@ def run_batch_episodes(
     obs, info = env.reset(seed=[int(s) for s in seeds])
     for b, seed in enumerate(seeds):
         policy.reset(b, seed=int(seed))
-    keys = ("t", "pose", "robots", "alive", "clearance", "contact", "force", "slip")
-    rows: list[dict[str, list]] = [{k: [] for k in keys} for _ in range(B)]
+    recorder = TraceRecorder(B)
     starts, goals = env.start.copy(), env.goal.copy()
     obstacles = [env.world.obstacles(b).copy() for b in range(B)]
 
     def log(teams: np.ndarray) -> None:
-        s = env.state
-        for b in teams:
-            row = rows[b]
-            row["t"].append(float(s.time[b]))
-            row["pose"].append(s.payload_pose[b].copy())
-            row["robots"].append(s.robot_poses[b, :, :2].copy())
-            row["alive"].append(s.robot_alive[b].copy())
-            row["clearance"].append(float(s.clearance[b]))
-            row["contact"].append(bool(s.contact[b]))
-            row["force"].append(s.joint_force[b].copy())
-            row["slip"].append(np.abs(s.lateral_speed[b]))
+        recorder.log(env.state, teams)
 
     active = np.ones(B, bool)
     log(np.flatnonzero(active))
@@ -174,40 +127,48 @@ def run_batch_episodes(
                 success[b] = bool(info["is_success"][b])
                 truncated_at_end[b] = bool(truncated[b])
     episodes = []
+    experts = getattr(policy, "experts", None)
     for b, seed in enumerate(seeds):
-        row = rows[b]
-        stats = getattr(policy, "experts", None)
-        stats = stats[b].stats if stats is not None else {}
-        solve_time = float(stats.get("solve_time_s", np.nan))
-        pose = np.array(row["pose"])
-        trace = EpisodeTrace(
-            times=np.array(row["t"]),
-            centroid_xy=pose[:, :2],
-            centroid_heading=pose[:, 2],
-            robot_xy=np.array(row["robots"]),
-            alive=np.array(row["alive"]),
-            start_xy=starts[b, :2],
-            goal_xy=goals[b, :2],
-            obstacles=obstacles[b],
-            clearance=np.array(row["clearance"]),
-            contacts=np.array(row["contact"]),
-            joint_force=np.array(row["force"]),
-            lateral_speed=np.array(row["slip"]),
-            optimization_time_s=solve_time if np.isfinite(solve_time) else 0.0,
-            goal_tolerance=env.scenarios[b].goal_tolerance,
-            success=bool(success[b]),
-        )
-        metrics = summarize_episode(trace)
-        metrics.update(
-            seed=int(seed),
-            steps=int(steps[b]),
-            sim_time_s=float(row["t"][-1]),
-            wall_time_s=float(wall[b]),
-            solver_failures=int(stats.get("failed", 0)),
-            solver_plans=int(stats.get("plans", 0)),
-            truncated=bool(truncated_at_end[b]),
-            policy_time_s=float(policy_time[b]),
-            policy_max_s=float(policy_max[b]),
-        )
+        stats = experts[b].stats if experts is not None else {}
+        layout = (starts[b], goals[b], obstacles[b], env.scenarios[b].goal_tolerance)
+        run = (int(seed), int(steps[b]), float(wall[b]), bool(truncated_at_end[b]))
+        trace, metrics = _summary(recorder, b, layout, stats, bool(success[b]), run)
+        metrics.update(policy_time_s=float(policy_time[b]), policy_max_s=float(policy_max[b]))
         episodes.append(Episode(trace=trace, metrics=metrics))
     return episodes
+
+
+def _summary(
+    recorder: TraceRecorder,
+    b: int,
+    layout: tuple,
+    stats: dict[str, Any],
+    success: bool,
+    run: tuple[int, int, float, bool],
+) -> tuple[EpisodeTrace, dict[str, Any]]:
+    """Team b's trace and metrics: `layout` its episode's (start, goal, obstacles, goal
+    tolerance), `stats` its policy's solver counts, `run` (seed, steps, wall time [s],
+    truncated)."""
+    seed, steps, wall, truncated = run
+    start, goal, obstacles, tolerance = layout
+    solve_time = float(stats.get("solve_time_s", np.nan))
+    trace = recorder.trace(
+        b,
+        start=start,
+        goal=goal,
+        obstacles=obstacles,
+        goal_tolerance=tolerance,
+        success=success,
+        optimization_time_s=solve_time if np.isfinite(solve_time) else 0.0,
+    )
+    metrics = summarize_episode(trace)
+    metrics.update(
+        seed=seed,
+        steps=steps,
+        sim_time_s=float(recorder.sim_time(b)),
+        wall_time_s=wall,
+        solver_failures=int(stats.get("failed", 0)),
+        solver_plans=int(stats.get("plans", 0)),
+        truncated=truncated,
+    )
+    return trace, metrics

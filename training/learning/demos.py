@@ -46,7 +46,7 @@ from tqdm import tqdm
 from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.envs.vector import TransportVectorEnv
 from mrcap_env.errors import UsageError
-from policies.batch import BatchPolicy, batch_policy
+from policies.batch import BatchPolicy, PerTeam, batch_policy
 from policies.catalog import Policy, make_policy
 from policies.learned.loaders import ALGOS as LEARNED
 from training.common.atomic import atomic_write
@@ -235,33 +235,27 @@ def record_episode(
     `max_steps` cuts the episode short (neither terminated nor truncated flags are set then).
     `noise` perturbs the executed actions; its generator is seeded from `seed` alone.
     """
-    obs, info = env.reset(seed=seed)
-    policy.reset(seed=seed)
-    rows: dict[str, list] = {name: [] for name in _STEP_ARRAYS}
-    codes = {name: i for i, name in enumerate(STATUS_NAMES)}
-    rng = np.random.default_rng([seed, 0x6E6F697365])
-    sigma = rng.uniform(*noise.std) if noise and noise.active else 0.0
-    rho = float(rng.choice(noise.correlation)) if noise and noise.active else 0.0
-    perturbation = np.zeros(env.action_space.shape)
-    while True:
-        plans = getattr(policy, "stats", {}).get("plans", 0)
-        action = np.asarray(policy(obs), dtype=np.float32)
-        planned = getattr(policy, "stats", {}).get("plans", 0) > plans
-        status = policy.last_info.get("status", "none") if planned else "none"
-        executed = action
-        if sigma > 0.0:
-            perturbation = rho * perturbation + np.sqrt(1.0 - rho**2) * sigma * rng.standard_normal(
-                action.shape
-            )
-            executed = np.clip(action + perturbation, -1.0, 1.0).astype(np.float32)
-        next_obs, reward, terminated, truncated, info = env.step(executed)
-        values = (obs, action, executed, reward, terminated, truncated, codes.get(status, 0))
-        for name, value in zip(_STEP_ARRAYS, values, strict=True):
-            rows[name].append(value)
-        obs = next_obs
-        if terminated or truncated or (max_steps is not None and len(rows["rewards"]) >= max_steps):
-            break
-    return _episode_of(rows, seed, bool(info["is_success"]), obs)
+    return record_batch(_OneTeam(env), PerTeam([policy]), [seed], max_steps, noise)[0]
+
+
+class _OneTeam:
+    """A `TransportEnv` with the parts of `TransportVectorEnv`'s interface that `record_batch`
+    uses, as a batch of one team."""
+
+    num_envs = 1
+
+    def __init__(self, env: TransportEnv) -> None:
+        self.env = env
+        self.single_action_space = env.action_space
+
+    def reset(self, *, seed: Sequence[int]) -> tuple[np.ndarray, dict[str, Any]]:
+        obs, info = self.env.reset(seed=seed[0])
+        return obs[None], info
+
+    def step(self, actions: np.ndarray) -> tuple:
+        obs, reward, terminated, truncated, info = self.env.step(actions[0])
+        info = {"is_success": np.array([info["is_success"]])}
+        return obs[None], np.array([reward]), np.array([terminated]), np.array([truncated]), info
 
 
 def record_batch(
