@@ -15,10 +15,11 @@ import numpy as np
 
 from mrcap_env.errors import UsageError, did_you_mean
 from mrcap_env.scenario import formations
+from mrcap_env.world.traction import MODELS
 
 FormationSpec = str | tuple[tuple[float, float], ...]
-TRACTIONS = ("coulomb", "slip")
-"""`Scenario.traction`: how the tyres hold the ground (`mrcap_env.world.physics`).
+TRACTIONS = tuple(MODELS)
+"""`Scenario.traction`: how the tyres hold the ground (`mrcap_env.world.traction`).
 
 `coulomb` (the default, every published number) sticks until the grip limit, like static
 friction: a formation a few micrometres off its rigid geometry can then stay locked in stress
@@ -351,7 +352,7 @@ class Scenario:
     """Payload mass [kg]."""
     friction: float = 0.8
     """Tyre-ground friction coefficient; sets each robot's traction force and torque."""
-    traction: Literal["coulomb", "slip"] = "coulomb"
+    traction: str = "coulomb"
     """Tyre model (`TRACTIONS`): stick until the grip limit, or force proportional to slip."""
     slip_damping: float = 300.0
     """Ground force per wheel per m/s of wheel slip under `traction="slip"` [N s/m]."""

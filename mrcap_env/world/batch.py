@@ -31,10 +31,9 @@ from mrcap_env.world.physics import (
     CONTACT_DISTANCE,
     grip_limit,
     robot_parts,
-    slip_forces,
-    slip_tyres,
 )
 from mrcap_env.world.pins import PinImpulses
+from mrcap_env.world.traction import traction_model
 
 SHAPE_FIELDS = ("n_robots", "n_obstacle_obs", "dt", "control_period", "traction")
 """Scenario fields that must agree across the teams of one batch."""
@@ -255,9 +254,10 @@ class BatchWorld:
         self.n_robots = n = first.n_robots
         self.dt = first.dt
         self.substeps = first.substeps
-        self._slip = first.traction == "slip"
-        self._team_tyres = np.array([slip_tyres(sc) for sc in scenarios])
-        """(B, 7) `slip_tyres` of each team's robots."""
+        self._traction = traction_model(first.traction)
+        self._by_force = self._traction.acts_on == "robot_force"
+        self._team_tyres = np.array([self._traction.constants(sc) for sc in scenarios])
+        """(B, C) the tyre model's `constants` of each team's robots."""
         self.cell = float(cell) if cell is not None else cell_size(scenarios)
         columns = math.ceil(math.sqrt(B))
         index = np.arange(B)
@@ -391,7 +391,7 @@ class BatchWorld:
         self._live_slots = live
         parts = self._parts(live)
         self._payloads = BodyMemory([team.payload for team in self._teams])
-        self._robots = BodyMemory([part[0] for part in parts], writable=self._slip and "force")
+        self._robots = BodyMemory([part[0] for part in parts], writable=self._by_force and "force")
         self._controls = BodyMemory([part[3] for part in parts], writable=True)
         self._pins = PinImpulses([part[2]._constraint for part in parts])
         self._live_teams = live // self.n_robots
@@ -403,7 +403,6 @@ class BatchWorld:
         self._live_offsets = self.offsets.reshape(-1, 2)[live]
         self._live_tyres = tuple(self._team_tyres[self._live_teams].T)
         self._is_noisy = np.isin(self._live_teams, self._noisy)
-        self._control_twist = np.zeros((len(live), 3))
         self._update_drive_status()
         self._pad_obstacles()
         self._dirty = False
@@ -491,8 +490,8 @@ class BatchWorld:
         self._peak = peak.reshape(self.n_teams, self.n_robots) / dt
 
     def _drive(self) -> None:
-        """Set every control body's velocity from its robot's heading and wheel commands (with
-        slip tyres, add every robot's tyre forces instead: `slip_forces`)."""
+        """Drive the tyres (the scenario's `TractionModel`) from the robots' headings and
+        wheel commands: set every control body's velocity or add every robot's force."""
         wheels = self.commands.reshape(-1, 2)
         if not self._all_attached:
             wheels = wheels[self._live_slots]
@@ -507,26 +506,17 @@ class BatchWorld:
         else:
             v = r * (wheels[:, 0] + wheels[:, 1]) / 2.0
             omega = r * (wheels[:, 1] - wheels[:, 0]) / track
-        if self._slip:
+        model = self._traction
+        if model.reads_twist(self._any_unpowered):
             robot = self._robots.read()
-            force = slip_forces(robot[:, 2], robot[:, 3:], v, omega, self._unpowered,
-                                self._live_tyres)  # fmt: skip
-            self._robots.add_force(force)
-            return
-        if self._any_unpowered:
-            robot = self._robots.read()
-            heading = robot[:, 2]
-            cos, sin = np.cos(heading), np.sin(heading)
-            v = np.where(self._unpowered, robot[:, 3] * cos + robot[:, 4] * sin, v)
-            omega = np.where(self._unpowered, robot[:, 5], omega)
+            heading, twist = robot[:, 2], robot[:, 3:]
         else:
-            heading = self._robots.read_angle()
-            cos, sin = np.cos(heading), np.sin(heading)
-        twist = self._control_twist
-        np.multiply(v, cos, out=twist[:, 0])
-        np.multiply(v, sin, out=twist[:, 1])
-        twist[:, 2] = omega
-        self._controls.write_velocity(twist)
+            heading, twist = self._robots.read_angle(), None
+        out = model.drive(heading, twist, v, omega, self._unpowered, self._live_tyres)
+        if self._by_force:
+            self._robots.add_force(out)
+        else:
+            self._controls.write_velocity(out)
 
     def _apply_events(self) -> None:
         for b in np.flatnonzero(self._next_event <= self.time + 1e-9):

@@ -2,16 +2,9 @@
 
 This is the only module that imports pymunk. Top view, no gravity, SI units.
 
-Ground contact, `traction="coulomb"` (the default), follows Pymunk's tank pattern: each robot
-has a kinematic control body that moves with the velocity its wheels command, tied to the robot
-by a `PivotJoint` (traction force) and a `GearJoint` (traction torque), both with
-`max_bias = 0` so they act as friction, not springs. The force limit is
-mu * (robot mass + payload share) * g, so a robot does not slide sideways unless something
-pushes it harder than its tyres can hold.
-
-`traction="slip"` has no traction joints: at every physics step each wheel pushes on the ground
-in proportion to its slip (its velocity minus the commanded one), `slip_damping` [N s/m], up to
-half the grip limit (`slip_forces`), as a force on the robot that the joints then share.
+Ground contact is the scenario's tyre model (`mrcap_env.world.traction`: `coulomb`, the
+default, ties each robot to a kinematic control body by friction joints; `slip` pushes each
+wheel in proportion to its slip), driven at every physics step.
 
 Speed: the control bodies (with slip tyres, the robots' forces) are set at every physics step
 from the robots' current headings, in one `pymunk.batch` read and one write; the body rows of
@@ -31,9 +24,9 @@ from mrcap_env import kinematics
 from mrcap_env.noise import Actuators, unicycle
 from mrcap_env.scenario.config import Disturbance, RobotFailure, Scenario
 from mrcap_env.state import WorldState
+from mrcap_env.world.traction import GRAVITY, grip_limit, traction_model
 
-GRAVITY = 9.81
-"""Only used for the tyres' normal load [m/s^2]."""
+__all__ = ["COLLISION_SLOP", "CONTACT_DISTANCE", "GRAVITY", "World", "grip_limit", "robot_parts"]
 
 COLLISION_SLOP = 1e-3
 """Overlap Pymunk tolerates between touching shapes [m] (its default, 0.1, is in pixels)."""
@@ -111,75 +104,6 @@ def _norm(xy: np.ndarray) -> np.ndarray:
     return np.sqrt(np.add.reduce(xy * xy, axis=1))
 
 
-def grip_limit(scenario: Scenario) -> float:
-    """Traction force limit of one robot's tyres [N]: mu * (robot mass + payload share) * g."""
-    share = scenario.payload_mass / scenario.n_robots
-    return (scenario.robot.mass + share) * GRAVITY * scenario.friction
-
-
-def slip_forces(
-    heading: np.ndarray,
-    twist: np.ndarray,
-    v: np.ndarray,
-    omega: np.ndarray,
-    unpowered: np.ndarray,
-    tyres: tuple[float, ...],
-) -> np.ndarray:
-    """Ground force and torque (n, 3) fx, fy [N], tau [N m] on each robot over one physics step.
-
-    The impulse each wheel would need to take its slip from `twist` to what is left after one
-    step on a free robot (e^(-2 c dt / m) of the translation, e^(-2 c h^2 dt / J) of the yaw; c
-    the slip damping, h half the track), limited to the wheel's share of the grip limit (a
-    friction circle per wheel), as a force held over the step. Pymunk applies it before the
-    joints are solved, so the pins share it with the payload. Unpowered wheels roll freely:
-    lateral grip only.
-
-    Args:
-        heading: (n,) robot headings [rad].
-        twist: (n, 3) robot twists vx, vy [m/s], omega [rad/s].
-        v: (n,) commanded forward speeds [m/s]; omega: (n,) commanded yaw rates [rad/s].
-        unpowered: (n,) robots whose wheels roll freely.
-        tyres: `slip_tyres` of the robots (each entry a number or an (n,) array).
-    """
-    mass, moment, half_track, keep_v, keep_w, limit, dt = tyres
-    cos, sin = np.cos(heading), np.sin(heading)
-    vx, vy, w = twist[:, 0], twist[:, 1], twist[:, 2]
-    forward = vx * cos + vy * sin
-    lateral = vy * cos - vx * sin
-    push = mass * (1.0 - keep_v) / 2.0  # per wheel
-    half_forward = np.where(unpowered, 0.0, push * (v - forward))
-    half_lateral = -push * lateral
-    yaw = np.where(unpowered, 0.0, moment * (1.0 - keep_w) * (omega - w))
-    split = yaw / (2.0 * half_track)
-    left, right = half_forward - split, half_forward + split
-    lateral_sq = half_lateral * half_lateral
-    left_scale = np.minimum(1.0, limit / np.maximum(np.sqrt(left * left + lateral_sq), 1e-300))
-    right_scale = np.minimum(1.0, limit / np.maximum(np.sqrt(right * right + lateral_sq), 1e-300))
-    left, right = left * left_scale, right * right_scale
-    along = (left + right) / dt
-    across = half_lateral * (left_scale + right_scale) / dt
-    out = np.empty_like(twist)
-    out[:, 0] = along * cos - across * sin
-    out[:, 1] = along * sin + across * cos
-    out[:, 2] = half_track * (right - left) / dt
-    return out
-
-
-def slip_tyres(scenario: Scenario) -> tuple[float, ...]:
-    """Constants of `slip_forces` for one robot of `scenario`: mass [kg], moment [kg m^2], half
-    track [m], the slip kept after a free physics step (translation, yaw), the impulse limit
-    per wheel [N s] and the physics step [s]."""
-    robot = scenario.robot
-    mass = robot.mass
-    moment = pymunk.moment_for_box(mass, (robot.length, robot.width))
-    half_track = robot.track / 2.0
-    rate = 2.0 * scenario.slip_damping * scenario.dt
-    keep_v = math.exp(-rate / mass)
-    keep_w = math.exp(-rate * half_track * half_track / moment)
-    limit = grip_limit(scenario) / 2.0 * scenario.dt
-    return mass, moment, half_track, keep_v, keep_w, limit, scenario.dt
-
-
 def robot_parts(
     scenario: Scenario,
     payload: pymunk.Body,
@@ -189,8 +113,8 @@ def robot_parts(
     load: float,
     team: pymunk.ShapeFilter,
 ) -> tuple:
-    """One robot's Pymunk objects, not yet in a space: (body, shape, pin, control, grip, turn),
-    without the traction joints grip and turn under `traction="slip"`.
+    """One robot's Pymunk objects, not yet in a space: (body, shape, pin, control, *traction),
+    the traction joints those of the scenario's tyre model (none for `slip`).
 
     The body sits at `position` [m] facing `heading` [rad], pinned to the payload at `offset`
     (payload frame, m); `load` [N] is the traction force limit of its tyres.
@@ -206,15 +130,8 @@ def robot_parts(
     pin.collide_bodies = False
     control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
     control.position = body.position
-    if scenario.traction == "slip":
-        return body, shape, pin, control
-    grip = pymunk.PivotJoint(control, body, (0.0, 0.0), (0.0, 0.0))
-    grip.max_bias = 0.0
-    grip.max_force = load
-    turn = pymunk.GearJoint(control, body, 0.0, 1.0)
-    turn.max_bias = 0.0
-    turn.max_force = load * robot.track / 2.0
-    return body, shape, pin, control, grip, turn
+    traction = traction_model(scenario.traction).joints(scenario, control, body, load)
+    return body, shape, pin, control, *traction
 
 
 class World:
@@ -268,8 +185,9 @@ class World:
         self.payload = payload
 
         load = grip_limit(scenario)
-        self._slip = scenario.traction == "slip"
-        self._tyres = slip_tyres(scenario)
+        self._traction = traction_model(scenario.traction)
+        self._by_force = self._traction.acts_on == "robot_force"
+        self._tyres = self._traction.constants(scenario)
         self.robots: list[pymunk.Body] = []
         self.controls: list[pymunk.Body] = []
         self.pins: list[pymunk.PivotJoint] = []
@@ -325,8 +243,9 @@ class World:
         self._box_index = _as_index(np.concatenate([[0], live + 1]))
         self._buffer = pymunk.batch.Buffer()
         self._drive_values = np.zeros((self._n_bodies, 3))
-        """Control velocities vx, vy, omega per body row (slip tyres: fx, fy, torque)."""
-        columns = _FORCE_COLUMNS if self._slip else _TWIST_COLUMNS
+        """Control velocities vx, vy, omega per body row (or, for a tyre model acting on the
+        robots, forces fx, fy, torque)."""
+        columns = _FORCE_COLUMNS if self._by_force else _TWIST_COLUMNS
         self._drive_raw = self._drive_values if columns is None else np.zeros((self._n_bodies, 3))
         """The same in the order `pymunk.batch` writes them."""
         self._drive_buffer = pymunk.batch.Buffer()
@@ -361,41 +280,28 @@ class World:
         return rows if columns is None else rows[:, columns]
 
     def _drive(self) -> None:
-        """Set every control body's velocity from its robot's heading and wheel commands."""
-        if self._slip:
-            self._drive_slip()
-            return
-        rows = self._read(_HEADING_TWIST, 4, _HEADING_TWIST_COLUMNS)
+        """Drive the tyres (the scenario's `TractionModel`) from the robots' headings and
+        wheel commands: set every control body's velocity or add every robot's force."""
+        if self._by_force:  # the payload keeps any force an event gave it
+            rows = self._read(_HEADING_TWIST_FORCE, 7, _HEADING_TWIST_FORCE_COLUMNS)
+            fields, columns, kept = _FORCE, _FORCE_COLUMNS, rows[:, 4:]
+        else:
+            rows = self._read(_HEADING_TWIST, 4, _HEADING_TWIST_COLUMNS)
+            fields, columns, kept = _TWIST, _TWIST_COLUMNS, rows[:, 1:]
         values = self._drive_values
-        values[:] = rows[:, 1:]
-        heading = rows[self._robot_rows, 0]
-        cos, sin = np.cos(heading), np.sin(heading)
-        v, omega = self._v, self._omega
-        if self._any_unpowered:
-            # Free-rolling wheels: no longitudinal or yaw force, lateral grip only.
-            robot = rows[self._robot_rows]
-            v = np.where(self._unpowered, robot[:, 1] * cos + robot[:, 2] * sin, v)
-            omega = np.where(self._unpowered, robot[:, 3], omega)
-        controls = self._control_rows
-        values[controls, 0] = v * cos
-        values[controls, 1] = v * sin
-        values[controls, 2] = omega
-        if _TWIST_COLUMNS is not None:
-            self._drive_raw[:, _TWIST_COLUMNS] = values
-        pymunk.batch.set_space_bodies(self.space, _TWIST, self._drive_buffer)
-
-    def _drive_slip(self) -> None:
-        """Add every robot's tyre forces (`slip_forces`) to the forces of the coming step."""
-        rows = self._read(_HEADING_TWIST_FORCE, 7, _HEADING_TWIST_FORCE_COLUMNS)
-        robots = self._robot_rows
-        force = self._drive_values  # the payload keeps any force an event gave it
-        force[:] = rows[:, 4:]
-        robot = rows[robots]
-        force[robots] += slip_forces(robot[:, 0], robot[:, 1:4], self._v, self._omega,
-                                     self._unpowered, self._tyres)  # fmt: skip
-        if _FORCE_COLUMNS is not None:
-            self._drive_raw[:, _FORCE_COLUMNS] = force
-        pymunk.batch.set_space_bodies(self.space, _FORCE, self._drive_buffer)
+        values[:] = kept
+        robot = rows[self._robot_rows]
+        twist = robot[:, 1:4] if self._traction.reads_twist(self._any_unpowered) else None
+        out = self._traction.drive(
+            robot[:, 0], twist, self._v, self._omega, self._unpowered, self._tyres
+        )
+        if self._by_force:
+            values[self._robot_rows] += out
+        else:
+            values[self._control_rows] = out
+        if columns is not None:
+            self._drive_raw[:, columns] = values
+        pymunk.batch.set_space_bodies(self.space, fields, self._drive_buffer)
 
     # Stepping ---------------------------------------------------------------------------------
 

@@ -14,7 +14,7 @@ from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.envs.vector import TransportVectorEnv
 from mrcap_env.errors import UsageError
 from mrcap_env.metrics.episode import EpisodeTrace, summarize_episode
-from mrcap_env.metrics.recorder import TraceRecorder
+from mrcap_env.recorder import TraceRecorder
 from policies.batch import BatchPolicy
 from policies.catalog import Policy
 
