@@ -226,3 +226,42 @@ def test_gymnasium_episode_statistics_wrapper_counts_each_team() -> None:
             for b in np.flatnonzero(info["_episode"]):
                 lengths.setdefault(int(b), int(info["episode"]["l"][b]))
     assert lengths == {0: 5, 1: 10}
+
+
+def _same_bytes(a, b) -> bool:
+    a, b = np.asarray(a), np.asarray(b)
+    return a.shape == b.shape and a.astype(b.dtype).tobytes() == b.tobytes()
+
+
+@pytest.mark.parametrize(
+    ("name", "traction"),
+    [("hw-failure", "coulomb"), ("hw-disturbance", "coulomb"), ("hw-disturbance", "slip")],
+)
+def test_a_batch_of_one_is_the_single_env_byte_for_byte(name: str, traction: str) -> None:
+    """A whole episode (events moved to 2 s, time limit 6 s) with the same actions."""
+    import dataclasses
+
+    sc = make_scenario(name, traction=traction, time_limit=6.0)
+    sc = dataclasses.replace(sc, events=tuple(dataclasses.replace(e, time=2.0) for e in sc.events))
+    single, batch = gym.make(mrcap_env.ENV_ID, scenario=sc).unwrapped, TransportVectorEnv(1, sc)
+    obs, info = single.reset(seed=4)
+    v_obs, v_info = batch.reset(seed=4)
+    assert v_obs[0].tobytes() == obs.tobytes()
+    rng = np.random.default_rng(0)
+    done = False
+    while not done:
+        action = rng.uniform(-0.2, 1.2, single.action_space.shape).astype(np.float32)
+        obs, reward, terminated, truncated, info = single.step(action)
+        v_obs, v_reward, v_term, v_trunc, v_info = batch.step(action[None])
+        assert v_obs[0].tobytes() == obs.tobytes()
+        assert (v_reward[0], v_term[0], v_trunc[0]) == (reward, terminated, truncated)
+        assert _same_bytes(reward, v_reward[0])
+        for key, value in info.items():
+            if key == "reward_terms":
+                assert all(_same_bytes(v, v_info[key][k][0]) for k, v in value.items())
+            else:
+                assert _same_bytes(value, v_info[key][0]), key
+        done = terminated or truncated
+    assert truncated and single.state.time >= 6.0 - 1e-9
+    if name == "hw-failure":
+        assert not info["alive"].all()
