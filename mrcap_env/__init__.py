@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 from gymnasium.envs.registration import register, registry
 
 from mrcap_env.observation.layout import ObservationLayout
+from mrcap_env.protocol import TIERS, tier_of
 from mrcap_env.scenario.config import Disturbance, RandomLayout, RobotFailure, RobotSpec, Scenario
 from mrcap_env.scenario.presets import PRESETS, make_scenario
 
@@ -21,29 +22,32 @@ if TYPE_CHECKING:
 
 ENV_ID = "mrcap/Transport-v0"
 
-TRAINING_TIME_LIMITS = {"open": 120.0, "random": 150.0}
-"""Short horizons [s] of the training ids, a few times what the team needs at full speed for
-`open`'s 5 m and for `random`'s longest start-to-goal distances. On `open`, rl_zoo3's PPO
-reached the goal within 500k steps with 120 s and not within 1M with 60 s (docs/ecosystem.md)."""
+TRAINING_TIME_LIMITS = {"open": 120.0, "random": 150.0, "random-hard": 150.0}
+"""Short horizons [s] of the training ids of each tier (and its variants), a few times what the
+team needs at full speed for `open`'s 5 m and for the random layouts' longest start-to-goal
+distances. On `open`, rl_zoo3's PPO reached the goal within 500k steps with 120 s and not
+within 1M with 60 s (docs/ecosystem.md)."""
 
 
 def _registered_ids() -> dict[str, dict[str, Any]]:
     """Id -> `register` arguments: one id per preset, the training presets also in twist mode.
 
-    A preset of `TRAINING_TIME_LIMITS` has a short horizon (`time_limit` overridden), every
-    other one its own `time_limit`; `max_episode_steps` is the horizon in env steps, so the
-    env's own truncation and Gymnasium's `TimeLimit` end the episode on the same step.
+    A tier preset or variant (`mrcap_env.protocol.tier_of`) has its tier's short horizon of
+    `TRAINING_TIME_LIMITS` (`time_limit` overridden), every other one its own `time_limit`;
+    `max_episode_steps` is the horizon in env steps, so the env's own truncation and
+    Gymnasium's `TimeLimit` end the episode on the same step.
     """
     ids: dict[str, dict[str, Any]] = {}
     for name, scenario in PRESETS.items():
         kwargs: dict[str, Any] = {"scenario": name}
         horizon = scenario.time_limit
-        if name in TRAINING_TIME_LIMITS:
-            horizon = TRAINING_TIME_LIMITS[name]
+        tier = tier_of(name)
+        if tier is not None:
+            horizon = TRAINING_TIME_LIMITS[tier]
             kwargs["time_limit"] = horizon
         steps = round(horizon / scenario.control_period)
         ids[f"mrcap/Transport-{name}-v0"] = {"kwargs": kwargs, "max_episode_steps": steps}
-        if name in TRAINING_TIME_LIMITS:
+        if tier is not None:
             ids[f"mrcap/Transport-{name}-twist-v0"] = {
                 "kwargs": {**kwargs, "action_mode": "twist"},
                 "max_episode_steps": steps,
@@ -106,6 +110,7 @@ __all__ = [
     "ENV_ID",
     "ENV_IDS",
     "PRESETS",
+    "TIERS",
     "TRAINING_TIME_LIMITS",
     "Disturbance",
     "ObservationLayout",

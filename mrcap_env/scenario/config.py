@@ -180,6 +180,11 @@ class RandomLayout:
     """Inclusive range of the number of obstacles."""
     obstacle_radius: tuple[float, float] = (0.05, 0.25)
     """Range of obstacle radii [m]."""
+    spread: float = 1.0
+    """Standard deviation of each obstacle's offset from the start-goal line [m]."""
+    corridor_radius: float | None = None
+    """Radius of the disc that must find a corridor from start to goal [m]; None: the team's
+    radius. Smaller keeps layouts whose gaps only a turned team passes."""
 
     def __post_init__(self) -> None:
         x0, y0, x1, y1 = self.area
@@ -203,6 +208,15 @@ class RandomLayout:
             "obstacle_radius",
             self.obstacle_radius,
             "needs 0 < low <= high",
+        )
+        _check(_finite((self.spread,)) and self.spread > 0, "layout", "spread", self.spread, "> 0")
+        radius = self.corridor_radius
+        _check(
+            radius is None or (_finite((radius,)) and radius > 0),
+            "layout",
+            "corridor_radius",
+            radius,
+            "> 0 or None",
         )
 
 

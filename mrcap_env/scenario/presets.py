@@ -1,4 +1,5 @@
-"""The named scenarios (the paper's experiments and two generic ones), defined in one place."""
+"""The named scenarios (the paper's experiments, generic ones and the benchmark's task tiers with
+their event variants), defined in one place."""
 
 from __future__ import annotations
 
@@ -7,7 +8,9 @@ from typing import Any
 import numpy as np
 
 from mrcap_env.errors import UsageError, did_you_mean
+from mrcap_env.protocol import TIERS, VARIANTS
 from mrcap_env.scenario.config import (
+    NOISE_PRESETS,
     Disturbance,
     RandomLayout,
     RobotFailure,
@@ -108,6 +111,17 @@ PRESETS: dict[str, Scenario] = {
     "open": Scenario(name="open", goal=(5.0, 0.0, 0.0), time_limit=900.0),
     "pocket": _pocket(),
     "random": Scenario(name="random", layout=RandomLayout(), time_limit=900.0),
+    "random-hard": Scenario(
+        name="random-hard",
+        layout=RandomLayout(
+            area=(-1.0, -2.5, 12.0, 2.5),
+            n_obstacles=(10, 16),
+            obstacle_radius=(0.1, 0.3),
+            spread=0.6,
+            corridor_radius=0.5,
+        ),
+        time_limit=900.0,
+    ),
     "tiny": Scenario(
         name="tiny",
         n_robots=2,
@@ -121,9 +135,24 @@ PRESETS: dict[str, Scenario] = {
 (start near (0, 0), goal (3, 0), planner N = 10; a 0.40 m disturbance at t = 30 s; two poles on
 the way; robot 3 detached at t = 40 s during avoidance), `open` has no obstacles, `pocket` is
 a dead end for a local view (a concave arc of poles before the goal), `random` draws a layout
-per reset, `tiny` is `open` shrunk to 2 robots and 1 m (the expert arrives in about 10 s) for
-smoke runs and fast tests.
+per reset, `random-hard` a denser field in a 5 m strip whose layouts keep a corridor only for a
+0.5 m disc (the team's is 0.89 m), `tiny` is `open` shrunk to 2 robots and 1 m (the expert
+arrives in about 10 s) for smoke runs and fast tests. The tiers `open`, `random` and
+`random-hard` also come with the events of `VARIANT_EVENTS` (`random-failure`, ...).
 """
+
+VARIANT_EVENTS: dict[str, dict[str, Any]] = {
+    "disturbance": {"events": (Disturbance(time=20.0, dy=0.40),)},
+    "failure": {"events": (RobotFailure(time=20.0, robot=1, mode="detach"),)},
+    "noise": {"noise": NOISE_PRESETS["gazebo"]},
+}
+"""Overrides of each tier variant (`mrcap_env.protocol.VARIANTS`): a 0.40 m push, robot 1
+detached (during the first stretch, in every tier), the Gazebo-like noise."""
+
+for _tier in TIERS:
+    for _variant in VARIANTS:
+        _name = f"{_tier}-{_variant}"
+        PRESETS[_name] = with_overrides(PRESETS[_tier], name=_name, **VARIANT_EVENTS[_variant])
 
 
 def make_scenario(scenario: str | Scenario = "exp1", **overrides: Any) -> Scenario:
@@ -143,13 +172,14 @@ def sample_layout(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Draw (start (3,), goal (3,), obstacles (M, 3)) with a collision-free corridor.
 
-    A layout is kept only if a grid search finds a path for the team's disc (radius
-    `team_radius`) from start to goal between the obstacles.
+    A layout is kept only if a grid search finds a path for a disc (`layout.corridor_radius`,
+    by default the team's radius `team_radius`) from start to goal between the obstacles.
     """
     layout = scenario.layout
     assert layout is not None
     x0, y0, x1, y1 = layout.area
     margin = scenario.team_radius
+    corridor = margin if layout.corridor_radius is None else layout.corridor_radius
     for _ in range(max_tries):
         start = np.array(
             [
@@ -167,13 +197,13 @@ def sample_layout(
         # Obstacles near the straight line make the task interesting.
         t = rng.uniform(0.2, 0.8, n)
         line = start[:2] + t[:, None] * (goal[:2] - start[:2])
-        centres = line + rng.normal(0.0, 1.0, (n, 2))
+        centres = line + rng.normal(0.0, layout.spread, (n, 2))
         radii = rng.uniform(*layout.obstacle_radius, n)
         obstacles = np.column_stack([centres, radii])
         try:
             scenario.check_layout(start, goal, obstacles)
         except ValueError:
             continue
-        if corridor_exists(start[:2], goal[:2], obstacles, margin, layout.area):
+        if corridor_exists(start[:2], goal[:2], obstacles, corridor, layout.area):
             return start, goal, obstacles
     raise RuntimeError(f"no feasible random layout found in {max_tries} draws; widen the area")

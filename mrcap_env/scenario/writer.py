@@ -44,7 +44,9 @@ def scenario_to_dict(scenario: Scenario, *, every_field: bool = False) -> dict[s
         rest["layout"] = None if scenario.layout is None else _changed(scenario.layout, None)
         rest["reward"] = _changed(scenario.reward, None)
         rest["noise"] = _changed(scenario.noise, None)
-        return {k: data.get(k, rest.get(k)) for k in KEYS if k in data or k in rest}
+        sections = {k: rest.pop(k) for k in ("layout", "reward", "noise")}  # whole, not changes
+        merged = {**rest, **data, **sections}
+        return {k: merged[k] for k in KEYS if k in merged}
     data: dict[str, Any] = {
         "name": scenario.name,
         "start": list(scenario.start),

@@ -11,9 +11,9 @@ from training.experiments.rollout import run_episode
 CLOSED_LOOP = [
     pytest.param(name, marks=() if name == "tiny" else pytest.mark.slow)
     for name in PRESETS
-    if name != "random"
+    if PRESETS[name].layout is None
 ]
-"""Every fixed preset; the full ones' episodes run in `make test-all`, `tiny`'s in `make test`."""
+"""Every preset of a fixed layout: `tiny`'s episodes in `make test`, the others' in test-all."""
 
 
 @pytest.mark.parametrize("mode", ["paper", "continuous"])

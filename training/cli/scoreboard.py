@@ -16,7 +16,12 @@ from training.experiments.scoreboard import run_scoreboard
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Add `scoreboard` to the `mrcap` parser."""
     p = sub.add_parser("scoreboard", help="score policies against the expert on the same seeds")
-    p.add_argument("--policies", required=True, help="comma-separated specs, e.g. fg,bc:runs/X")
+    p.add_argument(
+        "--policies",
+        required=True,
+        help="comma-separated specs, e.g. fg,bc:runs/X; a glob in a folder names the runs of "
+        "several training seeds (bc:runs/bc-s*), scored together",
+    )
     p.add_argument(
         "--scenario",
         default="random",

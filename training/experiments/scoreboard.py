@@ -22,6 +22,11 @@ and, with `--gifs K`, animations of each learned policy's first K failures under
 | peak force | mean of each episode's peak payload-joint force [N] |
 | ms / step | mean wall time of one policy call (the expert: planning and control) |
 | max ms / step | the slowest call (the expert's replanning steps) |
+
+A policy whose run folder is a glob (`ppo-vec:runs/ppo-random-s*`) runs every matching run (a
+training seed each) and adds a row of aggregates over them (`training.experiments.aggregate`:
+the IQM of success over the runs with a stratified-bootstrap interval over runs and layouts),
+and `learning_curves.png` from their periodic evaluations.
 """  # noqa: E501
 
 from __future__ import annotations
@@ -49,6 +54,8 @@ from training.common.backend import Backend, run_tasks
 from training.common.jsonio import write_json
 from training.common.plotting import write_animation
 from training.common.scenarios import scenario_from
+from training.experiments.aggregate import aggregate, expand_groups, learning_curves
+from training.experiments.aggregate import markdown_table as aggregate_table
 from training.experiments.rollout import run_batch_episodes, run_episode
 
 
@@ -379,9 +386,11 @@ def run_scoreboard(
     or `workers` (`training.common.backend.run_tasks`). `batch` > 1 runs consecutive seeds
     that many at a time as the teams of one batched world (a task each).
     """
-    specs = [s for s in policies if s]
-    if reference not in specs:
-        specs.insert(0, reference)
+    named = [s for s in policies if s]
+    if reference not in named:
+        named.insert(0, reference)
+    groups = expand_groups(named)
+    specs = list(dict.fromkeys(m for members in groups.values() for m in members))
     seeds = list(range(seed, seed + episodes))
     fixed = tuple((overrides or {}).items())
     if batch > 1:
@@ -412,12 +421,18 @@ def run_scoreboard(
         results = [record for part in results for record in part]
     records = {spec: results[i * len(seeds) : (i + 1) * len(seeds)] for i, spec in enumerate(specs)}
     rows = score(records, reference, resamples=bootstrap, seed=seed)
+    aggregates = aggregate(records, groups, resamples=bootstrap, seed=seed)
     title = (
         f"{scenario}, seeds {seeds[0]}-{seeds[-1]} ({len(seeds)} episodes), "
         f"reference {reference} ({mode})"
     )
     out = Path(out)
     table = markdown(rows, reference, title)
+    table += "\n**Over training seeds** (IQM over runs, stratified bootstrap over runs and "
+    table += "layouts)\n\n" + aggregate_table(aggregates)
+    curves = out / "learning_curves.png"
+    if not learning_curves(curves, {g: m for g, m in groups.items() if g != reference}):
+        curves = None
     with atomic_write(out / "scoreboard.md", "w") as f:
         f.write(table)
     chart(out / "scoreboard.png", rows, f"{scenario} ({len(seeds)} seeds)")
@@ -436,11 +451,14 @@ def run_scoreboard(
         "reference": reference,
         "mode": mode,
         "rows": rows,
+        "aggregates": aggregates,
         "episodes": records,
         "gifs": animations,
         "wall_time_s": time.perf_counter() - started,
     }
     write_json(out / "scoreboard.json", result)
     print(table)
-    print(f"wrote {out / 'scoreboard.md'}, {out / 'scoreboard.png'}, {out / 'scoreboard.json'}")
+    extra = f", {curves}" if curves else ""
+    print(f"wrote {out / 'scoreboard.md'}, {out / 'scoreboard.png'}, {out / 'scoreboard.json'}"
+          f"{extra}")  # fmt: skip
     return result

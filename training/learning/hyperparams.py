@@ -51,23 +51,12 @@ import json
 from typing import Any
 
 from mrcap_env.errors import UsageError, did_you_mean
+from mrcap_env.protocol import VALIDATION_SEED
 
 FREE_FORM = ("algo_kwargs", "policy_kwargs", "env_kwargs")
-EVAL_SEED = 100_000
-"""First seed of the periodic evaluation during training (disjoint from the scoreboard's
-seeds 0..999, the demonstration seeds `DEMO_SEED` and DAgger's `ROLLOUT_SEED`)."""
-DEMO_SEED = 1_000_000
-"""Training demonstrations of a run with seed S use seeds `run_seeds(DEMO_SEED, S)`."""
-ROLLOUT_SEED = 2_000_000
-"""DAgger's learner rollouts of a run with seed S use seeds `run_seeds(ROLLOUT_SEED, S)`."""
-SEED_STRIDE = 10_000
-"""Episode seeds per run seed: the runs with seeds S and S + 1 draw disjoint episode seeds."""
-
-
-def run_seeds(base: int, seed: int) -> range:
-    """The episode seeds base + SEED_STRIDE * seed + i, 0 <= i < SEED_STRIDE, of run `seed`."""
-    first = base + SEED_STRIDE * seed
-    return range(first, first + SEED_STRIDE)
+EVAL_SEED = VALIDATION_SEED
+"""First seed of the periodic evaluation during training (`mrcap_env.protocol`: disjoint from
+the test seeds, the demonstrations', DAgger's rollouts' and the RL training envs')."""
 
 
 _EVAL = {"freq": 50_000, "episodes": 10, "seed": EVAL_SEED}

@@ -25,12 +25,12 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from tqdm import tqdm
 
 from mrcap_env.envs.transport import TransportEnv
+from mrcap_env.protocol import DEMO_SEED, ROLLOUT_SEED, run_seeds
 from policies.learned.loaders import TorchActor
 from policies.learned.view import LearnerView
 from training.common.atomic import atomic_path
 from training.learning.demos import CollectSpec, Demonstrations, Noise, collect
 from training.learning.evaluation import evaluate_on_seeds
-from training.learning.hyperparams import DEMO_SEED, ROLLOUT_SEED, run_seeds
 from training.learning.imitation import BCTrainer, RolloutSpec, gather, learner_arrays, new_policy
 from training.learning.runs import RunFolder, run_scenario
 

@@ -36,6 +36,7 @@ from tqdm import tqdm
 from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.errors import UsageError
 from mrcap_env.observation.layout import ObservationLayout
+from mrcap_env.protocol import RL_SEED, run_seeds
 from mrcap_env.scenario.config import Scenario
 from policies.learned.loaders import SB3_ALGOS, SharedActor, TorchActor, learner_view
 from training.common.atomic import atomic_path
@@ -95,7 +96,7 @@ def make_vec_env(config: dict[str, Any]) -> tuple[VecEnv, TimedVecEnv]:
         else:
             make = functools.partial(BatchVecEnv, scenario, hp["n_envs"], action_mode=mode)
         raw = make() if processes == 1 else SubprocBatchVecEnv(make, processes)
-    raw.seed(config["seed"])
+    raw.seed(run_seeds(RL_SEED, config["seed"]).start)  # layouts no test seed draws
     if _init_run(config):
         raw = LearnerViewVecEnv(raw, learner_view(config, _layout(scenario)))
     timed = TimedVecEnv(raw)

@@ -15,7 +15,7 @@ from gymnasium.utils.env_checker import check_env
 import mrcap_env
 from mrcap_env import PRESETS
 from mrcap_env.envs.transport import ACTION_MODES, REWARD_TERMS, TransportEnv
-from mrcap_env.scenario.config import Disturbance, RobotFailure
+from mrcap_env.scenario.config import Disturbance, Noise, RobotFailure
 from mrcap_env.state import WorldState
 from mrcap_env.world.physics import grip_limit
 
@@ -33,7 +33,8 @@ INFO_KEYS = {
     "alive",
     "clipped",
 }
-RANDOMISED = [name for name, s in PRESETS.items() if s.start_jitter > 0 or s.layout is not None]
+RANDOMISED = [name for name, s in PRESETS.items()
+              if s.start_jitter > 0 or s.layout is not None or s.noise != Noise()]  # fmt: skip
 FIXED = [name for name in PRESETS if name not in RANDOMISED]
 
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from mrcap_env import PRESETS, make_scenario
-from mrcap_env.scenario.config import Disturbance, RobotFailure, Scenario
+from mrcap_env.scenario.config import Disturbance, Noise, RobotFailure, Scenario
 from mrcap_env.state import WorldState
 from mrcap_env.world.physics import COLLISION_SLOP, GRAVITY, World
 
@@ -62,9 +62,10 @@ def test_straight_drive_goes_straight(name: str) -> None:
 
     Measured: lateral slip <= 2e-17 m/s, lateral drift <= 3e-14 m, heading change 0; the
     distance lags the ideal ramp by 2.6 mm (one physics step at full speed). Tolerances:
-    1e-6 m/s, 1e-6 m, 1e-9 rad, 5 mm.
+    1e-6 m/s, 1e-6 m, 1e-9 rad, 5 mm. The noise variants' actuator noise is left out: this is
+    the tyres' behaviour.
     """
-    scenario = PRESETS[name]
+    scenario = make_scenario(PRESETS[name], noise=Noise())
     heading = 0.7
     world = make_world(scenario, start=(0.0, 0.0, heading), obstacles=NO_OBSTACLES)
     seconds = 4.0

@@ -18,7 +18,7 @@ from training.experiments.rollout import run_episode
 CLOSED_LOOP = [
     pytest.param(name, marks=() if name == "tiny" else pytest.mark.slow)
     for name in PRESETS
-    if name not in ("random", "pocket")
+    if PRESETS[name].layout is None and name != "pocket"
 ]
 """Every fixed preset but the dead end, where a local view is meant to fail (the full ones in
 `make test-all`)."""
