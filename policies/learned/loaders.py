@@ -1,10 +1,11 @@
 """Learned policies as `--policy` specs: `bc:RUN`, `dagger:RUN`, `ppo:RUN`, `sac:RUN`,
-`ppo-shared:RUN`, where RUN is a run folder written by `mrcap train`.
+`ppo-shared:RUN`, `ppo-vec:RUN`, where RUN is a run folder written by `mrcap train`.
 
 A run folder holds `config.json` (algorithm, scenario, action mode, observation frame, ...)
 and checkpoint folders (`model.pt` for BC/DAgger, `model.zip` + `vecnormalize.pkl` for SB3
 agents); the final one is named by `result.json`, the newest by `checkpoints/latest.json`
-(used while a run is unfinished). Importing this module is light: torch
+(used while a run is unfinished). `ppo-vec` checkpoints hold `model.safetensors` and
+`network.json` (`policies.learned.gaussian`). Importing this module is light: torch
 and SB3 load only when a policy is built.
 
 `ppo-shared` drives every robot with one network from its own local observation (the
@@ -33,7 +34,9 @@ from policies.policy import Factory, Policy
 
 IMITATION_ALGOS = ("bc", "dagger")
 SB3_ALGOS = {"ppo": "PPO", "sac": "SAC", "ppo-shared": "PPO"}
-ALGOS = (*IMITATION_ALGOS, *SB3_ALGOS)
+TORCH_ALGOS = ("ppo-vec",)
+"""Learners in plain torch whose checkpoints are safetensors (`policies.learned.gaussian`)."""
+ALGOS = (*IMITATION_ALGOS, *SB3_ALGOS, *TORCH_ALGOS)
 CONFIG_FILE = "config.json"
 
 
@@ -205,6 +208,10 @@ def load_policy(algo: str, run: str | Path, scenario: Scenario, action_mode: str
         raise ValueError(
             f"{algo}:{run} was trained with action mode {trained!r}; pass --action-mode {trained}"
         )
+    if algo in TORCH_ALGOS:
+        from policies.learned.gaussian import load_run_policy
+
+        return load_run_policy(checkpoint_folder(run), algo, run, scenario)
     files = model_files(run)
     if algo in IMITATION_ALGOS:
         from stable_baselines3.common.policies import ActorCriticPolicy

@@ -1,13 +1,15 @@
 """`mrcap train`: train a learned agent into a run folder (layout: `training.learning.runs`).
 
 ```
-mrcap train --algo bc|dagger|ppo|sac|ppo-shared --scenario NAME --action-mode wheels|twist \\
-            --timesteps T --seed S --out runs/NAME [--resume] [--demos FOLDER] [--hp KEY=VALUE]
+mrcap train --algo bc|dagger|ppo|sac|ppo-shared|ppo-vec --scenario NAME \\
+            --action-mode wheels|twist --timesteps T --seed S --out runs/NAME [--resume] \\
+            [--demos FOLDER] [--hp KEY=VALUE]
 ```
 
 `--timesteps` is the env-step budget: expert demonstration steps for `bc` (ignored with
 `--demos`), expert plus learner rollout steps for `dagger`, interaction steps for the RL
-agents. Hyperparameters come from `training.learning.hyperparams` (with `--hp` overrides) and are
+agents (`ppo-vec`: PPO in plain torch on the batched world, `training.learning.vector_ppo`).
+Hyperparameters come from `training.learning.hyperparams` (with `--hp` overrides) and are
 recorded in `config.json` with the seed, git commit and package versions. A run is
 deterministic given its seed (torch on one thread). Without `--resume` an existing run folder
 is never overwritten; with it, training continues from the newest checkpoint (the config
@@ -27,9 +29,9 @@ from typing import Any
 import policies.baselines  # noqa: F401  (registers random, zero)
 import policies.learned.loaders  # noqa: F401  (registers bc:, dagger:, ppo:, sac:, ppo-shared:)
 from mrcap_env.envs.transport import TransportEnv
-from mrcap_env.errors import UsageError
+from mrcap_env.errors import UsageError, did_you_mean
 from mrcap_env.scenario.presets import PRESETS
-from policies.learned.loaders import ALGOS
+from policies.learned.loaders import ALGOS, TORCH_ALGOS
 from training.cli import options
 from training.common.provenance import provenance, scenario_config
 from training.learning.hyperparams import (
@@ -42,6 +44,13 @@ VIEW_DEFAULTS = {"frame": "world", "inputs": "all", "goal_scales": [], "obstacle
 """What a policy reads (`policies.learned.view.LearnerView`) unless its hyperparameters say."""
 _MATCH = ("algo", "scenario", "overrides", "action_mode", "seed", "demos", "hyperparams")
 """Config entries a resumed run must share with the saved one."""
+
+
+def algo_name(text: str) -> str:
+    """An argparse type: one of `ALGOS` (an unknown name gets the closest known one)."""
+    if text not in ALGOS:
+        raise argparse.ArgumentTypeError(f"unknown algorithm {text!r}{did_you_mean(text, ALGOS)}")
+    return text
 
 
 def make_config(args: argparse.Namespace) -> dict[str, Any]:
@@ -210,6 +219,10 @@ def _run(run: RunFolder, config: dict[str, Any], args: argparse.Namespace) -> di
         from training.learning.imitation_runs import run_dagger
 
         result = run_dagger(run, config, resume=args.resume, progress=progress)
+    elif args.algo in TORCH_ALGOS:
+        from training.learning.vector_ppo import train_vector_ppo
+
+        result = train_vector_ppo(run, config, resume=args.resume, progress=progress)
     else:
         from training.learning.rl import train_rl
 
@@ -223,8 +236,8 @@ def _run(run: RunFolder, config: dict[str, Any], args: argparse.Namespace) -> di
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Add `train` to the `mrcap` parser."""
-    p = sub.add_parser("train", help="train a learned agent (bc, dagger, ppo, sac, ppo-shared)")
-    p.add_argument("--algo", choices=ALGOS, required=True)
+    p = sub.add_parser("train", help=f"train a learned agent ({', '.join(ALGOS)})")
+    p.add_argument("--algo", type=algo_name, metavar="{" + ",".join(ALGOS) + "}", required=True)
     p.add_argument(
         "--scenario",
         default="random",

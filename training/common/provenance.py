@@ -22,6 +22,7 @@ PACKAGES = (
     "gtsam",
     "stable_baselines3",
     "torch",
+    "safetensors",
     "numpy",
 )
 _REPO = Path(__file__).resolve().parents[2]

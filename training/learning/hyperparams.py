@@ -22,6 +22,9 @@ Keys (RL: `ppo`, `sac`, `ppo-shared`):
 | `checkpoint_freq` | env steps between checkpoints |
 | `init` | PPO only: `run` a BC or DAgger run folder whose actor (weights, input view, normalisation) PPO starts from, `log_std` its initial log standard deviation, `critic` the fresh critic's MLP, `actor_warmup_steps` env steps during which only the critic learns (`training.learning.finetune`) |
 
+Keys (`ppo-vec`): the fields of `training.learning.vector_ppo_args.Args` (`n_envs`, `n_steps`,
+`learning_rate`, ...), and `env_kwargs`, `eval`, `checkpoint_freq` as above.
+
 Keys (imitation: `bc`, `dagger`):
 
 | key | meaning |
@@ -51,6 +54,7 @@ import json
 from typing import Any
 
 from mrcap_env.errors import UsageError, did_you_mean
+from training.learning.vector_ppo_args import default_hyperparams
 
 FREE_FORM = ("algo_kwargs", "policy_kwargs", "env_kwargs")
 EVAL_SEED = 100_000
@@ -162,6 +166,12 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "n_envs": 4,
         "algo_kwargs": {**_PPO["algo_kwargs"], "n_steps": 128, "batch_size": 256},
     },
+    "ppo-vec": {
+        **default_hyperparams(),
+        "env_kwargs": {},
+        "eval": dict(_EVAL),
+        "checkpoint_freq": 50_000,
+    },
 }
 """Defaults per algorithm (any scenario)."""
 
@@ -188,7 +198,7 @@ def hyperparams(
 ) -> dict[str, Any]:
     """The merged hyperparameters of `algo` on the preset `scenario`."""
     if algo not in DEFAULTS:
-        raise ValueError(f"unknown algorithm {algo!r}; known: {list(DEFAULTS)}")
+        raise UsageError(f"unknown algorithm {algo!r}{did_you_mean(algo, DEFAULTS)}")
     merged = copy.deepcopy(DEFAULTS[algo])
     _merge(merged, copy.deepcopy(PRESETS.get((algo, scenario), {})), algo)
     _merge(merged, copy.deepcopy(overrides or {}), algo)

@@ -1,0 +1,206 @@
+"""The actor-critic of `ppo-vec` (plain torch): running observation normalisation inside the
+network, separate actor and critic MLPs, a Gaussian policy with a state-independent log-std.
+
+A checkpoint folder holds the network as `model.safetensors` (tensors only: loading executes
+nothing) and its shape as `network.json` (`NetworkConfig`); `load_network` rebuilds it from
+those two files. Imported only when such a policy is built or trained (it imports torch).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from safetensors import SafetensorError
+from safetensors.torch import load_file
+from torch import nn
+
+from mrcap_env.observation.layout import ObservationLayout
+from mrcap_env.scenario.config import Scenario
+
+WEIGHTS_FILE = "model.safetensors"
+NETWORK_FILE = "network.json"
+OBS_CLIP = 10.0
+"""Normalised observations are clipped to +-this (as `VecNormalize` does)."""
+ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU}
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class NetworkConfig:
+    """Shape of a `GaussianActorCritic`; saved as `network.json` beside the weights.
+
+    Attributes:
+        obs_size: Observation size D.
+        action_size: Action size A.
+        hidden: Hidden layer widths of the actor and of the critic MLP.
+        activation: "tanh" or "relu".
+        log_std_init: Initial log standard deviation of every action component.
+    """
+
+    obs_size: int
+    action_size: int
+    hidden: tuple[int, ...] = (64, 64)
+    activation: str = "tanh"
+    log_std_init: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
+        if self.obs_size < 1 or self.action_size < 1:
+            raise ValueError(f"obs_size={self.obs_size}, action_size={self.action_size}: >= 1")
+        if not self.hidden or min(self.hidden) < 1:
+            raise ValueError(f"hidden={list(self.hidden)}: at least one layer, widths >= 1")
+        if self.activation not in ACTIVATIONS:
+            raise ValueError(f"activation={self.activation!r}: must be one of {list(ACTIVATIONS)}")
+        if not math.isfinite(self.log_std_init):
+            raise ValueError(f"log_std_init={self.log_std_init}: must be finite")
+
+    def to_json(self) -> dict[str, Any]:
+        return {**dataclasses.asdict(self), "hidden": list(self.hidden)}
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> NetworkConfig:
+        return cls(**data)
+
+
+class RunningNormalizer(nn.Module):
+    """Running mean and variance of (N, D) batches (Chan's parallel update), in float64 buffers.
+
+    `forward(x)` = clip((x - mean) / sqrt(var + eps), +-clip). The statistics are buffers, so
+    they are saved with the weights and move with the module.
+    """
+
+    def __init__(self, size: int, clip: float = OBS_CLIP, eps: float = 1e-8) -> None:
+        super().__init__()
+        self.clip, self.eps = clip, eps
+        self.register_buffer("mean", torch.zeros(size, dtype=torch.float64))
+        self.register_buffer("var", torch.ones(size, dtype=torch.float64))
+        self.register_buffer("count", torch.tensor(1e-4, dtype=torch.float64))
+
+    @torch.no_grad()
+    def update(self, x: torch.Tensor) -> None:
+        """Fold a batch (N, D) into the statistics."""
+        x = x.to(torch.float64)
+        n = x.shape[0]
+        mean, var = x.mean(dim=0), x.var(dim=0, unbiased=False)
+        total = self.count + n
+        delta = mean - self.mean
+        m2 = self.var * self.count + var * n + delta.square() * self.count * n / total
+        self.mean += delta * n / total
+        self.var.copy_(m2 / total)
+        self.count.copy_(total)
+
+    def std(self) -> torch.Tensor:
+        return torch.sqrt(self.var + self.eps)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        scaled = (x - self.mean.to(x.dtype)) / self.std().to(x.dtype)
+        return scaled.clamp(-self.clip, self.clip)
+
+
+def _mlp(sizes: list[int], activation: type[nn.Module], head_gain: float) -> nn.Sequential:
+    """Orthogonally initialised MLP (gain sqrt(2) per hidden layer, `head_gain` on the last)."""
+    layers: list[nn.Module] = []
+    for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
+        linear = nn.Linear(a, b)
+        last = i == len(sizes) - 2
+        nn.init.orthogonal_(linear.weight, head_gain if last else math.sqrt(2))
+        nn.init.zeros_(linear.bias)
+        layers.append(linear)
+        if not last:
+            layers.append(activation())
+    return nn.Sequential(*layers)
+
+
+class GaussianActorCritic(nn.Module):
+    """pi(a | s) = N(actor(norm(s)), exp(log_std)^2), V(s) = critic(norm(s)).
+
+    The `*_normalized` methods take observations already through `normalizer` (what the
+    learner stores); `forward` takes raw observations and returns the mean action.
+    """
+
+    def __init__(self, config: NetworkConfig) -> None:
+        super().__init__()
+        self.config = config
+        activation = ACTIVATIONS[config.activation]
+        hidden = list(config.hidden)
+        self.normalizer = RunningNormalizer(config.obs_size)
+        self.actor = _mlp([config.obs_size, *hidden, config.action_size], activation, 0.01)
+        self.critic = _mlp([config.obs_size, *hidden, 1], activation, 1.0)
+        self.log_std = nn.Parameter(torch.full((config.action_size,), config.log_std_init))
+
+    def value_normalized(self, obs: torch.Tensor) -> torch.Tensor:
+        """V for normalised observations (N, D) -> (N,)."""
+        return self.critic(obs).squeeze(-1)
+
+    def distribution_normalized(self, obs: torch.Tensor) -> torch.distributions.Normal:
+        """The action distribution (independent per component) for normalised observations."""
+        mean = self.actor(obs)
+        scale = self.log_std.exp().expand_as(mean)
+        return torch.distributions.Normal(mean, scale, validate_args=False)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        """The deterministic action (the Gaussian's mean, unclipped) for raw observations."""
+        return self.actor(self.normalizer(obs))
+
+
+def load_network(folder: str | Path) -> GaussianActorCritic:
+    """The network saved in a checkpoint folder (`network.json` + `model.safetensors`).
+
+    A damaged weights file raises `RuntimeError` (as torch's own readers do), a missing one
+    `FileNotFoundError`.
+    """
+    folder = Path(folder)
+    config = NetworkConfig.from_json(json.loads((folder / NETWORK_FILE).read_text()))
+    network = GaussianActorCritic(config)
+    path = folder / WEIGHTS_FILE
+    if not path.exists():
+        raise FileNotFoundError(f"no {WEIGHTS_FILE} in {folder}")
+    try:
+        tensors = load_file(path)
+    except SafetensorError as error:
+        raise RuntimeError(f"{path}: {error}") from None
+    network.load_state_dict(tensors)
+    network.eval()
+    return network
+
+
+def load_run_policy(folder: Path, algo: str, run: str | Path, scenario: Scenario) -> GaussianActor:
+    """The policy of checkpoint `folder` of a run, checked against the scenario's observation."""
+    network = load_network(folder)
+    expected = ObservationLayout(scenario.n_robots, scenario.n_obstacle_obs).size
+    if network.config.obs_size != expected:
+        raise ValueError(
+            f"{algo}:{run} takes observations of size {network.config.obs_size}, this scenario "
+            f"gives {expected} (n_robots={scenario.n_robots}, "
+            f"n_obstacle_obs={scenario.n_obstacle_obs})"
+        )
+    return GaussianActor(network)
+
+
+class GaussianActor:
+    """A `GaussianActorCritic` as a deterministic `Policy`: the mean action, clipped to [-1, 1].
+
+    Args:
+        network: The trained network (reads the env's raw observations).
+    """
+
+    def __init__(self, network: GaussianActorCritic) -> None:
+        self.network = network
+        self.last_info: dict[str, Any] = {}
+
+    def reset(self, seed: int | None = None) -> None:
+        pass
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Actions (B, A) for observations (B, D)."""
+        inputs = torch.as_tensor(np.asarray(obs, dtype=np.float32))
+        return self.network(inputs).clamp(-1.0, 1.0).numpy()
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return self.act(np.asarray(obs)[None])[0]

@@ -1,0 +1,395 @@
+"""PPO in plain torch on the batched world's vector env: `mrcap train --algo ppo-vec`.
+
+CleanRL's `ppo_continuous_action.py` layout on `TransportVectorEnv` (B teams in one Pymunk
+space): hyperparameters in one frozen `Args` (`training.learning.vector_ppo_args`), then
+
+1. the env and the network (`policies.learned.gaussian`: observation normalisation as running
+   mean/var buffers inside the network, a Gaussian policy with a state-independent log-std);
+2. `VectorPPO.collect`: T steps of all B teams into a preallocated (T, B, ...) `Rollout`, one
+   batched forward pass per step and no Python per team;
+3. `VectorPPO.update`: GAE over the rollout (vectorised over B, `ppo_rollout.gae`), then
+   `n_epochs` passes of minibatch SGD on the clipped objective (value clipping optional),
+   gradients clipped, the learning rate annealed linearly over the budget;
+4. `train_vector_ppo`: the run folder (`training.learning.runs`), progress bar, periodic
+   evaluation (`training.learning.evaluation`), checkpoints (`vector_ppo_runs`), `--resume`.
+
+A non-finite loss or gradient stops the run before the optimiser steps, with a one-line
+message naming the last good checkpoint, which stays the one `latest.json` points at.
+Autoreset: see `training.learning.ppo_rollout`. A run is deterministic given its seed on one
+machine (one torch generator draws every action and minibatch; the env's episodes come from
+its seeds); `--resume` continues from the newest checkpoint with fresh episodes (the physics
+world's state is not checkpointed).
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import math
+import time
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from mrcap_env.envs.vector import TransportVectorEnv
+from mrcap_env.errors import UsageError
+from policies.learned.gaussian import GaussianActor, GaussianActorCritic, NetworkConfig
+from training.learning.evaluation import evaluate_on_seeds
+from training.learning.ppo_rollout import RewardScaler, Rollout, gae
+from training.learning.runs import RunFolder, run_scenario
+from training.learning.vector_ppo_args import Args
+from training.learning.vector_ppo_runs import GENERATOR_KEY, load_checkpoint, save_checkpoint
+
+
+class NonFiniteLoss(RuntimeError):
+    """The loss or the gradient norm of a minibatch is NaN or infinite."""
+
+
+# 1. The env and the network --------------------------------------------------------------------
+
+
+def make_env(config: dict[str, Any], args: Args) -> TransportVectorEnv:
+    """The run's training scenario as `args.n_envs` teams of one batched world."""
+    return TransportVectorEnv(
+        args.n_envs,
+        run_scenario(config, training=True),
+        action_mode=config["action_mode"],
+        autoreset_mode=args.autoreset,
+    )
+
+
+def build_network(env: TransportVectorEnv, args: Args) -> GaussianActorCritic:
+    return GaussianActorCritic(
+        NetworkConfig(
+            obs_size=env.single_observation_space.shape[0],
+            action_size=env.single_action_space.shape[0],
+            hidden=args.hidden,
+            activation=args.activation,
+            log_std_init=args.log_std_init,
+        )
+    )
+
+
+def ppo_loss(
+    new_logprob: torch.Tensor,
+    old_logprob: torch.Tensor,
+    entropy: torch.Tensor,
+    new_value: torch.Tensor,
+    old_value: torch.Tensor,
+    advantages: torch.Tensor,
+    returns: torch.Tensor,
+    args: Args,
+) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """The clipped surrogate, value and entropy terms of one minibatch, and diagnostics."""
+    log_ratio = new_logprob - old_logprob
+    ratio = log_ratio.exp()
+    if args.norm_adv:
+        advantages = (advantages - advantages.mean()) / (advantages.std(unbiased=False) + 1e-8)
+    clipped = ratio.clamp(1.0 - args.clip_coef, 1.0 + args.clip_coef)
+    policy_loss = torch.max(-advantages * ratio, -advantages * clipped).mean()
+    value_error = (new_value - returns).square()
+    if args.clip_vloss:
+        near = old_value + (new_value - old_value).clamp(-args.clip_coef, args.clip_coef)
+        value_error = torch.max(value_error, (near - returns).square())
+    value_loss = 0.5 * value_error.mean()
+    entropy_mean = entropy.mean()
+    loss = policy_loss - args.ent_coef * entropy_mean + args.vf_coef * value_loss
+    with torch.no_grad():
+        stats = {
+            "policy_loss": policy_loss.detach(),
+            "value_loss": value_loss.detach(),
+            "entropy": entropy_mean.detach(),
+            "approx_kl": ((ratio - 1.0) - log_ratio).mean(),
+            "clip_fraction": ((ratio - 1.0).abs() > args.clip_coef).float().mean(),
+        }
+    return loss, stats
+
+
+# 2.-3. The learner ------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class Timing:
+    """Wall time [s] of rollouts (env steps included), env steps alone, and updates."""
+
+    rollout_s: float = 0.0
+    env_s: float = 0.0
+    update_s: float = 0.0
+    env_steps: int = 0
+
+
+class VectorPPO:
+    """PPO's state between iterations: env, network, optimiser, rollout, generator.
+
+    Args:
+        env: The vector env (its autoreset mode must be `args.autoreset`).
+        args: Hyperparameters.
+        total_timesteps: The env-step budget the learning rate anneals over.
+        seed: Seeds the network's initialisation, the generator and the first reset.
+    """
+
+    def __init__(
+        self, env: TransportVectorEnv, args: Args, total_timesteps: int, seed: int
+    ) -> None:
+        self.env, self.args, self.total_timesteps = env, args, total_timesteps
+        torch.manual_seed(seed)
+        self.network = build_network(env, args)
+        self.optimizer = torch.optim.Adam(
+            self.network.parameters(), lr=args.learning_rate, eps=args.adam_eps, fused=True
+        )
+        self.generator = torch.Generator().manual_seed(seed)
+        obs_size, action_size = self.network.config.obs_size, self.network.config.action_size
+        self.rollout = Rollout.empty(args.n_steps, args.n_envs, obs_size, action_size)
+        self.rewards = RewardScaler(args.n_envs, args.gamma, args.reward_clip)
+        self.next_step = args.autoreset == "next_step"
+        self.global_step = 0
+        self.iteration = 0
+        self.timing = Timing()
+        self.returns = np.zeros(args.n_envs)
+        self.successes: collections.deque[bool] = collections.deque(maxlen=100)
+        self.reset_env(seed)
+
+    def reset_env(self, seed: int) -> None:
+        """Start every team's episode (team b from seed `seed + b`)."""
+        obs, _ = self.env.reset(seed=seed)
+        self.obs = torch.from_numpy(obs)
+        self.needs_reset = torch.zeros(self.args.n_envs, dtype=torch.bool)
+        self.rewards.returns.zero_()
+        self.returns[:] = 0.0
+
+    @torch.no_grad()
+    def _act(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(action, log-probability, value) for normalised observations (B, D)."""
+        distribution = self.network.distribution_normalized(obs)
+        noise = torch.randn(distribution.loc.shape, generator=self.generator)
+        action = distribution.loc + distribution.scale * noise
+        return action, distribution.log_prob(action).sum(-1), self.network.value_normalized(obs)
+
+    @torch.no_grad()
+    def _value(self, raw_obs: np.ndarray) -> torch.Tensor:
+        return self.network.value_normalized(self.network.normalizer(torch.from_numpy(raw_obs)))
+
+    def collect(self) -> torch.Tensor:
+        """Fill the rollout with T steps of every team; the (B,) value after its last step."""
+        started = time.perf_counter()
+        r, normalizer = self.rollout, self.network.normalizer
+        r.has_final.zero_()
+        for t in range(self.args.n_steps):
+            normalizer.update(self.obs)
+            obs = normalizer(self.obs)
+            action, logprob, value = self._act(obs)
+            r.obs[t], r.actions[t], r.logprobs[t], r.values[t] = obs, action, logprob, value
+            r.valid[t] = ~self.needs_reset
+            env_started = time.perf_counter()
+            next_obs, reward, terminated, truncated, info = self.env.step(action.numpy())
+            self.timing.env_s += time.perf_counter() - env_started
+            done = terminated | truncated
+            self._count_episodes(reward, done, info)
+            done_t = torch.from_numpy(done)
+            r.rewards[t] = (
+                self.rewards(torch.from_numpy(reward), done_t)
+                if self.args.norm_reward
+                else torch.from_numpy(reward).float()
+            )
+            r.terminated[t] = torch.from_numpy(terminated).float()
+            r.dones[t] = done_t.float()
+            if not self.next_step and truncated.any():
+                rows = torch.from_numpy(truncated & ~terminated)
+                r.final_values[t][rows] = self._value(info["final_obs"][rows.numpy()])
+                r.has_final[t] = rows
+            if self.next_step:
+                self.needs_reset = done_t
+            self.obs = torch.from_numpy(next_obs)
+        steps = self.args.rollout_size
+        self.global_step += steps
+        self.timing.env_steps += steps
+        last_value = self._value(self.obs.numpy())
+        self.timing.rollout_s += time.perf_counter() - started
+        return last_value
+
+    def _count_episodes(self, reward: np.ndarray, done: np.ndarray, info: dict) -> None:
+        self.returns += reward
+        if done.any():
+            source = info["final_info"] if "final_info" in info else info
+            self.successes.extend(bool(s) for s in source["is_success"][done])
+            self.returns[done] = 0.0
+
+    def update(self, last_value: torch.Tensor) -> dict[str, float]:
+        """GAE, then `n_epochs` of minibatch SGD on the rollout; mean diagnostics."""
+        started = time.perf_counter()
+        args, r = self.args, self.rollout
+        if args.anneal_lr:
+            fraction = max(0.0, 1.0 - (self.global_step - args.rollout_size) / self.total_timesteps)
+            for group in self.optimizer.param_groups:
+                group["lr"] = fraction * args.learning_rate
+        with torch.no_grad():
+            advantages, returns = gae(
+                r.rewards, r.values, r.next_values(last_value), r.terminated, r.dones,
+                args.gamma, args.gae_lambda,
+            )  # fmt: skip
+        batch = r.flat(advantages, returns)
+        n = batch["values"].shape[0]
+        sums: dict[str, float] = collections.defaultdict(float)
+        minibatches = 0
+        for _ in range(args.n_epochs):
+            order = torch.randperm(n, generator=self.generator)
+            for start in range(0, n, args.minibatch_size):
+                idx = order[start : start + args.minibatch_size]
+                distribution = self.network.distribution_normalized(batch["obs"][idx])
+                loss, stats = ppo_loss(
+                    distribution.log_prob(batch["actions"][idx]).sum(-1),
+                    batch["logprobs"][idx],
+                    distribution.entropy().sum(-1),
+                    self.network.value_normalized(batch["obs"][idx]),
+                    batch["values"][idx],
+                    batch["advantages"][idx],
+                    batch["returns"][idx],
+                    args,
+                )
+                if not torch.isfinite(loss):
+                    raise NonFiniteLoss(f"the loss became {loss.item()}")
+                self.optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                norm = torch.nn.utils.clip_grad_norm_(self.network.parameters(), args.max_grad_norm)
+                if not torch.isfinite(norm):
+                    raise NonFiniteLoss(f"the gradient norm became {norm.item()}")
+                self.optimizer.step()
+                minibatches += 1
+                for key, value in stats.items():
+                    sums[key] += float(value)
+            if args.target_kl is not None and float(stats["approx_kl"]) > args.target_kl:
+                break
+        if not all(torch.isfinite(p).all() for p in self.network.parameters()):
+            raise NonFiniteLoss("the weights became non-finite")
+        self.iteration += 1
+        self.timing.update_s += time.perf_counter() - started
+        return {key: value / max(minibatches, 1) for key, value in sums.items()}
+
+    def iterate(self) -> dict[str, float]:
+        """One rollout and its update."""
+        return self.update(self.collect())
+
+    # Checkpoints ------------------------------------------------------------------------------
+
+    def trainer_tensors(self) -> dict[str, torch.Tensor]:
+        return {**self.rewards.state_dict(), GENERATOR_KEY: self.generator.get_state()}
+
+    def counters(self) -> dict[str, int]:
+        return {"global_step": self.global_step, "iteration": self.iteration}
+
+    def restore(self, folder: Any, seed: int) -> None:
+        """Continue from a checkpoint folder; fresh episodes from a seed derived from `seed`
+        and the checkpoint's iteration."""
+        checkpoint = load_checkpoint(folder)
+        self.network.load_state_dict(checkpoint.network.state_dict())
+        self.optimizer.load_state_dict(checkpoint.optimizer_state)
+        tensors = dict(checkpoint.tensors)
+        self.generator.set_state(tensors.pop(GENERATOR_KEY))
+        self.rewards.load_state_dict(tensors)
+        self.global_step = int(checkpoint.counters["global_step"])
+        self.iteration = int(checkpoint.counters["iteration"])
+        fresh = np.random.SeedSequence([seed, self.iteration]).generate_state(1)[0]
+        self.reset_env(int(fresh) % 2**31)
+
+
+# 4. The run ----------------------------------------------------------------------------------
+
+
+def _next_multiple(value: int, every: int) -> float:
+    return (value // every + 1) * every if every else math.inf
+
+
+def train_vector_ppo(
+    run: RunFolder, config: dict[str, Any], *, resume: bool, progress: bool = True
+) -> dict[str, Any]:
+    """Train (or resume) `ppo-vec` in a run folder; the result record (also `result.json`)."""
+    hp = config["hyperparams"]
+    args = Args.from_hyperparams(hp)
+    total, seed = int(config["timesteps"]), int(config["seed"])
+    env = make_env(config, args)
+    learner = VectorPPO(env, args, total, seed)
+    latest = run.latest_checkpoint() if resume else None
+    if latest is not None:
+        learner.restore(latest[0], seed)
+    evaluations = run.read_evaluations()
+    eval_every, checkpoint_every = int(hp["eval"]["freq"]), int(hp["checkpoint_freq"])
+    next_eval = _next_multiple(learner.global_step, eval_every)
+    next_checkpoint = _next_multiple(learner.global_step, checkpoint_every)
+    start_step, started, eval_s = learner.global_step, time.perf_counter(), 0.0
+
+    def rates() -> dict[str, float]:
+        t = learner.timing
+        learn = t.rollout_s + t.update_s
+        return {
+            "steps": learner.global_step - start_step,
+            "wall_time_s": time.perf_counter() - started,
+            "train_steps_per_s": t.env_steps / max(learn, 1e-9),
+            "env_only_steps_per_s": t.env_steps / max(t.env_s, 1e-9),
+            "env_time_share": t.env_s / max(learn, 1e-9),
+            "rollout_time_s": t.rollout_s,
+            "update_time_s": t.update_s,
+            "eval_time_s": eval_s,
+        }
+
+    def evaluate() -> dict[str, Any]:
+        return evaluate_on_seeds(
+            config, GaussianActor(learner.network), hp["eval"]["seed"], hp["eval"]["episodes"]
+        )
+
+    bar = tqdm(
+        total=total,
+        initial=min(learner.global_step, total),
+        unit="step",
+        desc=f"{config['algo']} {config['scenario']}",
+        disable=not progress,
+        smoothing=0.05,
+    )
+    try:
+        while learner.global_step < total:
+            try:
+                diagnostics = learner.iterate()
+            except NonFiniteLoss as error:
+                kept = run.latest_checkpoint()
+                where = f"kept the last good checkpoint {kept[0]}" if kept else "no checkpoint yet"
+                raise UsageError(
+                    f"{config['algo']}: {error} at iteration {learner.iteration + 1} (env step "
+                    f"{learner.global_step}); stopped, {where} (lower --hp learning_rate?)"
+                ) from None
+            bar.update(min(learner.global_step, total) - bar.n)
+            if learner.global_step >= next_eval:
+                eval_started = time.perf_counter()
+                summary = evaluate()
+                eval_s += time.perf_counter() - eval_started
+                record = {"timesteps": learner.global_step, **summary, **rates(), **diagnostics}
+                evaluations.append(record)
+                run.write_evaluations(evaluations)
+                next_eval = _next_multiple(learner.global_step, eval_every)
+                bar.set_postfix(
+                    success=f"{summary['success_rate']:.0%}",
+                    dist=f"{summary['distance_to_goal_m']:.2f}",
+                    sps=f"{record['train_steps_per_s']:.0f}",
+                )
+            if learner.global_step >= next_checkpoint:
+                _save(run, learner)
+                next_checkpoint = _next_multiple(learner.global_step, checkpoint_every)
+    finally:
+        bar.close()
+        env.close()
+    result_rates = rates()
+    final = _save(run, learner)
+    summary = evaluate()
+    return {
+        "checkpoint": str(final.relative_to(run.path)),
+        "timesteps": learner.global_step,
+        "final_eval": summary,
+        **result_rates,
+        "torch_threads": torch.get_num_threads(),
+    }
+
+
+def _save(run: RunFolder, learner: VectorPPO) -> Any:
+    return save_checkpoint(
+        run, learner.network, learner.optimizer, learner.trainer_tensors(), learner.counters()
+    )

@@ -1,0 +1,84 @@
+"""Checkpoints of `ppo-vec` in its run folder (`training.learning.runs`): nothing that loading
+could execute.
+
+```
+checkpoints/<step>/
+  model.safetensors   the network, observation normaliser included (`policies.learned.gaussian`)
+  network.json        its shape (`NetworkConfig`)
+  optimizer.pt        Adam's state: a plain state_dict of tensors and numbers, read back with
+                      `torch.load(weights_only=True)`
+  trainer.safetensors the reward scale's statistics and the sampling generator's state
+  trainer.json        env steps and iterations done
+```
+Every file is written atomically before `latest.json` points at the folder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+import torch
+from safetensors.torch import load_file, save_file
+
+from policies.learned.gaussian import NETWORK_FILE, WEIGHTS_FILE, GaussianActorCritic, load_network
+from training.common.atomic import atomic_path, atomic_write
+from training.learning.runs import RunFolder
+
+OPTIMIZER_FILE = "optimizer.pt"
+TRAINER_TENSORS = "trainer.safetensors"
+TRAINER_FILE = "trainer.json"
+GENERATOR_KEY = "generator_state"
+
+
+@dataclasses.dataclass
+class Checkpoint:
+    """What a `ppo-vec` checkpoint restores."""
+
+    network: GaussianActorCritic
+    optimizer_state: dict[str, Any]
+    tensors: dict[str, torch.Tensor]
+    """The trainer's tensors: the reward scale (`reward_*`) and `generator_state`."""
+    counters: dict[str, int]
+    """`global_step` and `iteration`."""
+
+
+def _contiguous(tensors: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    return {key: value.detach().contiguous() for key, value in tensors.items()}
+
+
+def save_checkpoint(
+    run: RunFolder,
+    network: GaussianActorCritic,
+    optimizer: torch.optim.Optimizer,
+    tensors: dict[str, torch.Tensor],
+    counters: dict[str, int],
+) -> Path:
+    """Write a complete checkpoint folder at `counters["global_step"]` and point `latest.json`
+    at it."""
+    step = int(counters["global_step"])
+    folder = run.new_checkpoint(step)
+    with atomic_path(folder / WEIGHTS_FILE) as temp:
+        save_file(_contiguous(network.state_dict()), str(temp))
+    with atomic_write(folder / NETWORK_FILE, "w") as f:
+        json.dump(network.config.to_json(), f, indent=2)
+    with atomic_path(folder / OPTIMIZER_FILE) as temp:
+        torch.save(optimizer.state_dict(), temp)
+    with atomic_path(folder / TRAINER_TENSORS) as temp:
+        save_file(_contiguous(tensors), str(temp))
+    with atomic_write(folder / TRAINER_FILE, "w") as f:
+        json.dump({key: int(value) for key, value in counters.items()}, f, indent=2)
+    run.commit_checkpoint(folder, step)
+    return folder
+
+
+def load_checkpoint(folder: Path) -> Checkpoint:
+    """The checkpoint in `folder` (as `save_checkpoint` wrote it)."""
+    return Checkpoint(
+        network=load_network(folder),
+        optimizer_state=torch.load(folder / OPTIMIZER_FILE, weights_only=True),
+        tensors=load_file(folder / TRAINER_TENSORS),
+        counters=json.loads((folder / TRAINER_FILE).read_text()),
+    )
