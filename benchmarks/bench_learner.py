@@ -5,8 +5,9 @@ Rows, all on `open` (4 robots, twist actions) in one process:
 * the env alone: `TransportVectorEnv` with B = 64 and 256 teams and uniformly random actions
   (the median of 3 blocks);
 * `ppo-vec` (`training.learning.vector_ppo`): rollout + update, over `--iterations`
-  iterations after one of warm-up, at its defaults (B = 256) and at SB3 PPO's defaults' sizes
-  (B = 64 x 64 steps, minibatches of 512, 10 epochs), with 1 and 2 torch threads;
+  iterations after one of warm-up, at its defaults (SB3 PPO's sizes: B = 64 teams x 64 steps,
+  10 epochs of minibatches of 512) and its throughput settings (`THROUGHPUT`: B = 256 x 32
+  steps, 5 epochs), with 1 and 2 torch threads;
 * SB3 PPO as `mrcap train --algo ppo` builds it (`BatchVecEnv`, `VecNormalize`), with the
   same rollout and minibatch sizes, over the same number of iterations after one of warm-up.
 
@@ -31,16 +32,19 @@ import torch
 from mrcap_env.envs.vector import TransportVectorEnv
 from training.common.jsonio import write_json
 from training.common.provenance import provenance
+from training.experiments.docs_tables import BENCH_LEARNER, bench_learner
 from training.learning.hyperparams import hyperparams, parse_overrides
 from training.learning.vector_ppo import VectorPPO, make_env
-from training.learning.vector_ppo_args import Args
+from training.learning.vector_ppo_args import THROUGHPUT, Args
 
 SCENARIO, ACTION_MODE = "open", "twist"
 SETTINGS = {
-    "ppo-vec defaults": {"n_envs": 256, "n_steps": 64, "minibatch_size": 2048, "n_epochs": 5},
-    "SB3 defaults' sizes": {"n_envs": 64, "n_steps": 64, "minibatch_size": 512, "n_epochs": 10},
+    "defaults": {},
+    "throughput": parse_overrides(THROUGHPUT),
 }
-"""Rollout and minibatch sizes timed for both learners."""
+"""`ppo-vec`'s defaults (the sizes of SB3 PPO's) and its throughput settings; both learners
+are timed with each setting's rollout and minibatch sizes."""
+SIZES = ("n_envs", "n_steps", "minibatch_size", "n_epochs")
 
 
 def time_env(batch: int, steps: int) -> float:
@@ -72,11 +76,12 @@ def _config(algo: str, hp: dict) -> dict:
     }
 
 
-def time_vector_ppo(sizes: dict, iterations: int, threads: int) -> dict:
+def time_vector_ppo(overrides: dict, iterations: int, threads: int) -> dict:
     """`ppo-vec`'s env-steps/s over `iterations` after one warm-up iteration."""
     torch.set_num_threads(threads)
-    config = _config("ppo-vec", sizes)
+    config = _config("ppo-vec", overrides)
     args = Args.from_hyperparams(config["hyperparams"])
+    sizes = {key: getattr(args, key) for key in SIZES}
     env = make_env(config, args)
     learner = VectorPPO(env, args, total_timesteps=10**9, seed=0)
     learner.iterate()
@@ -134,7 +139,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--iterations", type=int, default=3, help="timed iterations per learner")
     p.add_argument("--steps", type=int, default=64, help="env steps per block of the env alone")
-    p.add_argument("--out", default="docs/results/speed/bench_learner.json")
+    p.add_argument("--out", default=f"docs/results/{BENCH_LEARNER}")
     args = p.parse_args()
     results: dict = {
         "machine": {
@@ -164,11 +169,12 @@ def main() -> None:
             flush=True,
         )
 
-    for label, sizes in SETTINGS.items():
+    for label, overrides in SETTINGS.items():
         for threads in (1, 2):
-            row = {"label": label, **time_vector_ppo(sizes, args.iterations, threads)}
+            row = {"label": label, **time_vector_ppo(overrides, args.iterations, threads)}
             results["ppo_vec"].append(row)
             report(f"ppo-vec, {label}, {threads} thread(s)", row)
+        sizes = {key: row[key] for key in SIZES}
         row = {"label": label, **time_sb3(sizes, args.iterations)}
         results["sb3_ppo"].append(row)
         report(f"SB3 PPO, {label}", row)
@@ -179,6 +185,7 @@ def main() -> None:
     results["machine"]["load_average_at_end"] = list(os.getloadavg())
     out = Path(args.out)
     write_json(out, results)
+    print(bench_learner(out.parent.parent))
     print(f"wrote {out}")
 
 

@@ -416,6 +416,7 @@ def mpc_p_readings_table(data: dict[str, Any]) -> str:
 
 
 SPEED_BATCH = "speed/bench_batch.json"
+BENCH_LEARNER = "speed/bench_learner.json"
 
 
 def speed_batch(results: Path) -> str:
@@ -432,6 +433,26 @@ def speed_batch(results: Path) -> str:
         rows.append(cells)
     header = ["robots", "B", "single env", "batched", "× single", "cost / raw physics",
               "VMAS transport", "× transport", "VMAS joint_passage", "× joint_passage"]  # fmt: skip
+    return _table(header, rows)
+
+
+def bench_learner(results: Path) -> str:
+    """Env-steps/s of `ppo-vec` and SB3 PPO against the env alone, from ``python
+    benchmarks/bench_learner.py --out docs/results/speed/bench_learner.json``."""
+    data = _load(results, BENCH_LEARNER)
+    rows = []
+    learners = [("`ppo-vec`", r) for r in data["ppo_vec"]]
+    learners += [("SB3 PPO", {**r, "threads": 1}) for r in data["sb3_ppo"]]
+    for name, r in sorted(learners, key=lambda item: item[1]["label"] != "defaults"):
+        sizes = f"{r['n_envs']} × {r['n_steps']}, {r['n_epochs']} × {r['minibatch_size']}"
+        rows.append(
+            [name, r["label"], sizes, str(r["threads"]), _num(r["train_steps_per_s"], ",.0f"),
+             _num(data["env_alone"][str(r["n_envs"])], ",.0f"), _num(r["vs_env_alone"], ".2f"),
+             _num(r["env_only_steps_per_s"], ",.0f"), _num(100 * r["env_time_share"], ".0f")]
+        )  # fmt: skip
+    header = ["learner", "settings", "B × T, epochs × minibatch", "threads", "env-steps/s",
+              "env alone (random actions)", "× env alone", "its env.step alone",
+              "env share [%]"]  # fmt: skip
     return _table(header, rows)
 
 
@@ -532,6 +553,7 @@ TABLES: dict[str, Renderer] = {
     "closed-loop": closed_loop,
     "speed-batch": speed_batch,
     "speed-batch-extras": speed_batch_extras,
+    "bench-learner": bench_learner,
     "env-ids": env_ids,
     "rl-zoo3": rl_zoo3,
 }

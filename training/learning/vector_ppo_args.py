@@ -20,6 +20,9 @@ AUTORESET = ("same_step", "next_step")
 class Args:
     """PPO's hyperparameters (CleanRL's names where it has one).
 
+    The defaults take the sizes of `mrcap train --algo ppo`'s (64 teams x 64 steps per rollout,
+    10 epochs of minibatches of 512), with which both learners reach the goal of `open`.
+
     Attributes:
         n_envs: Teams B of the batched world (one Pymunk space).
         n_steps: Env steps T per team and rollout; a rollout holds B x T transitions.
@@ -48,10 +51,10 @@ class Args:
             ends is a reset step, masked out of the update).
     """
 
-    n_envs: int = 256
+    n_envs: int = 64
     n_steps: int = 64
-    n_epochs: int = 5
-    minibatch_size: int = 2048
+    n_epochs: int = 10
+    minibatch_size: int = 512
     learning_rate: float = 3e-4
     anneal_lr: bool = True
     adam_eps: float = 1e-5
@@ -107,6 +110,11 @@ class Args:
     def from_hyperparams(cls, hp: dict[str, Any]) -> Args:
         """The `Args` of a run's merged hyperparameters (the fields of this class)."""
         return cls(**{f.name: hp[f.name] for f in dataclasses.fields(cls) if f.name in hp})
+
+
+THROUGHPUT = ["n_envs=256", "n_steps=32", "n_epochs=5"]
+"""`--hp` items of the throughput settings: 4x the teams, half the gradient steps per sample
+(docs/learned.md gives what they cost in learning on `open`)."""
 
 
 def _number(value: Any) -> bool:
