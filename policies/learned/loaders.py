@@ -2,9 +2,12 @@
 `ppo-shared:RUN`, where RUN is a run folder written by `mrcap train`.
 
 A run folder holds `config.json` (algorithm, scenario, action mode, observation frame, ...)
-and checkpoint folders (`model.pt` for BC/DAgger, `model.zip` + `vecnormalize.pkl` for SB3
-agents); the final one is named by `result.json`, the newest by `checkpoints/latest.json`
-(used while a run is unfinished). Importing this module is light: torch
+and checkpoint folders of safe files (`policies.learned.checkpoint`: safetensors weights,
+JSON network config and normalisation, a SHA-256 manifest); the final one is named by
+`result.json`, the newest by `checkpoints/latest.json` (used while a run is unfinished). A
+finished run's root `manifest.json` covers `config.json`, `result.json` and each checkpoint's
+manifest. Loading reads JSON and safetensors only, each file checked against its manifest
+first: no pickle of a run folder is ever read here. Importing this module is light: torch
 and SB3 load only when a policy is built.
 
 `ppo-shared` drives every robot with one network from its own local observation (the
@@ -16,8 +19,6 @@ robot is left attached unpowered, whose pose the global observation zeroes).
 from __future__ import annotations
 
 import json
-import pickle
-import zipfile
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -28,6 +29,8 @@ from mrcap_env.errors import UsageError
 from mrcap_env.observation.agent import AgentObservationLayout
 from mrcap_env.observation.layout import ObservationLayout
 from mrcap_env.scenario.config import Scenario
+from policies.learned.checkpoint import Checkpoint
+from policies.learned.manifest import MANIFEST, Manifest
 from policies.learned.view import LearnerView
 from policies.policy import Factory, Policy
 
@@ -37,46 +40,76 @@ ALGOS = (*IMITATION_ALGOS, *SB3_ALGOS)
 CONFIG_FILE = "config.json"
 
 
-UNREADABLE: tuple[type[Exception], ...] = (
-    json.JSONDecodeError,
-    pickle.UnpicklingError,
-    zipfile.BadZipFile,
-    EOFError,
-    UnicodeDecodeError,
-    KeyError,
-    TypeError,
-    RuntimeError,
+OLD_FORMAT = (
+    " (a run folder of an older mrcap, whose model files are pickles, which can run code and "
+    "are never loaded); train it again with `mrcap train`, or convert a run you trust with "
+    "`python -m training.learning.convert RUN`"
 )
-"""What reading a damaged run folder raises (JSON, pickle, zip and torch readers; a config
-without a key or of the wrong shape)."""
+"""The end of the message for a checkpoint folder without a manifest."""
+
+
+def _pointer(path: Path, key: str) -> str:
+    try:
+        record = json.loads(path.read_bytes())
+    except (UnicodeDecodeError, ValueError, RecursionError):
+        raise UsageError(f"{path}: not valid JSON (damaged?)") from None
+    value = record.get(key) if isinstance(record, dict) else None
+    if not isinstance(value, str):
+        raise UsageError(f"{path}: has no {key!r}")
+    return value
+
+
+def _run_manifest(run: Path) -> Manifest | None:
+    """The finished run's root manifest (None while the run is unfinished)."""
+    return Manifest(run) if (run / MANIFEST).exists() else None
 
 
 def checkpoint_folder(run: str | Path) -> Path:
-    """The run's final checkpoint folder (`result.json`), else its newest (`latest.json`)."""
+    """The run's final checkpoint folder (`result.json`), else its newest (`latest.json`).
+
+    The folder must be a checkpoint of this run (`checkpoints/NAME`); the pointer is checked
+    against a finished run's root manifest first.
+    """
     run = Path(run)
-    for pointer, key, base in (
-        (run / "result.json", "checkpoint", run),
-        (run / "checkpoints" / "latest.json", "folder", run / "checkpoints"),
-    ):
-        if pointer.exists():
-            return base / json.loads(pointer.read_text())[key]
-    raise FileNotFoundError(f"no model in {run}: neither result.json nor checkpoints/latest.json")
+    root = _run_manifest(run)
+    if (run / "result.json").exists():
+        if root is not None:
+            root.read("result.json")
+        name = _pointer(run / "result.json", "checkpoint")
+        parts = Path(name).parts
+        if len(parts) != 2 or parts[0] != "checkpoints":
+            raise UsageError(f"{run / 'result.json'}: checkpoint {name!r} is not checkpoints/NAME")
+        name = parts[1]
+    elif (run / "checkpoints" / "latest.json").exists():
+        if root is not None and "checkpoints/latest.json" in root:
+            root.read("checkpoints/latest.json")
+        name = _pointer(run / "checkpoints" / "latest.json", "folder")
+    else:
+        raise FileNotFoundError(
+            f"no model in {run}: result.json and checkpoints/latest.json not found (is it a "
+            "run folder of `mrcap train`?)"
+        )
+    if name in ("", ".", "..") or "/" in name or "\\" in name:
+        raise UsageError(f"{run}: checkpoint folder {name!r} is not a plain name")
+    return run / "checkpoints" / name
 
 
-def model_files(run: str | Path) -> dict[str, Path]:
-    """The model file (and the SB3 agents' `VecNormalize`) of a run's checkpoint."""
+def open_checkpoint(run: str | Path) -> Checkpoint:
+    """The run's checkpoint (`checkpoint_folder`) with its manifest. A finished run's root
+    manifest must list `config.json` and that checkpoint's manifest as they are.
+
+    Raises:
+        FileNotFoundError: No checkpoint.
+        UsageError: A damaged pointer, config or manifest, or a run folder of the older format.
+    """
+    run = Path(run)
     folder = checkpoint_folder(run)
-    files = {}
-    for name, key in (
-        ("model.pt", "model"),
-        ("model.zip", "model"),
-        ("vecnormalize.pkl", "vecnormalize"),
-    ):
-        if (folder / name).exists():
-            files[key] = folder / name
-    if "model" not in files:
-        raise FileNotFoundError(f"no model.pt or model.zip in {folder}")
-    return files
+    root = _run_manifest(run)
+    if root is not None:
+        root.read(CONFIG_FILE)
+        if (folder / MANIFEST).exists():
+            root.read(f"checkpoints/{folder.name}/{MANIFEST}")
+    return Checkpoint(folder, OLD_FORMAT)
 
 
 def run_config(run: str | Path) -> dict[str, Any]:
@@ -92,7 +125,10 @@ def spec_action_mode(spec: str) -> str | None:
     name, _, arg = spec.partition(":")
     if name not in ALGOS or not arg:
         return None
-    return run_config(arg)["action_mode"]
+    try:
+        return str(open_checkpoint(arg).view()["action_mode"])
+    except FileNotFoundError as error:
+        raise UsageError(f"{spec}: {error}") from None
 
 
 class TorchActor:
@@ -100,7 +136,8 @@ class TorchActor:
 
     Args:
         policy: An SB3 `BasePolicy`.
-        normalizer: An SB3 `VecNormalize` whose observation statistics are applied first.
+        normalizer: What normalises observations first (`normalize_obs`): an SB3
+            `VecNormalize` while training, its saved `ObservationStatistics` once loaded.
         view: What the policy reads and how its outputs become env actions
             (`policies.learned.view.LearnerView`; default: the observation as it is).
     """
@@ -194,7 +231,8 @@ def learner_view(config: dict[str, Any], layout: ObservationLayout) -> LearnerVi
 
 def load_policy(algo: str, run: str | Path, scenario: Scenario, action_mode: str) -> Policy:
     """The learned policy of a run folder, checked against the env it will drive."""
-    config = run_config(run)
+    checkpoint = open_checkpoint(run)
+    config = checkpoint.view()
     if config["algo"] != algo:
         raise ValueError(
             f"{run} holds a {config['algo']!r} run, not {algo!r}; "
@@ -205,22 +243,8 @@ def load_policy(algo: str, run: str | Path, scenario: Scenario, action_mode: str
         raise ValueError(
             f"{algo}:{run} was trained with action mode {trained!r}; pass --action-mode {trained}"
         )
-    files = model_files(run)
-    if algo in IMITATION_ALGOS:
-        from stable_baselines3.common.policies import ActorCriticPolicy
-
-        policy = ActorCriticPolicy.load(str(files["model"]), device="cpu")
-        normalizer = None
-    else:
-        import stable_baselines3
-
-        model = getattr(stable_baselines3, SB3_ALGOS[algo]).load(str(files["model"]), device="cpu")
-        policy = model.policy
-        normalizer = None
-        if "vecnormalize" in files:
-            with open(files["vecnormalize"], "rb") as f:
-                normalizer = pickle.load(f)
-            normalizer.training = False
+    policy = checkpoint.policy()
+    normalizer = checkpoint.normalizer()
     policy.set_training_mode(False)
     layout = ObservationLayout(scenario.n_robots, scenario.n_obstacle_obs)
     if algo == "ppo-shared":
@@ -246,12 +270,8 @@ def _factory(algo: str) -> Factory:
             raise ValueError(f"policy {algo!r} needs a run folder: --policy {algo}:runs/NAME")
         try:
             return load_policy(algo, arg, scenario, action_mode)
-        except UNREADABLE as error:
-            text = " ".join(str(error).split())[:300] or type(error).__name__
-            raise UsageError(
-                f"{algo}:{arg}: a file of the run folder cannot be read (corrupted, truncated "
-                f"or hand-edited?): {type(error).__name__}: {text}"
-            ) from None
+        except FileNotFoundError as error:
+            raise UsageError(f"{algo}:{arg}: {error}") from None
 
     make.__doc__ = f"`{algo}:RUN`: the {algo} agent of a `mrcap train` run folder."
     return make

@@ -49,6 +49,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     """Roll out a policy for several seeded episodes; print a table and write the files."""
+    options.distinct_outputs(args, "json", "png", "gif")
     scenario = options.scenario_with_overrides(args.scenario, options.parse_set(args.set))
     render = "rgb_array" if (args.gif or args.png) else None
     env = TransportEnv(scenario, render_mode=render, action_mode=args.action_mode)

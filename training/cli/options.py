@@ -15,7 +15,10 @@ text where it differs; an option name means the same thing in every command:
 | `--out`, `--json`, `--png`, `--gif` | an output folder or file, checked before work starts | every command that writes |
 
 Every value is checked here, by the argparse type of its option, before a command starts: a
-bad one ends the command with one line and exit status 2 (`Parser.error`).
+bad one ends the command with one line and exit status 2 (`Parser.error`). An output file
+(`output_file`) must be a regular file or not exist yet (a link, FIFO, device or folder there
+is refused; the atomic writer checks again when it writes), and the output files of one
+command must be different files (`distinct_outputs`).
 """  # noqa: E501
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ from typing import Any, NoReturn, get_args
 from mrcap_env.envs.transport import ACTION_MODES
 from mrcap_env.errors import UsageError
 from policies.expert import Mode, Reference
+from training.common.atomic import regular_target
 from training.common.backend import BACKENDS
 
 MODES: tuple[str, ...] = get_args(Mode)
@@ -138,17 +142,42 @@ def _check_names(path: Path) -> None:
 
 def output_file(text: str) -> str:
     """An argparse type: a file to write (atomically): not a folder, its name short enough for
-    the temporary sibling, no parent that is a file."""
+    the temporary sibling, no parent that is a file, nothing but a regular file there now."""
     path = _path_text(text)
     _check_names(path)
-    if path.is_dir() or text.endswith(("/", os.sep)):
+    if (path.is_dir() and not path.is_symlink()) or text.endswith(("/", os.sep)):
         raise argparse.ArgumentTypeError(f"{text}: is a folder; give a file name")
+    try:
+        regular_target(path)
+    except UsageError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
     if len(os.fsencode(path.name)) + TEMP_NAME_EXTRA > _name_max(path.parent):
         raise argparse.ArgumentTypeError(
             f"{text}: the file name is too long to write atomically "
             f"(at most {_name_max(path.parent) - TEMP_NAME_EXTRA} bytes)"
         )
     return text
+
+
+def distinct_outputs(args: argparse.Namespace, *names: str) -> None:
+    """The output files given for the options `names` (argparse dests) must be different
+    files: two options naming one file (after resolving links and `..`) would overwrite
+    each other.
+
+    Raises:
+        UsageError: Two options name the same file.
+    """
+    seen: dict[Path, str] = {}
+    for name in names:
+        value = getattr(args, name, None)
+        if not value:
+            continue
+        key = Path(value).resolve()
+        option = "--" + name.replace("_", "-")
+        if key in seen:
+            raise UsageError(f"{seen[key]} and {option} name the same file {value}; "
+                             "give each output its own file")  # fmt: skip
+        seen[key] = option
 
 
 def output_dir(text: str) -> str:

@@ -42,6 +42,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def simulate_command(args: argparse.Namespace) -> dict[str, Any]:
     """`mrcap simulate`: run, print the metrics, write the JSON record and the plot."""
+    options.distinct_outputs(args, "json", "png")
     # The kinematic world checks only what it uses (`Scenario.checks`).
     checks = "kinematic" if args.world == "kinematic" else None
     scenario = options.scenario_with_overrides(args.file, options.parse_set(args.set), checks)

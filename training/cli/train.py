@@ -11,7 +11,9 @@ agents. Hyperparameters come from `training.learning.hyperparams` (with `--hp` o
 recorded in `config.json` with the seed, git commit and package versions. A run is
 deterministic given its seed (torch on one thread). Without `--resume` an existing run folder
 is never overwritten; with it, training continues from the newest checkpoint (the config
-must match, except a larger `--timesteps`).
+must match, except a larger `--timesteps`). One `mrcap train` at a time writes a run folder:
+it holds the folder's lock file (`.train.lock`) while it trains, and a second one on the same
+`--out` is refused at once.
 """
 
 from __future__ import annotations
@@ -31,12 +33,13 @@ from mrcap_env.errors import UsageError
 from mrcap_env.scenario.presets import PRESETS
 from policies.learned.loaders import ALGOS
 from training.cli import options
+from training.common.folder_lock import folder_lock
 from training.common.provenance import provenance, scenario_config
 from training.learning.hyperparams import (
     hyperparams,
     parse_overrides,
 )
-from training.learning.runs import RunFolder
+from training.learning.runs import LOCK, RunFolder
 
 VIEW_DEFAULTS = {"frame": "world", "inputs": "all", "goal_scales": [], "obstacle_features": False}
 """What a policy reads (`policies.learned.view.LearnerView`) unless its hyperparameters say."""
@@ -164,6 +167,12 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         dagger_schedule(config["hyperparams"], config["timesteps"])
     if config["demos"]:
         _check_demos(config)
+    with folder_lock(run.path, LOCK, "mrcap train"):
+        return _train_locked(run, config, args)
+
+
+def _train_locked(run: RunFolder, config: dict[str, Any], args: argparse.Namespace) -> dict:
+    """`train` once the run folder's lock is held."""
     if run.exists():
         if not args.resume:
             raise ValueError(
@@ -173,6 +182,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         saved = run.read_config()
         _check_resume(saved, config)
         config["resumed_from"] = {k: saved.get(k) for k in ("created_utc", "timesteps")}
+        run.unseal()  # the run changes again; a new root manifest follows its result
     run.write_config(config)
     try:
         result = _run(run, config, args)
@@ -218,6 +228,7 @@ def _run(run: RunFolder, config: dict[str, Any], args: argparse.Namespace) -> di
         )
     result["command_wall_time_s"] = time.perf_counter() - started
     run.write_result(result)
+    run.seal()
     return result
 
 

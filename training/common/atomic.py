@@ -1,17 +1,56 @@
 """Atomic file writes: write a temporary sibling, then `os.replace` it over the target.
 
 A reader never sees a half-written file, and a write that fails leaves the old file intact and
-removes its temporary file. Parent folders are created as needed.
+removes its temporary file. Parent folders are created as needed. Only a regular file (or
+nothing) is ever replaced: a symbolic link, FIFO, device, socket or folder at the target is
+refused with a `UsageError` (`regular_target`), checked before writing and again just before
+the rename, so `--json /dev/null` or `--png link-to-elsewhere` never replaces the special
+file or writes through the link.
 """
 
 from __future__ import annotations
 
 import os
+import stat
 import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import IO, Any
+
+from mrcap_env.errors import UsageError
+
+_KINDS = (
+    (stat.S_ISLNK, "a symbolic link"),
+    (stat.S_ISDIR, "a folder"),
+    (stat.S_ISFIFO, "a FIFO (named pipe)"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def regular_target(path: str | os.PathLike) -> Path:
+    """`path` as a `Path` if it names a regular file or nothing yet.
+
+    Raises:
+        UsageError: Something other than a regular file is there (the link itself is looked
+            at, not what it points to).
+    """
+    path = Path(path)
+    try:
+        mode = os.lstat(path).st_mode
+    except (FileNotFoundError, NotADirectoryError):
+        return path
+    for test, kind in _KINDS:
+        if test(mode):
+            raise UsageError(
+                f"{path}: is {kind}; outputs are written to regular files only "
+                "(remove it or choose another name)"
+            )
+    if not stat.S_ISREG(mode):
+        raise UsageError(f"{path}: not a regular file; outputs are written to regular files only")
+    return path
 
 
 def _temp_sibling(path: Path, suffix: str) -> Path:
@@ -40,7 +79,7 @@ def atomic_write(
     """
     if mode not in ("wb", "w", "wt"):
         raise ValueError(f"atomic_write mode={mode!r}: must be 'wb', 'w' or 'wt'")
-    path = Path(path)
+    path = regular_target(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     temp = _temp_sibling(path, path.suffix)
     binary = "b" in mode
@@ -51,6 +90,7 @@ def atomic_write(
             yield f
             f.flush()
             os.fsync(f.fileno())
+        regular_target(path)
         os.replace(temp, path)
     except BaseException:
         with suppress(FileNotFoundError):
@@ -69,7 +109,7 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     Yields:
         A path in the same folder that does not exist yet; the caller must create it.
     """
-    path = Path(path)
+    path = regular_target(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     temp = _temp_sibling(path, path.suffix if suffix is None else suffix)
     try:
@@ -77,6 +117,7 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
         if not temp.exists():
             raise FileNotFoundError(f"nothing was written to {temp} (the temporary for {path})")
         _fsync(temp)
+        regular_target(path)
         os.replace(temp, path)
     except BaseException:
         with suppress(FileNotFoundError):

@@ -25,21 +25,23 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from mrcap_env.errors import UsageError
 from mrcap_env.observation.layout import ObservationLayout
-from policies.learned.loaders import IMITATION_ALGOS, learner_view, model_files, run_config
+from policies.learned.loaders import IMITATION_ALGOS, learner_view, open_checkpoint
 from policies.learned.networks import ObservationNormalizer
 from policies.learned.view import LearnerView
 
 VIEW_KEYS = ("frame", "inputs", "goal_scales", "obstacle_features")
 """Run-config entries that define what a policy reads (copied from the imitation run)."""
-_ACTIVATIONS = {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh}
+_ACTIVATIONS = (torch.nn.ReLU, torch.nn.Tanh)
 
 
 def imitation_run(init: str, action_mode: str, layout: ObservationLayout) -> dict[str, Any]:
-    """The config of the imitation run `init`, checked against the PPO run it starts."""
+    """The view of the imitation run `init` (`policies.learned.checkpoint.VIEW_KEYS`, from its
+    checkpoint's manifest-checked `policy.json`), checked against the PPO run it starts."""
     try:
-        config = run_config(init)
-        model_files(init)
+        config = open_checkpoint(init).view()
     except FileNotFoundError as error:
+        raise UsageError(f"--hp init.run={init}: {error}") from None
+    except UsageError as error:
         raise UsageError(f"--hp init.run={init}: {error}") from None
     if config["algo"] not in IMITATION_ALGOS:
         raise UsageError(f"--hp init.run={init}: a {config['algo']!r} run, not bc or dagger")
@@ -59,18 +61,22 @@ def imitation_run(init: str, action_mode: str, layout: ObservationLayout) -> dic
 
 
 def imitation_policy(init: str | Path) -> ActorCriticPolicy:
-    """The policy of the imitation run folder `init`."""
-    return ActorCriticPolicy.load(str(model_files(init)["model"]), device="cpu")
+    """The policy of the imitation run folder `init` (from its safe checkpoint files)."""
+    try:
+        return open_checkpoint(init).policy()
+    except (FileNotFoundError, UsageError) as error:
+        raise UsageError(f"--hp init.run={init}: {error}") from None
 
 
 def policy_kwargs(init: str, source: ActorCriticPolicy, critic: list[int]) -> dict[str, Any]:
     """SB3 `policy_kwargs` giving PPO the actor of run `init` (its loaded policy `source`) and
     a `critic` MLP."""
-    config = run_config(init)["hyperparams"]
     extractor = source.features_extractor
+    if type(extractor) is not ObservationNormalizer or source.activation_fn not in _ACTIVATIONS:
+        raise UsageError(f"--hp init.run={init}: not a network of a BC or DAgger run")
     return {
-        "net_arch": {"pi": list(config["net_arch"]), "vf": list(critic)},
-        "activation_fn": _ACTIVATIONS[config["activation"]],
+        "net_arch": {"pi": list(source.net_arch["pi"]), "vf": list(critic)},
+        "activation_fn": source.activation_fn,
         "features_extractor_class": ObservationNormalizer,
         "features_extractor_kwargs": {
             "mean": extractor.mean.tolist(),

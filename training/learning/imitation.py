@@ -35,7 +35,8 @@ from mrcap_env.envs.vector import TransportVectorEnv
 from mrcap_env.scenario.config import Scenario
 from policies.batch import PerTeam, batch_policy
 from policies.expert import FactorGraphExpert
-from policies.learned.loaders import TorchActor
+from policies.learned.checkpoint import Checkpoint
+from policies.learned.loaders import OLD_FORMAT, TorchActor
 from policies.learned.networks import imitation_policy, mean_action
 from policies.learned.view import LearnerView
 from training.common.backend import run_tasks
@@ -353,19 +354,18 @@ def _init_dagger_worker(spec: RolloutSpec) -> None:
         spec=spec,
         env=TransportEnv(scenario, action_mode=spec.action_mode),
         labeler=LABELERS[spec.labels](scenario, spec.action_mode),
-        policy_file=None,
+        policy_folder=None,
     )
 
 
-def _dagger_episode(policy_file: str | None, seed: int, max_steps: int | None) -> Demonstrations:
+def _dagger_episode(policy_folder: str | None, seed: int, max_steps: int | None) -> Demonstrations:
     spec: RolloutSpec = _DAGGER["spec"]
     env: TransportEnv = _DAGGER["env"]
-    if policy_file is None:
+    if policy_folder is None:
         actor: Any = _DAGGER["labeler"].as_policy()
     else:
-        if _DAGGER["policy_file"] != policy_file:
-            policy = ActorCriticPolicy.load(policy_file, device="cpu")
-            policy.set_training_mode(False)
+        if _DAGGER["policy_folder"] != policy_folder:
+            policy = _checkpoint_policy(policy_folder)
             view = LearnerView(
                 env.layout,
                 spec.action_mode,
@@ -375,9 +375,9 @@ def _dagger_episode(policy_file: str | None, seed: int, max_steps: int | None) -
                 spec.obstacle_features,
             )
             _DAGGER["actor"] = TorchActor(policy, view=view)
-            _DAGGER["policy_file"] = policy_file
+            _DAGGER["policy_folder"] = policy_folder
         actor = _DAGGER["actor"]
-    noise = spec.noise if policy_file is None else None
+    noise = spec.noise if policy_folder is None else None
     return labelled_rollout(env, actor, _DAGGER["labeler"], seed, max_steps, noise, spec.takeover)
 
 
@@ -385,17 +385,21 @@ def _dagger_task(_: RolloutSpec, arguments: tuple) -> Demonstrations:
     return _dagger_episode(*arguments)
 
 
-def _learner(policy_file: str) -> ActorCriticPolicy:
-    """The learner saved at `policy_file` (loaded once per file in this process)."""
-    if _DAGGER.get("batch_policy_file") != policy_file:
-        policy = ActorCriticPolicy.load(policy_file, device="cpu")
-        policy.set_training_mode(False)
-        _DAGGER["batch_policy"], _DAGGER["batch_policy_file"] = policy, policy_file
+def _checkpoint_policy(folder: str) -> ActorCriticPolicy:
+    """The learner of the checkpoint `folder` (its safe files, checked by its manifest)."""
+    return Checkpoint(folder, OLD_FORMAT).policy()
+
+
+def _learner(policy_folder: str) -> ActorCriticPolicy:
+    """The learner saved in `policy_folder` (loaded once per checkpoint in this process)."""
+    if _DAGGER.get("batch_policy_folder") != policy_folder:
+        policy = _checkpoint_policy(policy_folder)
+        _DAGGER["batch_policy"], _DAGGER["batch_policy_folder"] = policy, policy_folder
     return _DAGGER["batch_policy"]
 
 
 def _dagger_chunk(
-    policy_file: str | None, seeds: tuple[int, ...], max_steps: int | None
+    policy_folder: str | None, seeds: tuple[int, ...], max_steps: int | None
 ) -> list[Demonstrations]:
     """`_dagger_episode` for every seed of `seeds`, as the teams of one batched world."""
     spec: RolloutSpec = _DAGGER["spec"]
@@ -405,10 +409,10 @@ def _dagger_chunk(
         _DAGGER["labelers"] = [LABELERS[spec.labels](scenario, spec.action_mode) for _ in seeds]
         _DAGGER["teams"] = len(seeds)
     env, labelers = _DAGGER["vector"], _DAGGER["labelers"]
-    if policy_file is None:  # the expert acts; its actions are the labels
+    if policy_folder is None:  # the expert acts; its actions are the labels
         actors = batch_policy([labeler.as_policy() for labeler in labelers])
         return record_batch(env, actors, seeds, max_steps=max_steps, noise=spec.noise)
-    policy = _learner(policy_file)
+    policy = _learner(policy_folder)
     view = LearnerView(env.layout, spec.action_mode, spec.frame, spec.inputs,
                        spec.goal_scales, spec.obstacle_features)  # fmt: skip
     learners = [TorchActor(policy, view=view) for _ in seeds]
@@ -433,7 +437,7 @@ def _dagger_chunk_task(_: RolloutSpec, arguments: tuple) -> list[Demonstrations]
 
 def gather(
     spec: RolloutSpec,
-    policy_file: str | None,
+    policy_folder: str | None,
     seeds: Sequence[int],
     steps: int,
     *,
@@ -443,17 +447,17 @@ def gather(
 ) -> Demonstrations:
     """Labelled rollouts on `seeds` (in order) until at least `steps` env steps are gathered.
 
-    `policy_file` None: the expert (the stateless labeller) acts, as in DAgger's round 0;
-    else the learner saved there acts. Episodes run `workers` at a time and are kept in seed
-    order up to the first that completes the budget, so the result depends only on the
-    arguments.
+    `policy_folder` None: the expert (the stateless labeller) acts, as in DAgger's round 0;
+    else the learner of that checkpoint folder acts. Episodes run `workers` at a time and are
+    kept in seed order up to the first that completes the budget, so the result depends only
+    on the arguments.
     """
     parts: list[Demonstrations] = []
     bar = tqdm(
         total=steps,
         unit="step",
         disable=not progress,
-        desc="rollouts (expert)" if policy_file is None else "rollouts (learner)",
+        desc="rollouts (expert)" if policy_folder is None else "rollouts (learner)",
     )
     gathered = 0
 
@@ -470,10 +474,10 @@ def gather(
         seeds = list(seeds)
         fn: Any = _dagger_chunk_task
         chunks = [tuple(seeds[i : i + spec.batch]) for i in range(0, len(seeds), spec.batch)]
-        arguments = [(policy_file, chunk, max_steps) for chunk in chunks]
+        arguments = [(policy_folder, chunk, max_steps) for chunk in chunks]
     else:
         fn = _dagger_task
-        arguments = [(policy_file, s, max_steps) for s in seeds]
+        arguments = [(policy_folder, s, max_steps) for s in seeds]
     tasks = run_tasks(fn, spec, arguments, backend="local", workers=max(workers, 1),
                       initializer=_init_dagger_worker, ordered=True)  # fmt: skip
     try:
@@ -492,9 +496,9 @@ def gather(
         raise ValueError(f"gather: ran out of seeds after {gathered} of {steps} steps")
     metadata = {
         "schema_version": SCHEMA_VERSION,
-        "policy": "fg" if policy_file is None else "learner",
+        "policy": "fg" if policy_folder is None else "learner",
         "labels": f"fg (continuous, {spec.labels})",
-        "takeover": spec.takeover if policy_file is not None else None,
+        "takeover": spec.takeover if policy_folder is not None else None,
         "scenario": spec.scenario,
         "overrides": dict(spec.overrides),
         "action_mode": spec.action_mode,

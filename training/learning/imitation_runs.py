@@ -14,7 +14,9 @@
 
 from __future__ import annotations
 
+import io
 import json
+import pickle
 import time
 from pathlib import Path
 from typing import Any
@@ -25,14 +27,18 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from tqdm import tqdm
 
 from mrcap_env.envs.transport import TransportEnv
+from mrcap_env.errors import UsageError
 from policies.learned.loaders import TorchActor
 from policies.learned.view import LearnerView
-from training.common.atomic import atomic_path
 from training.learning.demos import CollectSpec, Demonstrations, Noise, collect
 from training.learning.evaluation import evaluate_on_seeds
 from training.learning.hyperparams import DEMO_SEED, ROLLOUT_SEED, run_seeds
 from training.learning.imitation import BCTrainer, RolloutSpec, gather, learner_arrays, new_policy
 from training.learning.runs import RunFolder, run_scenario
+
+TRAINER = "trainer.pt"
+"""The trainer's state (optimizer, sampler, steps) for `--resume`: tensors and plain values."""
+STATE = "state.json"
 
 
 def _policy_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
@@ -56,24 +62,40 @@ def _trainer(policy: ActorCriticPolicy, hp: dict[str, Any], total: int, seed: in
 
 
 def _save(
-    run: RunFolder, policy: ActorCriticPolicy, trainer: BCTrainer, step: int, state: dict[str, Any]
+    run: RunFolder,
+    config: dict[str, Any],
+    policy: ActorCriticPolicy,
+    trainer: BCTrainer,
+    step: int,
+    state: dict[str, Any],
 ) -> Path:
+    """A checkpoint: the policy's safe files, the trainer's tensors (`trainer.pt`, read back
+    with `weights_only=True`) and `state.json`, then the manifest."""
     folder = run.new_checkpoint(step)
-    with atomic_path(folder / "model.pt") as temp:
-        policy.save(str(temp))
-    with atomic_path(folder / "trainer.pt") as temp:
-        torch.save(trainer.state_dict(), temp)
-    with atomic_path(folder / "state.json") as temp:
-        temp.write_text(json.dumps(state))
+    run.write_policy(folder, policy, config)
+    buffer = io.BytesIO()
+    torch.save(trainer.state_dict(), buffer)
+    run.write_bytes(folder, TRAINER, buffer.getvalue())
+    run.write_bytes(folder, STATE, json.dumps(state).encode())
     run.commit_checkpoint(folder, step)
     return folder
 
 
-def _load(folder: Path, trainer_factory: Any) -> tuple[ActorCriticPolicy, BCTrainer, dict]:
-    policy = ActorCriticPolicy.load(str(folder / "model.pt"), device="cpu")
+def _load(
+    run: RunFolder, folder: Path, trainer_factory: Any
+) -> tuple[ActorCriticPolicy, BCTrainer, dict]:
+    """The policy, trainer and state of a checkpoint, each file checked by its manifest."""
+    checkpoint = run.checkpoint(folder)
+    policy = checkpoint.policy()
     trainer = trainer_factory(policy)
-    trainer.load_state_dict(torch.load(folder / "trainer.pt", weights_only=False))
-    return policy, trainer, json.loads((folder / "state.json").read_text())
+    try:
+        saved = torch.load(io.BytesIO(checkpoint.read(TRAINER)), weights_only=True)
+        trainer.load_state_dict(saved)
+        state = json.loads(checkpoint.read(STATE))
+    except (pickle.UnpicklingError, RuntimeError, KeyError, TypeError, ValueError) as error:
+        text = " ".join(str(error).split())[:200]
+        raise UsageError(f"{folder}: the trainer's state cannot be read: {text}") from None
+    return policy, trainer, state
 
 
 def learner_view(config: dict[str, Any], env: TransportEnv) -> LearnerView:
@@ -181,7 +203,7 @@ def run_bc(
 
     latest = run.latest_checkpoint() if resume else None
     if latest:
-        policy, trainer, _ = _load(latest[0], factory)
+        policy, trainer, _ = _load(run, latest[0], factory)
     else:
         torch.manual_seed(config["seed"])
         policy = new_policy(obs, env, **_policy_kwargs(hp))
@@ -196,11 +218,13 @@ def run_bc(
         losses.append(trainer.fit(obs, actions, chunk))
         bar.update(chunk)
         bar.set_postfix(loss=f"{losses[-1]:.2e}")
-        folder = _save(run, policy, trainer, trainer.steps, {"gradient_steps": trainer.steps})
+        folder = _save(run, config, policy, trainer, trainer.steps,
+                       {"gradient_steps": trainer.steps})  # fmt: skip
         _periodic_eval(run, config, policy, env, trainer.steps, losses[-1])
     bar.close()
     if folder is None:
-        folder = _save(run, policy, trainer, trainer.steps, {"gradient_steps": trainer.steps})
+        folder = _save(run, config, policy, trainer, trainer.steps,
+                       {"gradient_steps": trainer.steps})  # fmt: skip
     fit_time = time.perf_counter() - fit_started
     result = _final(run, config, policy, env, folder)
     result.update(
@@ -266,7 +290,7 @@ def run_dagger(
     history: list[dict[str, Any]] = []
     policy = trainer = folder = None
     if latest:
-        policy, trainer, state = _load(latest[0], factory)
+        policy, trainer, state = _load(run, latest[0], factory)
         folder, history, seeds_used = latest[0], state["history"], state["seeds_used"]
         parts = [
             Demonstrations.load(run.path / "data" / f"round_{r:02d}") for r in range(len(history))
@@ -275,13 +299,11 @@ def run_dagger(
     while len(history) <= rounds:
         r = len(history)
         started = time.perf_counter()
-        policy_file = None
-        if r > 0:
-            policy_file = str(folder / "model.pt")
+        learner = str(folder) if r > 0 else None  # the checkpoint of the previous round
         seeds = run_range[seeds_used:]
         new = gather(
             spec,
-            policy_file,
+            learner,
             seeds,
             steps_of_round[r],
             workers=hp["workers"],
@@ -319,7 +341,8 @@ def run_dagger(
         }
         history.append(record)
         elapsed += record["wall_time_s"]
-        folder = _save(run, policy, trainer, r, {"history": history, "seeds_used": seeds_used})
+        folder = _save(run, config, policy, trainer, r,
+                       {"history": history, "seeds_used": seeds_used})  # fmt: skip
         _periodic_eval(run, config, policy, env, r, loss)
         if progress:
             print(

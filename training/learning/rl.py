@@ -7,8 +7,11 @@ per robot through `training.learning.shared_vec_env`.
 spreads P such batches over worker processes, `SubprocBatchVecEnv`), a `VecNormalize` if the
 hyperparameters ask for one, and the SB3 model, then learns with one callback that draws the
 progress bar, evaluates on the fixed seed list every `eval.freq` steps and writes
-checkpoints (model, `VecNormalize` statistics, SAC's replay buffer) every `checkpoint_freq`
-steps. `--resume` reloads the newest checkpoint and learns the remaining steps; the
+checkpoints every `checkpoint_freq` steps: the policy in safe files (safetensors weights, JSON
+network config, `normalization.json` with the `VecNormalize` statistics), which every loader
+reads, and, for `--resume` only, SB3's `model.zip` and SAC's `replay_buffer.pkl`. `--resume`
+reloads the newest checkpoint (`model.zip` and the replay buffer hold pickles: they are read
+only once the checkpoint's manifest matched them) and learns the remaining steps; the
 interrupted stretch since that checkpoint is run again (with fresh episodes: the physics
 world's state is not checkpointed).
 
@@ -19,7 +22,6 @@ agent steps; `result.json` also gives joint env steps/s (agent steps / robots).
 from __future__ import annotations
 
 import functools
-import pickle
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -37,6 +39,7 @@ from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.errors import UsageError
 from mrcap_env.observation.layout import ObservationLayout
 from mrcap_env.scenario.config import Scenario
+from policies.learned.checkpoint import NORMALIZATION, Checkpoint, normalization_file
 from policies.learned.loaders import SB3_ALGOS, SharedActor, TorchActor, learner_view
 from training.common.atomic import atomic_path
 from training.learning.batch_vec_env import BatchVecEnv, SubprocBatchVecEnv
@@ -102,13 +105,34 @@ def make_vec_env(config: dict[str, Any]) -> tuple[VecEnv, TimedVecEnv]:
     return timed, timed
 
 
-def _normalized(venv: VecEnv, config: dict[str, Any], folder: Path | None) -> VecEnv:
+MODEL = "model.zip"
+"""SB3's own save of the model (pickled parts): read for `--resume` only."""
+REPLAY_BUFFER = "replay_buffer.pkl"
+"""SAC's replay buffer (a pickle): read for `--resume` only."""
+
+
+def _normalized(venv: VecEnv, config: dict[str, Any], checkpoint: Checkpoint | None) -> VecEnv:
     normalize = config["hyperparams"]["normalize"]
     if not normalize:
         return venv
-    if folder is not None and (folder / "vecnormalize.pkl").exists():
-        return VecNormalize.load(str(folder / "vecnormalize.pkl"), venv)
-    return VecNormalize(venv, **normalize)
+    record = checkpoint.normalization() if checkpoint is not None else None
+    if record is None:
+        return VecNormalize(venv, **normalize)
+    return restore_normalization(venv, record, checkpoint.folder / NORMALIZATION)
+
+
+def restore_normalization(venv: VecEnv, record: dict[str, Any], path: Path) -> VecNormalize:
+    """A `VecNormalize` over `venv` with the settings and statistics of a checkpoint's
+    `normalization.json` (`policies.learned.checkpoint.Checkpoint.normalization`)."""
+    settings = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "gamma", "epsilon")
+    normalizer = VecNormalize(venv, **{key: record[key] for key in settings})
+    for key in ("obs_rms", "ret_rms") if record["norm_obs"] else ("ret_rms",):
+        stats, saved = getattr(normalizer, key), record[key]
+        if saved["mean"].shape != np.shape(stats.mean):
+            raise UsageError(f"{path}: {key} has shape {saved['mean'].shape}, the env needs "
+                             f"{np.shape(stats.mean)}")  # fmt: skip
+        stats.mean, stats.var, stats.count = saved["mean"], saved["var"], saved["count"]
+    return normalizer
 
 
 def eval_actor(model: BaseAlgorithm, config: dict[str, Any]) -> TorchActor:
@@ -212,7 +236,7 @@ class TrainingCallback(BaseCallback):
 
     def checkpoint(self) -> Path:
         started = time.perf_counter()
-        folder = save_checkpoint(self.run, self.model, self.num_timesteps)
+        folder = save_checkpoint(self.run, self.model, self.num_timesteps, self.config)
         self.checkpoint_time_s += time.perf_counter() - started
         return folder
 
@@ -221,17 +245,20 @@ def _next_multiple(value: int, every: int) -> int:
     return (value // every + 1) * every if every else np.iinfo(np.int64).max
 
 
-def save_checkpoint(run: RunFolder, model: BaseAlgorithm, step: int) -> Path:
-    """Model, `VecNormalize` statistics and SAC's replay buffer into a new checkpoint folder."""
+def save_checkpoint(
+    run: RunFolder, model: BaseAlgorithm, step: int, config: dict[str, Any]
+) -> Path:
+    """A new checkpoint folder: the policy's safe files and `normalization.json`, then, for
+    `--resume`, `model.zip` and SAC's replay buffer; its manifest last."""
     folder = run.new_checkpoint(step)
-    with atomic_path(folder / "model.zip") as temp:
-        model.save(temp)
+    run.write_policy(folder, model.policy, config)
     venv = model.get_env()
     if isinstance(venv, VecNormalize):
-        with atomic_path(folder / "vecnormalize.pkl") as temp, open(temp, "wb") as f:
-            pickle.dump(venv, f)
+        run.write_bytes(folder, NORMALIZATION, normalization_file(venv))
+    with atomic_path(folder / MODEL) as temp:
+        model.save(temp)
     if hasattr(model, "replay_buffer") and model.replay_buffer is not None:
-        with atomic_path(folder / "replay_buffer.pkl") as temp:
+        with atomic_path(folder / REPLAY_BUFFER) as temp:
             model.save_replay_buffer(temp)
     run.commit_checkpoint(folder, step)
     return folder
@@ -272,15 +299,17 @@ def train_rl(
     total = int(config["timesteps"])
     venv, timed = make_vec_env(config)
     latest = run.latest_checkpoint() if resume else None
-    folder = latest[0] if latest else None
-    venv = _normalized(venv, config, folder)
+    checkpoint = run.checkpoint(latest[0]) if latest else None
+    venv = _normalized(venv, config, checkpoint)
     cls = getattr(stable_baselines3, SB3_ALGOS[config["algo"]])
-    if folder is not None:
-        model = cls.load(
-            str(folder / "model.zip"), env=venv, device="cpu", tensorboard_log=tensorboard
-        )
-        if (folder / "replay_buffer.pkl").exists():
-            model.load_replay_buffer(str(folder / "replay_buffer.pkl"))
+    if checkpoint is not None:
+        # The pickled files, only once the manifest vouches for them.
+        model_path = checkpoint.manifest.check(MODEL)
+        buffer_path = checkpoint.manifest.check(REPLAY_BUFFER) if checkpoint.has(
+            REPLAY_BUFFER) else None  # fmt: skip
+        model = cls.load(str(model_path), env=venv, device="cpu", tensorboard_log=tensorboard)
+        if buffer_path is not None:
+            model.load_replay_buffer(str(buffer_path))
     else:
         model = build_model(config, venv, tensorboard)
     if on_model is not None:
@@ -301,7 +330,7 @@ def train_rl(
         callback._on_training_start()
         callback._on_training_end()
     rates = callback.steps_per_s()
-    final = save_checkpoint(run, model, model.num_timesteps)
+    final = save_checkpoint(run, model, model.num_timesteps, config)
     hp_eval = config["hyperparams"]["eval"]
     summary = evaluate_on_seeds(
         config, eval_actor(model, config), hp_eval["seed"], hp_eval["episodes"]

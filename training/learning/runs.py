@@ -4,10 +4,14 @@
 runs/NAME/
   config.json             algorithm, scenario, action mode, seed, budget, hyperparameters,
                           git commit, package versions, command line
-  checkpoints/<step>/     one checkpoint per folder (model, normaliser, trainer state)
+  checkpoints/<step>/     one checkpoint per folder: the policy in safe files
+                          (`policies.learned.checkpoint`), the trainer's state for --resume,
+                          and manifest.json, the SHA-256 of each, written last
   checkpoints/latest.json which checkpoint folder is the newest complete one
   evaluations.json        the periodic evaluations on the fixed seed list
-  result.json             written last: the final checkpoint, wall time, env steps/s, final eval
+  result.json             the final checkpoint, wall time, env steps/s, final eval
+  manifest.json           written last, once the run is finished: the SHA-256 of every file
+                          of the run but tb/ and the lock file
   tb/                     TensorBoard logs, only if `tensorboard` is importable
 ```
 
@@ -27,6 +31,9 @@ from typing import Any
 
 from mrcap_env.errors import UsageError
 from mrcap_env.scenario.config import Scenario
+from policies.learned.checkpoint import VIEW_KEYS, Checkpoint, policy_files
+from policies.learned.loaders import OLD_FORMAT
+from policies.learned.manifest import MANIFEST, manifest_bytes
 from training.common.atomic import atomic_write
 from training.common.jsonio import read_json, write_json
 from training.common.scenarios import scenario_from
@@ -35,6 +42,8 @@ CONFIG = "config.json"
 RESULT = "result.json"
 EVALUATIONS = "evaluations.json"
 LATEST = "latest.json"
+LOCK = ".train.lock"
+"""The lock file `mrcap train` holds while it writes the folder (`training.common.folder_lock`)."""
 KEEP = 2
 
 
@@ -45,6 +54,11 @@ def run_scenario(config: dict[str, Any], *, training: bool = False) -> Scenario:
     if training:
         overrides.update(config["hyperparams"].get("env_kwargs") or {})
     return scenario_from(config["scenario"], overrides)
+
+
+def view_of(config: dict[str, Any]) -> dict[str, Any]:
+    """What a run's policy reads and drives (`policies.learned.checkpoint.VIEW_KEYS`)."""
+    return {key: config.get(key) for key in VIEW_KEYS}
 
 
 class RunFolder:
@@ -71,7 +85,44 @@ class RunFolder:
     def write_config(self, config: dict[str, Any]) -> None:
         write_json(self.path / CONFIG, config)
 
+    # Manifests ------------------------------------------------------------------------------
+
+    def seal(self) -> None:
+        """Write the root `manifest.json` of the finished run: every file but tb/, the lock and
+        temporary files (names starting with a dot)."""
+        names = [
+            path.relative_to(self.path).as_posix()
+            for path in sorted(self.path.rglob("*"))
+            if path.is_file()
+            and not path.is_symlink()
+            and not any(part.startswith(".") for part in path.relative_to(self.path).parts)
+            and path.relative_to(self.path).parts[0] != "tb"
+            and path != self.path / MANIFEST
+        ]
+        self._write(self.path / MANIFEST, manifest_bytes(self.path, names))
+
+    def unseal(self) -> None:
+        """Remove the root manifest: the run is being changed (`--resume`)."""
+        (self.path / MANIFEST).unlink(missing_ok=True)
+
     # Checkpoints ----------------------------------------------------------------------------
+
+    def write_policy(self, folder: Path, policy: Any, config: dict[str, Any]) -> None:
+        """The policy's safe files (safetensors weights, JSON network and view) in `folder`."""
+        for name, data in policy_files(policy, view_of(config)).items():
+            self._write(folder / name, data)
+
+    def write_bytes(self, folder: Path, name: str, data: bytes) -> None:
+        self._write(folder / name, data)
+
+    @staticmethod
+    def _write(path: Path, data: bytes) -> None:
+        with atomic_write(path) as f:
+            f.write(data)
+
+    def checkpoint(self, folder: Path) -> Checkpoint:
+        """A checkpoint folder of this run, its files read through its manifest."""
+        return Checkpoint(folder, OLD_FORMAT)
 
     def new_checkpoint(self, step: int) -> Path:
         """An empty folder for the checkpoint at `step` (replacing a stale one)."""
@@ -82,7 +133,10 @@ class RunFolder:
         return folder
 
     def commit_checkpoint(self, folder: Path, step: int, extra: dict | None = None) -> None:
-        """Point `latest.json` at a complete checkpoint folder; prune older ones."""
+        """Write the folder's manifest, point `latest.json` at it; prune older ones."""
+        names = [p.name for p in sorted(folder.iterdir())
+                 if p.is_file() and not p.name.startswith(".") and p.name != MANIFEST]  # fmt: skip
+        self._write(folder / MANIFEST, manifest_bytes(folder, names))
         write_json(
             self.checkpoints / LATEST, {"step": step, "folder": folder.name, **(extra or {})}
         )

@@ -20,6 +20,8 @@ from tqdm import tqdm
 
 from mrcap_env.scenario.config import Scenario
 from mrcap_env.scenario.presets import make_scenario
+from training.cli.options import output_file
+from training.common.atomic import atomic_path
 from training.viewer.browser import browser_page
 from training.viewer.server import ViewerServer, create_app
 from training.viewer.session import Session
@@ -79,7 +81,8 @@ def screenshot(path: str | Path) -> Path:
                 page.wait_for_function("window.viewer.lanes[0].frame.t > 100", timeout=WAIT_MS)
                 page.click("#play")
                 page.wait_for_function("!window.viewer.playing", timeout=WAIT_MS)
-                page.screenshot(path=str(path))
+                with atomic_path(path) as temp:
+                    page.screenshot(path=str(temp))
         finally:
             server.stop()
     return path
@@ -91,9 +94,9 @@ def main(argv: list[str] | None = None) -> int:
     rate = sub.add_parser("rate", help="updates per second the page receives")
     rate.add_argument("--robots", type=int, nargs="+", default=[4, 128])
     rate.add_argument("--seconds", type=float, default=5.0)
-    rate.add_argument("--json", help="write the measurements here")
+    rate.add_argument("--json", type=output_file, help="write the measurements here")
     shot = sub.add_parser("screenshot", help="save the page as a PNG")
-    shot.add_argument("path")
+    shot.add_argument("path", type=output_file)
     args = parser.parse_args(argv)
     if args.what == "screenshot":
         print(f"wrote {screenshot(args.path)}")

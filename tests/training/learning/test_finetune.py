@@ -7,7 +7,7 @@ import torch
 
 from mrcap_env.envs.transport import TransportEnv
 from policies.catalog import make_policy
-from policies.learned.loaders import model_files, run_config
+from policies.learned.loaders import open_checkpoint, run_config
 from training.cli.main import main
 from training.experiments.rollout import run_episode
 
@@ -25,15 +25,11 @@ def _actor(state: dict) -> dict:
 
 
 def _ppo_state(out) -> dict:
-    from stable_baselines3 import PPO
-
-    return PPO.load(model_files(out)["model"], device="cpu").policy.state_dict()
+    return open_checkpoint(out).weights()
 
 
 def _bc_state(out) -> dict:
-    from stable_baselines3.common.policies import ActorCriticPolicy
-
-    return ActorCriticPolicy.load(str(model_files(out)["model"]), device="cpu").state_dict()
+    return open_checkpoint(out).weights()
 
 
 def test_a_warmed_up_ppo_acts_as_the_bc_policy_it_starts_from(train_args, bc_run, tiny, tmp_path):

@@ -157,7 +157,15 @@ def test_bc_beats_a_random_policy(bc_run, tiny) -> None:
 def test_bc_run_folder(bc_run) -> None:
     result = json.loads((bc_run / "result.json").read_text())
     assert result["gradient_steps"] == 1500 and result["demo_steps"] >= 1500
-    assert (bc_run / result["checkpoint"] / "model.pt").exists()
+    folder = bc_run / result["checkpoint"]
+    assert {p.name for p in folder.iterdir()} == {
+        "policy.safetensors",
+        "policy.json",
+        "trainer.pt",
+        "state.json",
+        "manifest.json",
+    }
+    assert (bc_run / "manifest.json").exists()
     assert (bc_run / "demos" / "demos.npz").exists()
     assert len(list((bc_run / "checkpoints").glob("0*"))) <= 2  # older ones pruned
     with pytest.raises(ValueError, match="trained with action mode 'twist'"):
@@ -172,9 +180,9 @@ def _bc_args(train_args, demos, out, *extra):
 
 
 def _weights(run):
-    folder = run / json.loads((run / "result.json").read_text())["checkpoint"]
-    state = torch.load(folder / "model.pt", weights_only=False)["state_dict"]
-    return {k: v for k, v in state.items()}
+    from policies.learned.loaders import open_checkpoint
+
+    return open_checkpoint(run).weights()
 
 
 def test_bc_is_deterministic_and_resumes_after_an_interruption(
@@ -256,9 +264,9 @@ def test_batched_rollouts_gather_the_single_envs_labelled_episodes(
 ) -> None:
     """DAgger's rollouts as the teams of a batched world: the single env's episodes and
     labels, for the expert's round and for the learner's (relabelled or with takeover)."""
-    from policies.learned.loaders import model_files
+    from policies.learned.loaders import checkpoint_folder
 
-    policy_file = str(model_files(bc_run)["model"])
+    policy_file = str(checkpoint_folder(bc_run))
     base = {"scenario": "open", "action_mode": "twist", "frame": "path", "inputs": "all",
             "goal_scales": (0.05, 0.5), "overrides": tiny_overrides,
             "takeover": takeover}  # fmt: skip

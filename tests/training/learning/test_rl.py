@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import pickle
 
 import numpy as np
 import pytest
@@ -13,7 +12,7 @@ from mrcap_env.envs.parallel import parallel_env
 from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.scenario.presets import make_scenario
 from policies.catalog import make_policy
-from policies.learned.loaders import local_observations, model_files, run_config
+from policies.learned.loaders import local_observations, open_checkpoint, run_config
 from training.cli.main import main
 from training.experiments.rollout import run_episode
 from training.learning.hyperparams import DEFAULTS, hyperparams, parse_overrides
@@ -59,10 +58,9 @@ def test_every_algorithm_trains_end_to_end(algo, tiny, train_args, tmp_path) -> 
     assert result["env_only_steps_per_s"] > result["train_steps_per_s"]
     evaluations = json.loads((out / "evaluations.json").read_text())
     assert [e["timesteps"] for e in evaluations][:2] == [128, 256]
-    files = model_files(out)
-    assert files["model"].name == "model.zip" and "vecnormalize" in files
-    with open(files["vecnormalize"], "rb") as f:
-        assert pickle.load(f).obs_rms.count > 1
+    checkpoint = open_checkpoint(out)
+    assert checkpoint.has("model.zip") and checkpoint.normalization()["obs_rms"]["count"] > 1
+    assert checkpoint.has("replay_buffer.pkl") == (algo == "sac")
     mode = config["action_mode"]
     env = TransportEnv(tiny, action_mode=mode)
     policy = make_policy(f"{algo}:{out}", tiny, action_mode=mode)
@@ -71,9 +69,7 @@ def test_every_algorithm_trains_end_to_end(algo, tiny, train_args, tmp_path) -> 
 
 
 def _parameters(out):
-    from stable_baselines3 import PPO
-
-    return PPO.load(model_files(out)["model"], device="cpu").policy.state_dict()
+    return open_checkpoint(out).weights()
 
 
 def test_ppo_is_deterministic_and_resume_continues(train_args, tmp_path) -> None:

@@ -73,7 +73,7 @@ def test_damaged_run_files_are_one_line(name, damage, small_run, tiny_set, tmp_p
     shutil.copytree(small_run, run)
     if name == "MODEL":
         folder = json.loads((run / "result.json").read_text())["checkpoint"]
-        name = f"{folder}/model.pt"
+        name = f"{folder}/policy.safetensors"
     damage(run / name)
     argv = ["evaluate", "--policy", f"bc:{run}", "--scenario", "open", *tiny_set,
             "--action-mode", "twist", "--quiet"]  # fmt: skip

@@ -29,18 +29,17 @@ import math
 import os
 import socket
 import time
-from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager, nullcontext
+from collections.abc import Mapping, Sequence
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from filelock import FileLock, Timeout
 from tqdm import tqdm
 
-from mrcap_env.errors import UsageError
-from training.common.atomic import atomic_write
+from training.common.atomic import atomic_write, regular_target
 from training.common.backend import Backend, ray_session, run_tasks
+from training.common.folder_lock import folder_lock
 from training.common.jsonio import write_json
 from training.experiments.sweep.report import (
     ConfigSummary,
@@ -137,24 +136,8 @@ def run_sweep(
     out = Path(out)
     trials = space.trials()
     validate(space, trials)
-    with _locked(out):
+    with folder_lock(out, LOCK, "mrcap sweep"):
         return _run_locked(space, trials, out, resume, backend, address, workers, limit, quiet)
-
-
-@contextmanager
-def _locked(out: Path) -> Iterator[None]:
-    """Hold the lock file of the output folder; refuse at once if another sweep holds it."""
-    out.mkdir(parents=True, exist_ok=True)
-    lock = FileLock(out / LOCK, timeout=0)
-    try:
-        lock.acquire()
-    except Timeout:
-        raise UsageError(f"{out} is in use by another mrcap sweep (it holds {out / LOCK}); "
-                         "wait for it to finish or choose another --out") from None  # fmt: skip
-    try:
-        yield
-    finally:
-        lock.release()
 
 
 def _run_locked(
@@ -297,7 +280,7 @@ class ResultsLog:
     """
 
     def __init__(self, path: Path, header: Sequence[str], *, resume: bool) -> None:
-        self.path, self.header = path, list(header)
+        self.path, self.header = regular_target(path), list(header)
         self._rows: list[dict[str, Any]] = []
         if path.exists() and path.stat().st_size > 0:
             if not resume:
