@@ -88,13 +88,19 @@ def _load(
     checkpoint = run.checkpoint(folder)
     policy = checkpoint.policy()
     trainer = trainer_factory(policy)
+    data = checkpoint.read(TRAINER)
     try:
-        saved = torch.load(io.BytesIO(checkpoint.read(TRAINER)), weights_only=True)
-        trainer.load_state_dict(saved)
-        state = json.loads(checkpoint.read(STATE))
-    except (pickle.UnpicklingError, RuntimeError, KeyError, TypeError, ValueError) as error:
+        trainer.load_state_dict(torch.load(io.BytesIO(data), weights_only=True))
+    except pickle.UnpicklingError:
+        raise UsageError(f"{folder / TRAINER}: holds objects other than tensors and plain "
+                         "values; refused unread") from None  # fmt: skip
+    except (RuntimeError, KeyError, TypeError, ValueError) as error:
         text = " ".join(str(error).split())[:200]
-        raise UsageError(f"{folder}: the trainer's state cannot be read: {text}") from None
+        raise UsageError(f"{folder / TRAINER}: not a trainer state: {text}") from None
+    try:
+        state = json.loads(checkpoint.read(STATE))
+    except (UnicodeDecodeError, ValueError):
+        raise UsageError(f"{folder / STATE}: not valid JSON") from None
     return policy, trainer, state
 
 
