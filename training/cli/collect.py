@@ -1,4 +1,5 @@
-"""`mrcap collect`: roll out a policy and save demonstrations (`training.learning.demos`)."""
+"""`mrcap collect`: roll out a policy and save demonstrations (`training.learning.collection`,
+the folder and `--resume`: `training.learning.collection_folder`)."""
 
 from __future__ import annotations
 
@@ -8,14 +9,9 @@ from pathlib import Path
 from mrcap_env.errors import UsageError
 from mrcap_env.scenario.presets import PRESETS
 from training.cli import options
-from training.learning.demos import (
-    DATA_FILE,
-    CollectSpec,
-    Demonstrations,
-    Noise,
-    collect,
-    collect_to_folder,
-)
+from training.learning.collection import CollectSpec, Noise, collect
+from training.learning.collection_folder import collect_to_folder
+from training.learning.demos import DATA_FILE, Demonstrations
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -74,7 +70,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--resume",
         action="store_true",
-        help="continue an interrupted collection in --out (or add seeds to a finished one; npz)",
+        help="continue an interrupted collection in --out, or add seeds to a finished one, "
+        "keeping every episode it has (same spec only; npz)",
     )
     options.add_quiet(p)
     p.set_defaults(func=run_collect)

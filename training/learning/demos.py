@@ -1,11 +1,9 @@
-"""Expert demonstrations: roll out a policy, save an NPZ with a documented schema.
+"""Demonstrations: the dataset of recorded episodes and its NPZ file, with a documented schema.
 
-`mrcap collect --policy fg --scenario random --episodes 100 --seed 1000 --out demos/NAME`
-writes `demos/NAME/demos.npz` (the data, with its metadata inside) and
-`demos/NAME/metadata.json` (a readable copy of the metadata). Both are written atomically,
-and only after the last episode: an interrupted collection never leaves a half-written file.
-Each finished episode is kept at once in `demos/NAME/episodes/` (`collect_to_folder`), so
-`mrcap collect ... --resume` continues an interrupted collection with the seeds still missing.
+A folder of demonstrations holds `demos.npz` (the data, with its metadata inside) and
+`metadata.json` (a readable copy of the metadata), each written atomically. They are made by
+`training.learning.collection` (`mrcap collect`, which rolls a policy out) and read by the
+imitation learners (`mrcap train --demos`).
 
 ## Schema (version 1)
 T steps in E episodes, D = observation size, A = action size; episode `e` is the rows
@@ -32,34 +30,23 @@ from __future__ import annotations
 
 import io
 import json
-import shutil
-import time
 import zipfile
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
-from mrcap_env.envs.transport import TransportEnv
-from mrcap_env.envs.vector import TransportVectorEnv
 from mrcap_env.errors import UsageError
-from policies.batch import BatchPolicy, batch_policy
-from policies.catalog import Policy, make_policy
-from policies.learned.loaders import ALGOS as LEARNED
 from training.common.atomic import atomic_write
-from training.common.backend import Backend, run_tasks
-from training.common.provenance import provenance, scenario_config
-from training.common.scenarios import scenario_from
 
 SCHEMA_VERSION = 1
 STATUS_NAMES = ("none", "ok", "early_exit", "not_converged", "failed")
 """Names of the `status` codes; `none` marks steps at which no plan was made."""
 DATA_FILE = "demos.npz"
 META_FILE = "metadata.json"
-_STEP_ARRAYS = (
+STEP_ARRAYS = (
     "observations",
     "actions",
     "executed_actions",
@@ -68,7 +55,7 @@ _STEP_ARRAYS = (
     "truncated",
     "status",
 )
-_EPISODE_ARRAYS = ("episode_seeds", "episode_success", "final_observations")
+EPISODE_ARRAYS = ("episode_seeds", "episode_success", "final_observations")
 
 
 @dataclass
@@ -91,12 +78,12 @@ class Demonstrations:
 
     def __post_init__(self) -> None:
         t, e = len(self.observations), len(self.episode_starts)
-        for name in _STEP_ARRAYS:
+        for name in STEP_ARRAYS:
             if len(getattr(self, name)) != t:
                 raise ValueError(
                     f"demonstrations: {name} has {len(getattr(self, name))} rows, observations {t}"
                 )
-        for name in ("episode_lengths", *_EPISODE_ARRAYS):
+        for name in ("episode_lengths", *EPISODE_ARRAYS):
             if len(getattr(self, name)) != e:
                 raise ValueError(
                     f"demonstrations: {name} has {len(getattr(self, name))} rows, "
@@ -121,7 +108,7 @@ class Demonstrations:
         return slice(start, start + int(self.episode_lengths[e]))
 
     def arrays(self) -> dict[str, np.ndarray]:
-        names = (*_STEP_ARRAYS, "episode_starts", "episode_lengths", *_EPISODE_ARRAYS)
+        names = (*STEP_ARRAYS, "episode_starts", "episode_lengths", *EPISODE_ARRAYS)
         return {name: getattr(self, name) for name in names}
 
     def save(self, folder: str | Path) -> Path:
@@ -149,7 +136,7 @@ class Demonstrations:
                     raise UsageError(
                         f"{path}: schema_version {version!r}, expected {SCHEMA_VERSION}"
                     )
-                names = (*_STEP_ARRAYS, "episode_starts", "episode_lengths", *_EPISODE_ARRAYS)
+                names = (*STEP_ARRAYS, "episode_starts", "episode_lengths", *EPISODE_ARRAYS)
                 return cls(**{name: data[name] for name in names}, metadata=metadata)
         except (OSError, UsageError):
             raise
@@ -168,7 +155,7 @@ class Demonstrations:
         starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
         joined = {
             name: np.concatenate([getattr(p, name) for p in parts])
-            for name in (*_STEP_ARRAYS, *_EPISODE_ARRAYS)
+            for name in (*STEP_ARRAYS, *EPISODE_ARRAYS)
         }
         return cls(
             **joined,
@@ -177,425 +164,50 @@ class Demonstrations:
             metadata=dict(parts[0].metadata if metadata is None else metadata),
         )
 
-
-@dataclass(frozen=True)
-class Noise:
-    """AR(1) exploration noise added to the executed action (DART, Laskey et al. 2017).
-
-    Per episode the std is drawn uniformly from `std` and the correlation from
-    `correlation`; n_t = rho n_{t-1} + sqrt(1 - rho^2) sigma e_t with e_t ~ N(0, 1), so every
-    n_t has std sigma and a correlation time of about 1 / (1 - rho) steps.
-    """
-
-    std: tuple[float, float] = (0.0, 0.0)
-    correlation: tuple[float, ...] = (0.0,)
-
-    def __post_init__(self) -> None:
-        lo, hi = self.std
-        if not 0.0 <= lo <= hi:
-            raise ValueError(f"noise std={self.std!r}: needs 0 <= low <= high")
-        if not self.correlation or not all(0.0 <= r < 1.0 for r in self.correlation):
-            raise ValueError(f"noise correlation={self.correlation!r}: values in [0, 1)")
-
-    @property
-    def active(self) -> bool:
-        return self.std[1] > 0.0
-
-
-def _episode_of(
-    rows: dict[str, list], seed: int, success: bool, final_observation: np.ndarray
-) -> Demonstrations:
-    """One recorded episode from its per-step rows (observations, actions, executed_actions,
-    rewards, terminated, truncated, status) and its last observation."""
-    return Demonstrations(
-        observations=np.asarray(rows["observations"], dtype=np.float32),
-        actions=np.asarray(rows["actions"], dtype=np.float32),
-        executed_actions=np.asarray(rows["executed_actions"], dtype=np.float32),
-        rewards=np.asarray(rows["rewards"], dtype=np.float32),
-        terminated=np.asarray(rows["terminated"], dtype=bool),
-        truncated=np.asarray(rows["truncated"], dtype=bool),
-        status=np.asarray(rows["status"], dtype=np.int8),
-        episode_starts=np.zeros(1, dtype=np.int64),
-        episode_lengths=np.array([len(rows["rewards"])], dtype=np.int64),
-        episode_seeds=np.array([seed], dtype=np.int64),
-        episode_success=np.array([bool(success)]),
-        final_observations=np.array(final_observation, dtype=np.float32)[None],
-    )
-
-
-def record_episode(
-    env: TransportEnv,
-    policy: Policy,
-    seed: int,
-    max_steps: int | None = None,
-    noise: Noise | None = None,
-) -> Demonstrations:
-    """Roll out `policy` from `env.reset(seed=seed)`; one episode in the module's schema.
-
-    `max_steps` cuts the episode short (neither terminated nor truncated flags are set then).
-    `noise` perturbs the executed actions; its generator is seeded from `seed` alone.
-    """
-    obs, info = env.reset(seed=seed)
-    policy.reset(seed=seed)
-    rows: dict[str, list] = {name: [] for name in _STEP_ARRAYS}
-    codes = {name: i for i, name in enumerate(STATUS_NAMES)}
-    rng = np.random.default_rng([seed, 0x6E6F697365])
-    sigma = rng.uniform(*noise.std) if noise and noise.active else 0.0
-    rho = float(rng.choice(noise.correlation)) if noise and noise.active else 0.0
-    perturbation = np.zeros(env.action_space.shape)
-    while True:
-        plans = getattr(policy, "stats", {}).get("plans", 0)
-        action = np.asarray(policy(obs), dtype=np.float32)
-        planned = getattr(policy, "stats", {}).get("plans", 0) > plans
-        status = policy.last_info.get("status", "none") if planned else "none"
-        executed = action
-        if sigma > 0.0:
-            perturbation = rho * perturbation + np.sqrt(1.0 - rho**2) * sigma * rng.standard_normal(
-                action.shape
-            )
-            executed = np.clip(action + perturbation, -1.0, 1.0).astype(np.float32)
-        next_obs, reward, terminated, truncated, info = env.step(executed)
-        values = (obs, action, executed, reward, terminated, truncated, codes.get(status, 0))
-        for name, value in zip(_STEP_ARRAYS, values, strict=True):
-            rows[name].append(value)
-        obs = next_obs
-        if terminated or truncated or (max_steps is not None and len(rows["rewards"]) >= max_steps):
-            break
-    return _episode_of(rows, seed, bool(info["is_success"]), obs)
-
-
-def record_batch(
-    env: TransportVectorEnv,
-    policy: BatchPolicy,
-    seeds: Sequence[int],
-    max_steps: int | None = None,
-    noise: Noise | None = None,
-) -> list[Demonstrations]:
-    """One episode per team of the batched world, team b from seed `seeds[b]`; each as
-    `record_episode` records it (the same noise draws per seed)."""
-    B = env.num_envs
-    if len(seeds) != B or len(policy) != B:
-        raise ValueError(f"record_batch: {len(seeds)} seeds, {len(policy)} policies, {B} teams")
-    obs, info = env.reset(seed=[int(s) for s in seeds])
-    codes = {name: i for i, name in enumerate(STATUS_NAMES)}
-    size = env.single_action_space.shape[0]
-    rngs, sigmas, rhos = [], np.zeros(B), np.zeros(B)
-    for b, seed in enumerate(seeds):
-        policy.reset(b, seed=int(seed))
-        rng = np.random.default_rng([int(seed), 0x6E6F697365])
-        if noise and noise.active:
-            sigmas[b] = rng.uniform(*noise.std)
-            rhos[b] = float(rng.choice(noise.correlation))
-        rngs.append(rng)
-    perturbation = np.zeros((B, size))
-    rows: list[dict[str, list]] = [{name: [] for name in _STEP_ARRAYS} for _ in range(B)]
-    final = np.zeros((B, obs.shape[1]), np.float32)
-    success = np.zeros(B, bool)
-    active = np.ones(B, bool)
-    while active.any():
-        teams = np.flatnonzero(active)
-        before = {b: policy.plans(b) for b in teams}
-        actions = np.asarray(policy(obs, active), dtype=np.float32)
-        executed = actions.copy()
-        for b in teams:
-            if sigmas[b] > 0.0:
-                rho = rhos[b]
-                perturbation[b] = rho * perturbation[b] + np.sqrt(1.0 - rho**2) * sigmas[b] * rngs[
-                    b
-                ].standard_normal(size)
-                executed[b] = np.clip(actions[b] + perturbation[b], -1.0, 1.0)
-        next_obs, reward, terminated, truncated, info = env.step(executed)
-        for b in teams:
-            planned = policy.plans(b) > before[b]
-            status = policy.last_info(b).get("status", "none") if planned else "none"
-            values = (obs[b], actions[b], executed[b], reward[b], terminated[b], truncated[b],
-                      codes.get(status, 0))  # fmt: skip
-            for name, value in zip(_STEP_ARRAYS, values, strict=True):
-                rows[b][name].append(value)
-            cut = max_steps is not None and len(rows[b]["rewards"]) >= max_steps
-            if terminated[b] or truncated[b] or cut:
-                active[b] = False
-                final[b] = next_obs[b]
-                success[b] = bool(info["is_success"][b])
-        obs = next_obs
-    return [_episode_of(r, int(seeds[b]), success[b], final[b]) for b, r in enumerate(rows)]
-
-
-@dataclass(frozen=True)
-class CollectSpec:
-    """What to roll out: a policy spec on a scenario (a preset name plus overrides)."""
-
-    scenario: str
-    policy: str = "fg"
-    action_mode: str = "wheels"
-    mode: str = "continuous"
-    overrides: tuple[tuple[str, Any], ...] = ()
-    noise: Noise = Noise()
-    batch: int = 1
-    """Teams per batched world (one episode each); 1: the single env."""
-
-    def build(self) -> tuple[TransportEnv, Policy]:
-        scenario = scenario_from(self.scenario, dict(self.overrides))
-        env = TransportEnv(scenario, action_mode=self.action_mode)
-        policy = make_policy(self.policy, scenario, action_mode=self.action_mode, mode=self.mode)
-        return env, policy
-
-    def build_batch(self, teams: int) -> tuple[TransportVectorEnv, BatchPolicy]:
-        """The batched world of `teams` teams and one policy per team."""
-        scenario = scenario_from(self.scenario, dict(self.overrides))
-        env = TransportVectorEnv(teams, scenario, action_mode=self.action_mode)
-        policy = batch_policy(
-            [
-                make_policy(self.policy, scenario, action_mode=self.action_mode, mode=self.mode)
-                for _ in range(teams)
-            ]
+    @classmethod
+    def from_rows(
+        cls, rows: dict[str, list], seed: int, success: bool, final_observation: np.ndarray
+    ) -> Demonstrations:
+        """One recorded episode from its per-step rows (`STEP_ARRAYS`) and last observation."""
+        return cls(
+            observations=np.asarray(rows["observations"], dtype=np.float32),
+            actions=np.asarray(rows["actions"], dtype=np.float32),
+            executed_actions=np.asarray(rows["executed_actions"], dtype=np.float32),
+            rewards=np.asarray(rows["rewards"], dtype=np.float32),
+            terminated=np.asarray(rows["terminated"], dtype=bool),
+            truncated=np.asarray(rows["truncated"], dtype=bool),
+            status=np.asarray(rows["status"], dtype=np.int8),
+            episode_starts=np.zeros(1, dtype=np.int64),
+            episode_lengths=np.array([len(rows["rewards"])], dtype=np.int64),
+            episode_seeds=np.array([seed], dtype=np.int64),
+            episode_success=np.array([bool(success)]),
+            final_observations=np.array(final_observation, dtype=np.float32)[None],
         )
-        return env, policy
+
+    def episodes(self) -> list[Demonstrations]:
+        """The episodes of the dataset, one dataset each (without metadata)."""
+        out = []
+        for e in range(self.n_episodes):
+            rows = self.episode(e)
+            steps = {name: getattr(self, name)[rows] for name in STEP_ARRAYS}
+            each = {name: getattr(self, name)[e : e + 1] for name in EPISODE_ARRAYS}
+            out.append(Demonstrations(**steps, **each, episode_starts=np.zeros(1, np.int64),
+                                      episode_lengths=self.episode_lengths[e : e + 1]))  # fmt: skip
+        return out
 
 
-_BUILT: tuple[CollectSpec, tuple[TransportEnv, Policy]] | None = None
-"""The env and policy of the last spec this process rolled out (built once per collection)."""
+_MOVED = {
+    **dict.fromkeys(("Noise", "CollectSpec", "collect", "record_episode", "record_batch",
+                     "with_metadata"), "collection"),
+    **dict.fromkeys(("collect_to_folder", "EPISODES", "SPEC_FILE"), "collection_folder"),
+}  # fmt: skip
+"""Names that moved to `training.learning.collection` and `.collection_folder`, still
+importable from here."""
 
 
-def _one_torch_thread(_: CollectSpec) -> None:
-    """Each worker process computes on one thread (a worker per core)."""
-    import torch
+def __getattr__(name: str) -> Any:
+    if name in _MOVED:
+        import importlib
 
-    torch.set_num_threads(1)
-
-
-def _episode(spec: CollectSpec, seed: int) -> Demonstrations:
-    """One episode of `spec`, with the env and policy this process built for it."""
-    global _BUILT
-    if _BUILT is None or _BUILT[0] != spec:
-        _BUILT = (spec, spec.build())
-    return record_episode(*_BUILT[1], seed, noise=spec.noise)
-
-
-_BUILT_BATCH: list[tuple[CollectSpec, int, tuple[TransportVectorEnv, BatchPolicy]]] = []
-"""The batched world and policies this process built last, with their spec and team count."""
-
-
-def _chunk(spec: CollectSpec, seeds: tuple[int, ...]) -> list[Demonstrations]:
-    """The episodes of `seeds`, one team each of a batched world."""
-    if not _BUILT_BATCH or _BUILT_BATCH[0][:2] != (spec, len(seeds)):
-        _BUILT_BATCH[:] = [(spec, len(seeds), spec.build_batch(len(seeds)))]
-    return record_batch(*_BUILT_BATCH[0][2], seeds, noise=spec.noise)
-
-
-def collect(
-    spec: CollectSpec,
-    seeds: Iterable[int],
-    *,
-    workers: int | None = 1,
-    budget_steps: int | None = None,
-    progress: bool = True,
-    backend: Backend = "local",
-    address: str | None = None,
-    on_episode: Callable[[Demonstrations], None] | None = None,
-) -> Demonstrations:
-    """Roll out `spec` once per seed (in `workers` processes or on Ray); episodes in seed order.
-
-    With `spec.batch` > 1, consecutive seeds run `batch` at a time as the teams of one batched
-    world (a task each). With `budget_steps`, stops after the first episode that brings the
-    total to the budget. The result depends on the seeds and `spec` only, not on `workers` or
-    the backend: each episode (each batch) is a function of its seeds. `on_episode` is called
-    with each episode, in seed order, as soon as it is taken.
-    """
-    seeds = [int(s) for s in seeds]
-    bar = tqdm(
-        total=budget_steps or len(seeds),
-        desc=f"collect {spec.policy} on {spec.scenario}",
-        unit="step" if budget_steps else "ep",
-        disable=not progress,
-    )
-    started = time.perf_counter()
-    parts: list[Demonstrations] = []
-    steps = 0
-
-    def take(part: Demonstrations) -> bool:
-        nonlocal steps
-        parts.append(part)
-        if on_episode is not None:
-            on_episode(part)
-        steps += part.n_steps
-        bar.update(part.n_steps if budget_steps else 1)
-        return budget_steps is not None and steps >= budget_steps
-
-    global _BUILT
-    learned = spec.policy.partition(":")[0] in LEARNED
-    if spec.batch > 1:
-        fn: Any = _chunk
-        items: list = [tuple(seeds[i : i + spec.batch]) for i in range(0, len(seeds), spec.batch)]
-    else:
-        fn, items = _episode, seeds
-    tasks = run_tasks(fn, spec, items, backend=backend, address=address,
-                      workers=max(workers or 1, 1) if backend == "local" else workers,
-                      initializer=_one_torch_thread if learned else None,
-                      ordered=True)  # fmt: skip
-    try:
-        done = False
-        for _, result in tasks:
-            for part in result if spec.batch > 1 else [result]:
-                if take(part):
-                    done = True  # later episodes are dropped: the data does not depend on timing
-                    break
-            if done:
-                break
-    finally:
-        tasks.close()
-        _BUILT = None
-        _BUILT_BATCH.clear()
-        bar.close()
-    if not parts:
-        raise ValueError("collect: no seeds given")
-    return with_metadata(spec, parts, time.perf_counter() - started)
-
-
-def with_metadata(
-    spec: CollectSpec, parts: Sequence[Demonstrations], wall: float
-) -> Demonstrations:
-    """The episodes `parts` of `spec` as one dataset, with its metadata (`wall`: seconds)."""
-    seeds = [int(p.episode_seeds[0]) for p in parts]
-    scenario = scenario_from(spec.scenario, dict(spec.overrides))
-    env = TransportEnv(scenario, action_mode=spec.action_mode)
-    metadata = {
-        "schema_version": SCHEMA_VERSION,
-        "policy": spec.policy,
-        "mode": spec.mode,
-        "action_mode": spec.action_mode,
-        "scenario": spec.scenario,
-        "overrides": dict(spec.overrides),
-        "noise": {"std": list(spec.noise.std), "correlation": list(spec.noise.correlation)},
-        "batch": spec.batch,
-        "scenario_config": scenario_config(scenario),
-        "seeds": seeds,
-        "status_names": list(STATUS_NAMES),
-        "observation_slices": {k: [s.start, s.stop] for k, s in env.layout.slices.items()},
-        "observation_size": int(env.observation_space.shape[0]),
-        "action_size": int(env.action_space.shape[0]),
-        "wall_time_s": wall,
-        **provenance(),
-    }
-    demos = Demonstrations.concatenate(parts, metadata)
-    demos.metadata["steps"] = demos.n_steps
-    demos.metadata["success_rate"] = float(np.mean(demos.episode_success))
-    return demos
-
-
-# --------------------------------------------------------------------------- resumable folder
-
-EPISODES = "episodes"
-"""Subfolder of a collection in progress: one ``<seed>.npz`` per finished episode."""
-SPEC_FILE = "spec.json"
-"""What the collection in progress rolls out (checked on resume)."""
-
-
-def _spec_record(spec: CollectSpec) -> dict[str, Any]:
-    return json.loads(json.dumps({
-        "scenario": spec.scenario, "policy": spec.policy, "action_mode": spec.action_mode,
-        "mode": spec.mode, "overrides": dict(spec.overrides),
-        "noise": {"std": list(spec.noise.std), "correlation": list(spec.noise.correlation)},
-    }))  # fmt: skip
-
-
-def _episode_file(folder: Path, seed: int) -> Path:
-    return folder / EPISODES / f"{seed}.npz"
-
-
-def _save_episode(folder: Path, part: Demonstrations) -> None:
-    buffer = io.BytesIO()
-    np.savez(buffer, **part.arrays())
-    with atomic_write(_episode_file(folder, int(part.episode_seeds[0]))) as f:
-        f.write(buffer.getvalue())
-
-
-def _load_episode(path: Path) -> Demonstrations | None:
-    """A saved episode, or None if the file is damaged (it is then collected again)."""
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            return Demonstrations(**{name: data[name] for name in data.files})
-    except (OSError, ValueError, KeyError, EOFError, TypeError, zipfile.BadZipFile):
-        return None
-
-
-def _episodes_of(demos: Demonstrations) -> list[Demonstrations]:
-    """The episodes of a dataset, one dataset each."""
-    out = []
-    for e in range(demos.n_episodes):
-        rows = demos.episode(e)
-        steps = {name: getattr(demos, name)[rows] for name in _STEP_ARRAYS}
-        each = {name: getattr(demos, name)[e : e + 1] for name in _EPISODE_ARRAYS}
-        out.append(Demonstrations(**steps, **each, episode_starts=np.zeros(1, np.int64),
-                                  episode_lengths=demos.episode_lengths[e : e + 1]))  # fmt: skip
-    return out
-
-
-def collect_to_folder(
-    spec: CollectSpec,
-    seeds: Iterable[int],
-    folder: str | Path,
-    *,
-    resume: bool = False,
-    workers: int | None = 1,
-    progress: bool = True,
-    backend: Backend = "local",
-    address: str | None = None,
-) -> Demonstrations:
-    """`collect` into `folder`, each finished episode kept at once, so an interrupted
-    collection continues with ``resume`` where it stopped.
-
-    Episodes are written to ``folder/episodes/<seed>.npz`` as they finish (atomically); the
-    dataset (`Demonstrations.save`) is written once every seed is in, then the episode files
-    are removed. With ``resume``, the episodes already in the folder (in its episode files, or
-    in a finished dataset) are kept and only the other seeds are rolled out (whole batches of
-    `spec.batch` seeds): the arrays are those of an uninterrupted collection.
-
-    Raises:
-        UsageError: The folder holds a collection and ``resume`` is not given, or it holds
-            one of another spec.
-    """
-    folder = Path(folder)
-    seeds = [int(s) for s in seeds]
-    record = _spec_record(spec)
-    spec_path = folder / EPISODES / SPEC_FILE
-    started = folder / DATA_FILE
-    if (spec_path.exists() or started.exists()) and not resume:
-        raise UsageError(f"{folder} already holds demonstrations; pass --resume to continue "
-                         "that collection, or choose another --out")  # fmt: skip
-    done: dict[int, Demonstrations] = {}
-    if started.exists():
-        previous = Demonstrations.load(folder)
-        saved = {k: previous.metadata.get(k) for k in record}
-        if json.loads(json.dumps(saved)) != record:
-            raise UsageError(f"--resume: {folder} holds a collection of another spec "
-                             f"({saved} != {record})")  # fmt: skip
-        done = {int(p.episode_seeds[0]): p for p in _episodes_of(previous)}
-    if spec_path.exists():
-        saved = json.loads(spec_path.read_text(encoding="utf-8"))
-        if saved != record:
-            raise UsageError(f"--resume: {folder} holds a collection of another spec "
-                             f"({saved} != {record})")  # fmt: skip
-        for path in sorted((folder / EPISODES).glob("*.npz")):
-            part = _load_episode(path)
-            if part is not None:
-                done[int(part.episode_seeds[0])] = part
-    with atomic_write(spec_path, "w") as f:
-        json.dump(record, f)
-    # A batched collection runs consecutive seeds `batch` at a time, and a team's numbers
-    # depend (at the rounding level) on its place in the batch: rerun every batch that is not
-    # complete, so that the batches are those of an uninterrupted collection.
-    size = max(spec.batch, 1)
-    batches = [seeds[i : i + size] for i in range(0, len(seeds), size)]
-    todo = [s for batch in batches if not all(s in done for s in batch) for s in batch]
-    clock = time.perf_counter()
-    if todo:
-        new = collect(spec, todo, workers=workers, progress=progress, backend=backend,
-                      address=address,
-                      on_episode=lambda part: _save_episode(folder, part))  # fmt: skip
-        done.update({int(p.episode_seeds[0]): p for p in _episodes_of(new)})
-    parts = [done[s] for s in seeds]
-    demos = with_metadata(spec, parts, time.perf_counter() - clock)
-    demos.save(folder)
-    shutil.rmtree(folder / EPISODES, ignore_errors=True)
-    return demos
+        return getattr(importlib.import_module(f"training.learning.{_MOVED[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

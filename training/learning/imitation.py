@@ -41,14 +41,8 @@ from policies.learned.networks import imitation_policy, mean_action
 from policies.learned.view import LearnerView
 from training.common.backend import run_tasks
 from training.common.scenarios import scenario_from
-from training.learning.demos import (
-    SCHEMA_VERSION,
-    STATUS_NAMES,
-    Demonstrations,
-    Noise,
-    record_batch,
-    record_episode,
-)
+from training.learning.collection import Noise, record_batch, record_episode
+from training.learning.demos import SCHEMA_VERSION, STATUS_NAMES, Demonstrations
 
 _ACTOR_PREFIXES = (
     "features_extractor",

@@ -30,7 +30,8 @@ from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.errors import UsageError
 from policies.learned.loaders import TorchActor
 from policies.learned.view import LearnerView
-from training.learning.demos import CollectSpec, Demonstrations, Noise, collect
+from training.learning.collection import CollectSpec, Noise, collect
+from training.learning.demos import Demonstrations
 from training.learning.evaluation import evaluate_on_seeds
 from training.learning.hyperparams import DEMO_SEED, ROLLOUT_SEED, run_seeds
 from training.learning.imitation import BCTrainer, RolloutSpec, gather, learner_arrays, new_policy

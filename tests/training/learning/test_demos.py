@@ -9,14 +9,8 @@ import pytest
 
 from training.cli.main import main
 from training.learning import demos as demos_module
-from training.learning.demos import (
-    SCHEMA_VERSION,
-    STATUS_NAMES,
-    CollectSpec,
-    Demonstrations,
-    Noise,
-    collect,
-)
+from training.learning.collection import CollectSpec, Noise, collect
+from training.learning.demos import SCHEMA_VERSION, STATUS_NAMES, Demonstrations
 
 
 @pytest.fixture(scope="module")

@@ -102,7 +102,7 @@ def test_cached_labeler_gives_the_experts_label() -> None:
 
 
 def test_shadow_labels_of_the_experts_own_episode_are_its_actions(tiny) -> None:
-    from training.learning.demos import record_episode
+    from training.learning.collection import record_episode
     from training.learning.imitation import ShadowLabeler
 
     env = TransportEnv(tiny, action_mode="twist")
