@@ -132,11 +132,15 @@ class RunFolder:
         folder.mkdir(parents=True)
         return folder
 
-    def commit_checkpoint(self, folder: Path, step: int, extra: dict | None = None) -> None:
-        """Write the folder's manifest, point `latest.json` at it; prune older ones."""
+    def seal_checkpoint(self, folder: Path) -> None:
+        """Write the checkpoint folder's manifest: every file in it, by SHA-256."""
         names = [p.name for p in sorted(folder.iterdir())
                  if p.is_file() and not p.name.startswith(".") and p.name != MANIFEST]  # fmt: skip
         self._write(folder / MANIFEST, manifest_bytes(folder, names))
+
+    def commit_checkpoint(self, folder: Path, step: int, extra: dict | None = None) -> None:
+        """Write the folder's manifest, point `latest.json` at it; prune older ones."""
+        self.seal_checkpoint(folder)
         write_json(
             self.checkpoints / LATEST, {"step": step, "folder": folder.name, **(extra or {})}
         )

@@ -4,16 +4,19 @@ DAgger's learner rollouts, PPO's `--hp init.run=`); a damaged file is refused in
 
 from __future__ import annotations
 
+import json
 import pickle
 import shutil
 from pathlib import Path
 
 import pytest
 
+from mrcap_env.envs.transport import TransportEnv
 from policies.catalog import make_policy
 from policies.learned.loaders import checkpoint_folder, open_checkpoint
 from policies.learned.manifest import MANIFEST, manifest_bytes
 from training.cli.main import main
+from training.experiments.rollout import run_episode
 
 HP = ["gradient_steps=40", "workers=1", "eval.episodes=1", "checkpoint_freq=20",
       "net_arch=[16,16]"]  # fmt: skip
@@ -213,3 +216,63 @@ def test_resume_refuses_a_planted_trainer_state(bc, train_args, tmp_path, capsys
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "trainer.pt" in err, err
         assert not marker.exists()
+
+
+def _old_format(run: Path) -> None:
+    """Turn a run folder into the older format: pickled policies, no manifests."""
+    import stable_baselines3
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from policies.learned.checkpoint import Checkpoint
+
+    algo = json.loads((run / "config.json").read_text())["algo"]
+    for folder in [p for p in (run / "checkpoints").iterdir() if p.is_dir()]:
+        checkpoint = Checkpoint(folder)
+        if algo == "bc":
+            checkpoint.policy().save(str(folder / "model.pt"))
+        else:
+            record = checkpoint.normalization()
+            model = stable_baselines3.PPO.load(str(folder / "model.zip"), device="cpu")
+            env = DummyVecEnv([lambda: _SpaceEnv(model.observation_space, model.action_space)])
+            normalizer = VecNormalize(env, norm_obs=record["norm_obs"])
+            normalizer.obs_rms.mean = record["obs_rms"]["mean"]
+            normalizer.obs_rms.var = record["obs_rms"]["var"]
+            with open(folder / "vecnormalize.pkl", "wb") as f:
+                pickle.dump(normalizer, f)
+        for name in ("policy.safetensors", "policy.json", "normalization.json"):
+            (folder / name).unlink(missing_ok=True)
+    for manifest in run.rglob(MANIFEST):
+        manifest.unlink()
+
+
+class _SpaceEnv:
+    """A stand-in env with the given spaces (for `VecNormalize`'s constructor only)."""
+
+    def __new__(cls, observation_space, action_space):
+        import gymnasium as gym
+
+        env = gym.make("Pendulum-v1")
+        env.observation_space, env.action_space = observation_space, action_space
+        return env
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", ["bc", "ppo"])
+def test_convert_makes_an_older_run_folder_loadable(algo, request, tiny, tmp_path, capsys):
+    from training.learning.convert import main as convert
+
+    source = request.getfixturevalue(algo)
+    env = TransportEnv(tiny)
+    before = run_episode(env, make_policy(f"{algo}:{source}", tiny), seed=2).metrics
+    run = tmp_path / algo
+    shutil.copytree(source, run)
+    _old_format(run)
+    with pytest.raises(ValueError, match="older mrcap"):
+        make_policy(f"{algo}:{run}", tiny)
+    assert convert([str(run)]) == 0
+    assert not list(run.rglob("model.pt")) and not list(run.rglob("vecnormalize.pkl"))
+    after = run_episode(env, make_policy(f"{algo}:{run}", tiny), seed=2).metrics
+    untimed = [{k: v for k, v in m.items() if "time" not in k} for m in (before, after)]
+    assert untimed[0] == untimed[1]
+    assert convert([str(run)]) == 2  # nothing left to convert
+    assert "nothing to convert" in capsys.readouterr().err
