@@ -233,7 +233,8 @@ def _old_format(run: Path) -> None:
         else:
             record = checkpoint.normalization()
             model = stable_baselines3.PPO.load(str(folder / "model.zip"), device="cpu")
-            env = DummyVecEnv([lambda: _SpaceEnv(model.observation_space, model.action_space)])
+            spaces = (model.observation_space, model.action_space)
+            env = DummyVecEnv([lambda spaces=spaces: _SpaceEnv(*spaces)])
             normalizer = VecNormalize(env, norm_obs=record["norm_obs"])
             normalizer.obs_rms.mean = record["obs_rms"]["mean"]
             normalizer.obs_rms.var = record["obs_rms"]["var"]
