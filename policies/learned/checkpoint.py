@@ -167,7 +167,9 @@ class ObservationStatistics:
     clip: float
 
     def normalize_obs(self, obs: np.ndarray) -> np.ndarray:
-        return np.clip((obs - self.mean) / np.sqrt(self.var + self.epsilon), -self.clip, self.clip)
+        """Normalised observations (float32, as SB3 returns them)."""
+        scaled = (obs - self.mean) / np.sqrt(self.var + self.epsilon)
+        return np.clip(scaled, -self.clip, self.clip).astype(np.float32)
 
 
 class Checkpoint:
