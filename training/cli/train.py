@@ -39,10 +39,8 @@ from training.learning.hyperparams import (
     hyperparams,
     parse_overrides,
 )
-from training.learning.runs import LOCK, RunFolder
+from training.learning.runs import LOCK, VIEW_DEFAULTS, RunFolder
 
-VIEW_DEFAULTS = {"frame": "world", "inputs": "all", "goal_scales": [], "obstacle_features": False}
-"""What a policy reads (`policies.learned.view.LearnerView`) unless its hyperparameters say."""
 _MATCH = ("algo", "scenario", "overrides", "action_mode", "seed", "demos", "hyperparams")
 """Config entries a resumed run must share with the saved one."""
 

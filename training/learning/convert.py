@@ -23,8 +23,7 @@ from mrcap_env.errors import UsageError
 from policies.learned.checkpoint import NORMALIZATION, normalization_file
 from policies.learned.loaders import SB3_ALGOS
 from policies.learned.manifest import MANIFEST
-from training.cli.train import VIEW_DEFAULTS
-from training.learning.runs import RunFolder
+from training.learning.runs import VIEW_DEFAULTS, RunFolder
 
 
 def convert(path: str | Path) -> list[Path]:

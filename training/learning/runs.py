@@ -45,6 +45,8 @@ LATEST = "latest.json"
 LOCK = ".train.lock"
 """The lock file `mrcap train` holds while it writes the folder (`training.common.folder_lock`)."""
 KEEP = 2
+VIEW_DEFAULTS = {"frame": "world", "inputs": "all", "goal_scales": [], "obstacle_features": False}
+"""What a policy reads (`policies.learned.view.LearnerView`) unless its hyperparameters say."""
 
 
 def run_scenario(config: dict[str, Any], *, training: bool = False) -> Scenario:

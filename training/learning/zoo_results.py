@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from mrcap_env.errors import UsageError
-from training.cli.options import output_file
+from training.common.atomic import regular_target
 from training.common.jsonio import write_json
 
 
@@ -61,10 +61,19 @@ def zoo_record(run: str | Path) -> dict[str, Any]:
     }
 
 
+def _output(text: str) -> str:
+    """An argparse type: a file to write, nothing but a regular file there now."""
+    try:
+        regular_target(text)
+    except UsageError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return text
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run", help="the rl_zoo3 run folder (LOG_FOLDER/ALGO/ENV_ID_N)")
-    parser.add_argument("--out", type=output_file, required=True, help="the JSON file to write")
+    parser.add_argument("--out", type=_output, required=True, help="the JSON file to write")
     parser.add_argument("--command", default=None, help="the rl_zoo3 command, recorded as is")
     args = parser.parse_args(argv)
     record = zoo_record(args.run)

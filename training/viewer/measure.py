@@ -18,10 +18,10 @@ from typing import Any
 
 from tqdm import tqdm
 
+from mrcap_env.errors import UsageError
 from mrcap_env.scenario.config import Scenario
 from mrcap_env.scenario.presets import make_scenario
-from training.cli.options import output_file
-from training.common.atomic import atomic_path
+from training.common.atomic import atomic_path, regular_target
 from training.viewer.browser import browser_page
 from training.viewer.server import ViewerServer, create_app
 from training.viewer.session import Session
@@ -94,10 +94,16 @@ def main(argv: list[str] | None = None) -> int:
     rate = sub.add_parser("rate", help="updates per second the page receives")
     rate.add_argument("--robots", type=int, nargs="+", default=[4, 128])
     rate.add_argument("--seconds", type=float, default=5.0)
-    rate.add_argument("--json", type=output_file, help="write the measurements here")
+    rate.add_argument("--json", help="write the measurements here")
     shot = sub.add_parser("screenshot", help="save the page as a PNG")
-    shot.add_argument("path", type=output_file)
+    shot.add_argument("path")
     args = parser.parse_args(argv)
+    target = args.path if args.what == "screenshot" else args.json
+    try:  # a link, FIFO or device is refused before the measurement, not after it
+        if target:
+            regular_target(target)
+    except UsageError as error:
+        parser.error(str(error))
     if args.what == "screenshot":
         print(f"wrote {screenshot(args.path)}")
         return 0
