@@ -195,8 +195,9 @@ class Checkpoint:
         return name in self.manifest
 
     def _json(self, name: str) -> dict[str, Any]:
+        data = self.read(name)
         try:
-            record = json.loads(self.read(name))
+            record = json.loads(data)
         except (UnicodeDecodeError, ValueError, RecursionError):
             raise UsageError(f"{self.folder / name}: not valid JSON") from None
         if not isinstance(record, dict) or record.get("format") != FORMAT:
@@ -225,8 +226,9 @@ class Checkpoint:
         from safetensors import SafetensorError
         from safetensors.torch import load
 
+        data = self.read(WEIGHTS)
         try:
-            return load(self.read(WEIGHTS))
+            return load(data)
         except (SafetensorError, ValueError) as error:
             raise UsageError(f"{self.folder / WEIGHTS}: not a safetensors file: {error}") from None
 

@@ -98,8 +98,9 @@ def _load(
     except (RuntimeError, KeyError, TypeError, ValueError) as error:
         text = " ".join(str(error).split())[:200]
         raise UsageError(f"{folder / TRAINER}: not a trainer state: {text}") from None
+    text = checkpoint.read(STATE)
     try:
-        state = json.loads(checkpoint.read(STATE))
+        state = json.loads(text)
     except (UnicodeDecodeError, ValueError):
         raise UsageError(f"{folder / STATE}: not valid JSON") from None
     return policy, trainer, state

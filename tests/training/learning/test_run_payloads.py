@@ -179,18 +179,20 @@ def test_the_payload_runs_when_unpickled(tmp_path) -> None:
     assert (tmp_path / "marker").exists()
 
 
-def test_a_flipped_byte_in_the_weights_is_refused_naming_the_file(
-    bc, tiny_set, tmp_path, capsys
-) -> None:
+@pytest.mark.parametrize("name", ["policy.safetensors", "policy.json", "/config.json"])
+def test_a_flipped_byte_is_refused_naming_the_file(name, bc, tiny_set, tmp_path, capsys) -> None:
     run = tmp_path / "bc"
     shutil.copytree(bc, run)
-    weights = checkpoint_folder(run) / "policy.safetensors"
+    weights = run / name[1:] if name.startswith("/") else checkpoint_folder(run) / name
     data = bytearray(weights.read_bytes())
     data[len(data) // 2] ^= 0x01
     weights.write_bytes(bytes(data))
     assert main(_evaluate(f"bc:{run}", tiny_set)) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and f"{weights}: its SHA-256 differs" in err, err
+    assert (
+        err == f"mrcap: error: {weights}: its SHA-256 differs from manifest.json's (damaged, "
+        "truncated or edited since it was written); restore the file or train the run again\n"
+    )
 
 
 def test_a_run_folder_without_a_manifest_is_refused(bc, tiny_set, tmp_path, capsys) -> None:
