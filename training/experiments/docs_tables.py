@@ -1,5 +1,9 @@
 """Result tables in README.md and docs/*.md, rendered from the JSON the commands wrote.
 
+A few blocks are rendered from the code's declarations instead (their renderers say which):
+`cli` (docs/cli.md, from the `mrcap` parser through `docs_cli`), `scenario-fields`
+(docs/scenarios.md, from the config docstrings), `metrics`, `env-ids`.
+
 A generated table sits between two marker comments::
 
     <!-- table:NAME -->
@@ -25,6 +29,8 @@ from pathlib import Path
 from typing import Any
 
 from mrcap_env.metrics.spec import markdown_reference
+from training.experiments.paper.core import FG_KEYS, METHODS
+from training.experiments.paper.kinematic import FIG4_METHODS
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "docs" / "results"
@@ -109,14 +115,9 @@ def _fig4_by(
     return fig4, by
 
 
-FIG4_LABELS = {
-    "fg": "FG",
-    "fg-fast": "FG banded",
-    "mpc-c-g": "MPC-C G",
-    "mpc-p-g": "MPC-P G",
-    "hqp": "HQP",
-}
-FG_VARIANTS = ("fg", "fg-fast")
+FIG4_LABELS = {k: METHODS[k].label.removesuffix(" (ours)") for k in FIG4_METHODS}
+"""Fig. 4's methods and their column names (`core.METHODS`, from the planner factory)."""
+FG_VARIANTS = FG_KEYS
 
 
 def fig4_obstacles(results: Path, name: str = "bench/fig4.json") -> str:
@@ -510,7 +511,23 @@ def rl_zoo3(results: Path, name: str = "ecosystem/rl-zoo3-ppo-open-twist.json") 
     return _table(["env steps", "eval return", "eval episode [steps]", "eval success"], rows)
 
 
+def scenario_fields(results: Path) -> str:
+    """Every scenario-file key, from the config docstrings (`field_docs.markdown_reference`)."""
+    from mrcap_env.scenario.field_docs import markdown_reference
+
+    return markdown_reference()
+
+
+def cli(results: Path) -> str:
+    """The reference of every `mrcap` command, from its parser (`docs_cli`; no results)."""
+    from training.experiments.docs_cli import render_cli
+
+    return render_cli()
+
+
 TABLES: dict[str, Renderer] = {
+    "cli": cli,
+    "scenario-fields": scenario_fields,
     "metrics": metric_reference,
     "table1": table1,
     "fig4-obstacles": fig4_obstacles,
