@@ -2,26 +2,31 @@
 network, separate actor and critic MLPs, a Gaussian policy with a state-independent log-std.
 
 A checkpoint folder holds the network as `model.safetensors` (tensors only: loading executes
-nothing) and its shape as `network.json` (`NetworkConfig`); `load_network` rebuilds it from
-those two files. Imported only when such a policy is built or trained (it imports torch).
-"""
+nothing) and its shape as `network.json` (`NetworkConfig`); `load_network` rebuilds it from those
+two files, read through the checkpoint's SHA-256 manifest. Imported only when such a policy is built
+or trained (it imports torch)."""
 
 from __future__ import annotations
 
 import dataclasses
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 from safetensors import SafetensorError
-from safetensors.torch import load_file
+from safetensors.torch import load
 from torch import nn
 
+from mrcap_env.errors import UsageError
 from mrcap_env.observation.layout import ObservationLayout
 from mrcap_env.scenario.config import Scenario
+
+if TYPE_CHECKING:
+    from policies.learned.checkpoint import Checkpoint
 
 WEIGHTS_FILE = "model.safetensors"
 NETWORK_FILE = "network.json"
@@ -148,30 +153,33 @@ class GaussianActorCritic(nn.Module):
         return self.actor(self.normalizer(obs))
 
 
-def load_network(folder: str | Path) -> GaussianActorCritic:
-    """The network saved in a checkpoint folder (`network.json` + `model.safetensors`).
+def load_network(read: Callable[[str], bytes], where: Path) -> GaussianActorCritic:
+    """The network of a checkpoint (`network.json` + `model.safetensors`), its files' bytes
+    from `read` (a manifest's checked reader); `where` names the folder in errors.
 
-    A damaged weights file raises `RuntimeError` (as torch's own readers do), a missing one
-    `FileNotFoundError`.
+    Raises:
+        UsageError: A file that is not valid JSON, a network config or a safetensors file.
     """
-    folder = Path(folder)
-    config = NetworkConfig.from_json(json.loads((folder / NETWORK_FILE).read_text()))
-    network = GaussianActorCritic(config)
-    path = folder / WEIGHTS_FILE
-    if not path.exists():
-        raise FileNotFoundError(f"no {WEIGHTS_FILE} in {folder}")
     try:
-        tensors = load_file(path)
-    except SafetensorError as error:
-        raise RuntimeError(f"{path}: {error}") from None
-    network.load_state_dict(tensors)
+        config = NetworkConfig.from_json(json.loads(read(NETWORK_FILE)))
+    except (UnicodeDecodeError, ValueError, TypeError, KeyError, RecursionError) as error:
+        raise UsageError(f"{where / NETWORK_FILE}: not a network config: {error}") from None
+    network = GaussianActorCritic(config)
+    try:
+        tensors = load(read(WEIGHTS_FILE))
+        network.load_state_dict(tensors)
+    except (SafetensorError, RuntimeError) as error:
+        text = " ".join(str(error).split())[:200]
+        raise UsageError(f"{where / WEIGHTS_FILE}: not this network's weights: {text}") from None
     network.eval()
     return network
 
 
-def load_run_policy(folder: Path, algo: str, run: str | Path, scenario: Scenario) -> GaussianActor:
-    """The policy of checkpoint `folder` of a run, checked against the scenario's observation."""
-    network = load_network(folder)
+def load_run_policy(
+    checkpoint: Checkpoint, algo: str, run: str | Path, scenario: Scenario
+) -> GaussianActor:
+    """The policy of a run's checkpoint, checked against the scenario's observation."""
+    network = load_network(checkpoint.read, checkpoint.folder)
     expected = ObservationLayout(scenario.n_robots, scenario.n_obstacle_obs).size
     if network.config.obs_size != expected:
         raise ValueError(

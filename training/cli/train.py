@@ -13,7 +13,9 @@ Hyperparameters come from `training.learning.hyperparams` (with `--hp` overrides
 recorded in `config.json` with the seed, git commit and package versions. A run is
 deterministic given its seed (torch on one thread). Without `--resume` an existing run folder
 is never overwritten; with it, training continues from the newest checkpoint (the config
-must match, except a larger `--timesteps`).
+must match, except a larger `--timesteps`). One `mrcap train` at a time writes a run folder:
+it holds the folder's lock file (`.train.lock`) while it trains, and a second one on the same
+`--out` is refused at once.
 """
 
 from __future__ import annotations
@@ -33,15 +35,14 @@ from mrcap_env.errors import UsageError, did_you_mean
 from mrcap_env.scenario.presets import PRESETS
 from policies.learned.loaders import ALGOS, TORCH_ALGOS
 from training.cli import options
+from training.common.folder_lock import folder_lock
 from training.common.provenance import provenance, scenario_config
 from training.learning.hyperparams import (
     hyperparams,
     parse_overrides,
 )
-from training.learning.runs import RunFolder
+from training.learning.runs import LOCK, VIEW_DEFAULTS, RunFolder
 
-VIEW_DEFAULTS = {"frame": "world", "inputs": "all", "goal_scales": [], "obstacle_features": False}
-"""What a policy reads (`policies.learned.view.LearnerView`) unless its hyperparameters say."""
 _MATCH = ("algo", "scenario", "overrides", "action_mode", "seed", "demos", "hyperparams")
 """Config entries a resumed run must share with the saved one."""
 
@@ -173,6 +174,12 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         dagger_schedule(config["hyperparams"], config["timesteps"])
     if config["demos"]:
         _check_demos(config)
+    with folder_lock(run.path, LOCK, "mrcap train"):
+        return _train_locked(run, config, args)
+
+
+def _train_locked(run: RunFolder, config: dict[str, Any], args: argparse.Namespace) -> dict:
+    """`train` once the run folder's lock is held."""
     if run.exists():
         if not args.resume:
             raise ValueError(
@@ -182,6 +189,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         saved = run.read_config()
         _check_resume(saved, config)
         config["resumed_from"] = {k: saved.get(k) for k in ("created_utc", "timesteps")}
+        run.unseal()  # the run changes again; a new root manifest follows its result
     run.write_config(config)
     try:
         result = _run(run, config, args)
@@ -231,6 +239,7 @@ def _run(run: RunFolder, config: dict[str, Any], args: argparse.Namespace) -> di
         )
     result["command_wall_time_s"] = time.perf_counter() - started
     run.write_result(result)
+    run.seal()
     return result
 
 

@@ -10,20 +10,24 @@ checkpoints/<step>/
   trainer.safetensors the reward scale's statistics and the sampling generator's state
   trainer.json        env steps and iterations done
 ```
-Every file is written atomically before `latest.json` points at the folder.
+Every file is written atomically, then the folder's `manifest.json` (SHA-256 of each), before
+`latest.json` points at the folder; a finished run's root manifest covers them all.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
 from pathlib import Path
 from typing import Any
 
 import torch
-from safetensors.torch import load_file, save_file
+from safetensors.torch import load, save_file
 
+from policies.learned.checkpoint import Checkpoint as SafeCheckpoint
 from policies.learned.gaussian import NETWORK_FILE, WEIGHTS_FILE, GaussianActorCritic, load_network
+from policies.learned.loaders import OLD_FORMAT
 from training.common.atomic import atomic_path, atomic_write
 from training.learning.runs import RunFolder
 
@@ -75,10 +79,12 @@ def save_checkpoint(
 
 
 def load_checkpoint(folder: Path) -> Checkpoint:
-    """The checkpoint in `folder` (as `save_checkpoint` wrote it)."""
+    """The checkpoint in `folder` (as `save_checkpoint` wrote it), each file checked against
+    the folder's manifest before it is read."""
+    files = SafeCheckpoint(folder, OLD_FORMAT)
     return Checkpoint(
-        network=load_network(folder),
-        optimizer_state=torch.load(folder / OPTIMIZER_FILE, weights_only=True),
-        tensors=load_file(folder / TRAINER_TENSORS),
-        counters=json.loads((folder / TRAINER_FILE).read_text()),
+        network=load_network(files.read, folder),
+        optimizer_state=torch.load(io.BytesIO(files.read(OPTIMIZER_FILE)), weights_only=True),
+        tensors=load(files.read(TRAINER_TENSORS)),
+        counters=json.loads(files.read(TRAINER_FILE)),
     )

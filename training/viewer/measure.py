@@ -18,8 +18,10 @@ from typing import Any
 
 from tqdm import tqdm
 
+from mrcap_env.errors import UsageError
 from mrcap_env.scenario.config import Scenario
 from mrcap_env.scenario.presets import make_scenario
+from training.common.atomic import atomic_path, regular_target
 from training.viewer.browser import browser_page
 from training.viewer.server import ViewerServer, create_app
 from training.viewer.session import Session
@@ -79,7 +81,8 @@ def screenshot(path: str | Path) -> Path:
                 page.wait_for_function("window.viewer.lanes[0].frame.t > 100", timeout=WAIT_MS)
                 page.click("#play")
                 page.wait_for_function("!window.viewer.playing", timeout=WAIT_MS)
-                page.screenshot(path=str(path))
+                with atomic_path(path) as temp:
+                    page.screenshot(path=str(temp))
         finally:
             server.stop()
     return path
@@ -95,6 +98,12 @@ def main(argv: list[str] | None = None) -> int:
     shot = sub.add_parser("screenshot", help="save the page as a PNG")
     shot.add_argument("path")
     args = parser.parse_args(argv)
+    target = args.path if args.what == "screenshot" else args.json
+    try:  # a link, FIFO or device is refused before the measurement, not after it
+        if target:
+            regular_target(target)
+    except UsageError as error:
+        parser.error(str(error))
     if args.what == "screenshot":
         print(f"wrote {screenshot(args.path)}")
         return 0

@@ -11,6 +11,7 @@ from safetensors.torch import load_file
 
 from mrcap_env.envs.transport import TransportEnv
 from policies.catalog import make_policy
+from policies.learned.checkpoint import Checkpoint
 from policies.learned.gaussian import RunningNormalizer, load_network
 from policies.learned.loaders import checkpoint_folder, run_config
 from training.cli.main import main
@@ -140,11 +141,11 @@ def test_ppo_vec_trains_resumes_and_evaluates(tiny, tiny_set, train_args, tmp_pa
     ]
     folder = checkpoint_folder(out)
     assert sorted(p.name for p in folder.iterdir()) == [
-        "model.safetensors", "network.json", "optimizer.pt", "trainer.json",
+        "manifest.json", "model.safetensors", "network.json", "optimizer.pt", "trainer.json",
         "trainer.safetensors",
     ]  # fmt: skip
     assert torch.load(folder / "optimizer.pt", weights_only=True)["state"]
-    assert load_network(folder).normalizer.count > 256
+    assert load_network(Checkpoint(folder).read, folder).normalizer.count > 256
 
     assert train(out, train_args, 256) == 2  # an existing run is kept
     assert train(out, train_args, 512, "--resume") == 0
@@ -215,5 +216,5 @@ def test_a_damaged_weights_file_is_a_one_line_error(train_args, tmp_path, tiny, 
     assert train(out, train_args, 128, hp=["eval.freq=1000000"]) == 0
     path = checkpoint_folder(out) / "model.safetensors"
     path.write_bytes(path.read_bytes()[:-7])
-    with pytest.raises(ValueError, match="cannot be read"):
+    with pytest.raises(ValueError, match="model.safetensors: its SHA-256 differs"):
         make_policy(f"ppo-vec:{out}", tiny, action_mode="twist")
