@@ -539,6 +539,14 @@ def scenario_fields(results: Path) -> str:
     return markdown_reference()
 
 
+def tiers(results: Path) -> str:
+    """The expert on every tier and variant, from `python -m training.experiments.tiers
+    --out docs/results/tiers`."""
+    from training.experiments.tiers import markdown_table
+
+    return markdown_table(_load(results, "tiers/tiers.json")).rstrip("\n")
+
+
 def cli(results: Path) -> str:
     """The reference of every `mrcap` command, from its parser (`docs_cli`; no results)."""
     from training.experiments.docs_cli import render_cli
@@ -572,6 +580,7 @@ TABLES: dict[str, Renderer] = {
     "speed-batch-extras": speed_batch_extras,
     "bench-learner": bench_learner,
     "env-ids": env_ids,
+    "tiers": tiers,
     "rl-zoo3": rl_zoo3,
 }
 """Table name (the marker's NAME) -> renderer from the results folder."""
