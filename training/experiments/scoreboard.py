@@ -103,7 +103,9 @@ def build(
     return env, TimedPolicy(policy), mode_of_spec
 
 
-_CACHE: dict[str, tuple[TransportEnv, TimedPolicy, str]] = {}
+_CACHE: dict[tuple, tuple[TransportEnv, TimedPolicy, str]] = {}
+"""A process's envs and policies, by everything they were built from (a later scoreboard in the
+same process may score the same spec on another scenario)."""
 
 
 def _init(_: None = None) -> None:
@@ -117,9 +119,10 @@ def episode(
     spec: str, scenario: str, action_mode: str, mode: str, overrides: tuple, seed: int
 ) -> dict[str, Any]:
     """One scored episode: the metric record plus the policy's time per call."""
-    if spec not in _CACHE:
-        _CACHE[spec] = build(spec, scenario, action_mode, mode, overrides=overrides)
-    env, policy, _ = _CACHE[spec]
+    key = (spec, scenario, action_mode, mode, repr(overrides))  # values may be unhashable
+    if key not in _CACHE:
+        _CACHE[key] = build(spec, scenario, action_mode, mode, overrides=overrides)
+    env, policy, _ = _CACHE[key]
     calls, spent, policy.max_s = policy.calls, policy.time_s, 0.0
     record = dict(run_episode(env, policy, seed).metrics)
     record["policy_ms_per_step"] = 1e3 * (policy.time_s - spent) / max(policy.calls - calls, 1)

@@ -186,3 +186,15 @@ def test_batched_scoreboard_scores_what_the_single_env_scores(tiny_overrides, tm
                 assert other[key] == pytest.approx(record[key], rel=1e-4, abs=1e-6), (spec, key)
             assert 0 < other["policy_ms_per_step"] <= other["policy_max_ms_per_step"]
     assert single["rows"][0]["success_rate"] == batched["rows"][0]["success_rate"] == 1.0
+
+
+def test_a_second_scoreboard_in_the_process_scores_its_own_scenario(tiny_overrides, tmp_path):
+    """The per-process cache of envs is keyed by the scenario too, not by the spec alone."""
+    from training.experiments.scoreboard import run_scoreboard
+
+    common = {"policies": ["zero"], "episodes": 1, "bootstrap": 10, "quiet": True}
+    run_scoreboard(**common, scenario="exp2", out=tmp_path / "a")
+    tiny = run_scoreboard(**common, scenario="open", overrides=dict(tiny_overrides),
+                          out=tmp_path / "b")  # fmt: skip
+    assert tiny["episodes"]["fg"][0]["success"]  # the tiny goal, not exp2's
+    assert tiny["episodes"]["fg"][0]["sim_time_s"] <= 20.0
