@@ -29,6 +29,7 @@ import numpy as np
 from mrcap_env.errors import UsageError
 from mrcap_env.observation.agent import AgentObservationLayout
 from mrcap_env.observation.layout import ObservationLayout
+from mrcap_env.protocol import tier_of
 from mrcap_env.scenario.config import Scenario
 from policies.learned.checkpoint import Checkpoint
 from policies.learned.manifest import MANIFEST, Manifest
@@ -232,6 +233,18 @@ def learner_view(config: dict[str, Any], layout: ObservationLayout) -> LearnerVi
     )
 
 
+def _check_tier(algo: str, run: str | Path, scenario: Scenario) -> None:
+    """Refuse to score a run of one task tier on another (`mrcap_env.protocol`): a tier's
+    variants are its own; scenarios outside the tiers are not checked."""
+    trained = run_config(run).get("scenario")
+    ours, theirs = tier_of(scenario.name), tier_of(trained) if isinstance(trained, str) else None
+    if ours is not None and theirs is not None and ours != theirs:
+        raise ValueError(
+            f"{algo}:{run} was trained on tier {theirs!r} ({trained}); this scenario "
+            f"({scenario.name}) is of tier {ours!r}: score it on {theirs} or its variants"
+        )
+
+
 def load_policy(algo: str, run: str | Path, scenario: Scenario, action_mode: str) -> Policy:
     """The learned policy of a run folder, checked against the env it will drive."""
     checkpoint = open_checkpoint(run)
@@ -246,6 +259,7 @@ def load_policy(algo: str, run: str | Path, scenario: Scenario, action_mode: str
         raise ValueError(
             f"{algo}:{run} was trained with action mode {trained!r}; pass --action-mode {trained}"
         )
+    _check_tier(algo, run, scenario)
     if algo in TORCH_ALGOS:
         from policies.learned.gaussian import load_run_policy
 

@@ -10,6 +10,7 @@ import torch
 from safetensors.torch import load_file
 
 from mrcap_env.envs.transport import TransportEnv
+from mrcap_env.scenario.presets import make_scenario
 from policies.catalog import make_policy
 from policies.learned.checkpoint import Checkpoint
 from policies.learned.gaussian import RunningNormalizer, load_network
@@ -218,3 +219,13 @@ def test_a_damaged_weights_file_is_a_one_line_error(train_args, tmp_path, tiny, 
     path.write_bytes(path.read_bytes()[:-7])
     with pytest.raises(ValueError, match="model.safetensors: its SHA-256 differs"):
         make_policy(f"ppo-vec:{out}", tiny, action_mode="twist")
+
+
+def test_a_run_of_one_tier_is_refused_on_another(train_args, tmp_path) -> None:
+    out = tmp_path / "run"
+    assert train(out, train_args, 128, hp=["eval.freq=1000000"]) == 0  # trained on `open`
+    with pytest.raises(ValueError, match="trained on tier 'open' .* is of tier 'random'"):
+        make_policy(f"ppo-vec:{out}", make_scenario("random-failure"), action_mode="twist")
+    assert make_policy(
+        f"ppo-vec:{out}", make_scenario("open-noise", n_robots=2), action_mode="twist"
+    )
