@@ -297,6 +297,7 @@ def scoreboard_random(results: Path, folder: str = "scoreboard-random") -> str:
 
 SCOREBOARDS = (
     "scoreboard-random",
+    "scoreboard-random-bc-seeds",
     "scoreboard-random-dagger",
     "scoreboard-random-slip",
     "scoreboard-random-slip-ppo",
@@ -539,6 +540,18 @@ def scenario_fields(results: Path) -> str:
     return markdown_reference()
 
 
+def seed_aggregates(results: Path, folder: str) -> str:
+    """A scoreboard's rows over training seeds (IQM, stratified-bootstrap intervals), from a
+    `mrcap scoreboard --policies 'KIND:runs/NAME-s*'` command (``--out docs/results/FOLDER``)."""
+    from training.experiments.aggregate import markdown_table
+
+    return markdown_table(_load(results, f"{folder}/scoreboard.json")["aggregates"]).rstrip("\n")
+
+
+AGGREGATED = ("scoreboard-random-bc-seeds",)
+"""Scoreboards of several training seeds per learner, rendered as `aggregates-FOLDER`."""
+
+
 def tiers(results: Path) -> str:
     """The expert on every tier and variant, from `python -m training.experiments.tiers
     --out docs/results/tiers`."""
@@ -581,6 +594,7 @@ TABLES: dict[str, Renderer] = {
     "bench-learner": bench_learner,
     "env-ids": env_ids,
     "tiers": tiers,
+    **{f"aggregates-{f}": functools.partial(seed_aggregates, folder=f) for f in AGGREGATED},
     "rl-zoo3": rl_zoo3,
 }
 """Table name (the marker's NAME) -> renderer from the results folder."""
