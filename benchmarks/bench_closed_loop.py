@@ -21,7 +21,7 @@ from tqdm import tqdm
 
 from mrcap_env import PRESETS, make_scenario
 from mrcap_env.envs.transport import TransportEnv
-from policies.expert import FactorGraphExpert
+from policies.expert import PlannerExpert
 from training.common.jsonio import write_json
 from training.experiments.docs_tables import CLOSED_LOOP_COLUMNS, closed_loop_cell
 from training.experiments.rollout import run_episode
@@ -42,7 +42,7 @@ COLUMNS = (
 class TimedPolicy:
     """A policy whose calls are timed; everything else is the wrapped policy's."""
 
-    def __init__(self, policy: FactorGraphExpert) -> None:
+    def __init__(self, policy: PlannerExpert) -> None:
         self.policy = policy
         self.times: list[float] = []
 
@@ -62,7 +62,7 @@ def first_step_ms(scenario, mode: str, seed: int, repeats: int) -> dict[str, flo
     obs, _ = TransportEnv(scenario).reset(seed=seed)
     times, corridor = [], []
     for _ in range(repeats):
-        policy = TimedPolicy(FactorGraphExpert(scenario, mode=mode))
+        policy = TimedPolicy(PlannerExpert(scenario, mode=mode))
         policy.reset(seed=seed)
         policy(obs)
         times.append(policy.times[0])
@@ -76,7 +76,7 @@ def first_step_ms(scenario, mode: str, seed: int, repeats: int) -> dict[str, flo
 def run(name: str, mode: str, setting: str, seed: int, repeats: int = 5) -> dict:
     """One episode's metrics and step times [ms]; the first step timed `repeats` times."""
     scenario = make_scenario(name, planner={**PRESETS[name].planner, **SETTINGS[setting]})
-    policy = TimedPolicy(FactorGraphExpert(scenario, mode=mode))
+    policy = TimedPolicy(PlannerExpert(scenario, mode=mode))
     metrics = run_episode(TransportEnv(scenario), policy, seed=seed).metrics
     ms = 1e3 * np.array(policy.times)
     return {

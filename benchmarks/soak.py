@@ -18,7 +18,7 @@ from tqdm import tqdm
 
 from mrcap_env import make_scenario
 from mrcap_env.envs.transport import TransportEnv
-from policies.expert import FactorGraphExpert
+from policies.expert import PlannerExpert
 from training.experiments.rollout import run_episode
 
 
@@ -39,7 +39,7 @@ def main() -> None:
     args = parser.parse_args()
     scenario = make_scenario("random")
     env = TransportEnv(scenario)
-    expert = FactorGraphExpert(scenario, mode=args.mode)
+    expert = PlannerExpert(scenario, mode=args.mode)
     errors, success, contacts, failures, plans, memory = [], 0, 0, 0, 0, []
     for i in tqdm(range(args.episodes), desc="soak", unit="ep"):
         try:

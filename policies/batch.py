@@ -1,7 +1,7 @@
 """Policies over a batch of teams: `policy(obs (B, D), active (B,)) -> actions (B, A)`.
 
 `batch_policy(policies)` gives `policies.expert.BatchExpert` when every team's policy is a
-`FactorGraphExpert` (its tracking vectorised over the batch), else `PerTeam`, which calls
+`PlannerExpert` (its tracking vectorised over the batch), else `PerTeam`, which calls
 each team's policy on its own row. Both remember each team's episode; `reset(b, seed)` starts
 team b's next one.
 """
@@ -13,7 +13,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from policies.expert import BatchExpert, FactorGraphExpert
+from policies.expert import BatchExpert, PlannerExpert
 from policies.policy import Policy
 
 
@@ -72,6 +72,6 @@ class PerTeam:
 
 def batch_policy(policies: Sequence[Policy]) -> BatchExpert | PerTeam:
     """The batched form of one policy per team (see the module docstring)."""
-    if all(type(p) is FactorGraphExpert for p in policies):
+    if all(type(p) is PlannerExpert for p in policies):
         return BatchExpert(list(policies))
     return PerTeam(policies)

@@ -39,11 +39,11 @@ def _expert(method: str) -> Factory:
         reference: str = "corridor",
         **_: Any,
     ) -> Policy:
-        from policies.expert import FactorGraphExpert, planner_params  # loads GTSAM
+        from policies.expert import PlannerExpert, planner_params  # loads GTSAM
 
         params = planner_params(scenario)
         planner = scenario_planner(f"{method}:{arg}" if arg else method, scenario, params)
-        return FactorGraphExpert(scenario, mode=mode, action_mode=action_mode,
+        return PlannerExpert(scenario, mode=mode, action_mode=action_mode,
                                  reference=reference, params=params, planner=planner)  # fmt: skip
 
     kind = PLANNERS[method]

@@ -102,8 +102,9 @@ class _Episode:
     start_heading: float = 0.0
 
 
-class FactorGraphExpert:
-    """MR.CAP planner + robot controller: `expert(obs) -> action` for `mrcap/Transport-v0`.
+class PlannerExpert:
+    """MR.CAP planner + robot controller: `expert(obs) -> action` for `mrcap/Transport-v0`,
+    around any centroid planner (the factor graph by default, an MPC or HQP if given).
 
     Args:
         scenario: Preset name or `Scenario` the env runs (its geometry and planner overrides).
@@ -427,9 +428,9 @@ class FactorGraphExpert:
 
 
 class BatchExpert:
-    """One `FactorGraphExpert` per team, acting on a batch of observations at once.
+    """One `PlannerExpert` per team, acting on a batch of observations at once.
 
-    Each team plans on its own when its plan is due (`FactorGraphExpert`'s schedule); in the
+    Each team plans on its own when its plan is due (`PlannerExpert`'s schedule); in the
     continuous mode with wheel actions the tracking of every acting team (the payload twist to
     each robot's wheels) is one NumPy call over all their robots. The actions equal those of
     calling each team's expert on its own row.
@@ -438,7 +439,7 @@ class BatchExpert:
         experts: Team b's expert; every team has the same number of robots.
     """
 
-    def __init__(self, experts: list[FactorGraphExpert]) -> None:
+    def __init__(self, experts: list[PlannerExpert]) -> None:
         if not experts:
             raise ValueError("BatchExpert needs at least one expert")
         n = {e.scenario.n_robots for e in experts}
@@ -513,3 +514,7 @@ class BatchExpert:
         limit = self._limit[slots][:, None]
         out[teams] = np.clip(wheels / limit, -1.0, 1.0).reshape(len(teams), 2 * n)
         return out
+
+
+FactorGraphExpert = PlannerExpert
+"""The earlier name of `PlannerExpert`, kept for existing code."""

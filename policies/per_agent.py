@@ -16,7 +16,7 @@ from mrcap_env.observation.agent import agent_index, agent_names
 from mrcap_env.observation.layout import ObservationLayout
 from mrcap_env.scenario.config import Scenario
 from mrcap_env.scenario.presets import make_scenario
-from policies.expert import FactorGraphExpert, Mode
+from policies.expert import Mode, PlannerExpert
 
 
 def split_joint_action(joint: np.ndarray, agents: Iterable[str]) -> dict[str, np.ndarray]:
@@ -26,7 +26,7 @@ def split_joint_action(joint: np.ndarray, agents: Iterable[str]) -> dict[str, np
 
 
 class PerAgentExpert:
-    """`expert(state) -> {agent: action}`: `FactorGraphExpert` per robot (wheel actions).
+    """`expert(state) -> {agent: action}`: `PlannerExpert` per robot (wheel actions).
 
     Call it once per env step with `env.state()`: the expert keeps its plan between calls, so
     query every robot from the one dict it returns (`expert(env.state())["robot_2"]`).
@@ -34,7 +34,7 @@ class PerAgentExpert:
     Args:
         scenario: Preset name or `Scenario` the env runs.
         mode: ``"continuous"`` (default; the fastest) or ``"paper"``.
-        expert: A ready `FactorGraphExpert` in wheels action mode (then `mode` is ignored).
+        expert: A ready `PlannerExpert` in wheels action mode (then `mode` is ignored).
     """
 
     def __init__(
@@ -42,10 +42,10 @@ class PerAgentExpert:
         scenario: str | Scenario = "exp1",
         *,
         mode: Mode = "continuous",
-        expert: FactorGraphExpert | None = None,
+        expert: PlannerExpert | None = None,
     ) -> None:
         self.scenario = make_scenario(scenario) if isinstance(scenario, str) else scenario
-        self.expert = expert or FactorGraphExpert(self.scenario, mode=mode)
+        self.expert = expert or PlannerExpert(self.scenario, mode=mode)
         if self.expert.action_mode != "wheels":
             raise ValueError(
                 f"expert.action_mode={self.expert.action_mode!r}: per-agent actions need 'wheels'"

@@ -5,7 +5,7 @@ import pytest
 
 from mrcap_env import make_scenario
 from mrcap_env.envs.transport import TransportEnv
-from policies.expert import FactorGraphExpert, planner_params
+from policies.expert import PlannerExpert, planner_params
 from policies.planning.factor_graph import CentroidPlanner, straight_reference
 from policies.planning.params import FactorGraphParams
 from training.cli.main import build_parser, main
@@ -44,7 +44,7 @@ def test_episode_goes_on_when_every_solve_fails(monkeypatch) -> None:
 
     monkeypatch.setattr("gtsam.LevenbergMarquardtOptimizer.optimize", indeterminant)
     scenario = make_scenario("open", time_limit=30.0)
-    episode = run_episode(TransportEnv(scenario), FactorGraphExpert(scenario), seed=0)
+    episode = run_episode(TransportEnv(scenario), PlannerExpert(scenario), seed=0)
     assert episode.metrics["solver_failures"] == episode.metrics["solver_plans"] > 0
     assert episode.metrics["truncated"] and np.all(np.isfinite(episode.trace.centroid_xy))
 

@@ -5,7 +5,7 @@
 previous_plan_xy, reference_xy, u_ref_xy, obstacles)`` returns a :class:`MPCResult` (a
 :class:`~policies.planning.factor_graph.PlanResult`) whose ``controls_xy[k]`` is the velocity
 to execute. So the pure simulation (:func:`~policies.kinematic.pure_simulation.simulate`) and
-the closed-loop expert (:class:`~policies.expert.FactorGraphExpert`) run it through the same
+the closed-loop expert (:class:`~policies.expert.PlannerExpert`) run it through the same
 robot pipeline as the factor graph. The formulation and every choice the paper leaves open
 are in :class:`~policies.planning.mpc_params.MPCParams`.
 

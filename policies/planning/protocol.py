@@ -1,7 +1,7 @@
 """What every centroid planner is: `plan(...)` one step at a time, returning a `PlanResult`.
 
 The pure simulation (`policies.kinematic.pure_simulation.simulate`) and the closed-loop expert
-(`policies.expert.FactorGraphExpert`) drive a `Planner` and nothing more, so the factor graph
+(`policies.expert.PlannerExpert`) drive a `Planner` and nothing more, so the factor graph
 and the MPC baselines run through the same robot pipeline. `policies.planning.factory` builds
 them by name.
 """

@@ -6,7 +6,7 @@ from hypothesis import strategies as st
 
 from mrcap_env import make_scenario
 from mrcap_env.envs.transport import TransportEnv
-from policies.expert import FactorGraphExpert
+from policies.expert import PlannerExpert
 
 SETTINGS = settings(max_examples=settings.default.max_examples // 2)  # physics episodes
 
@@ -49,7 +49,7 @@ def test_valid_actions_never_raise_and_outputs_stay_finite(scenario, seed, actio
 def test_expert_never_raises_on_random_layouts(seed, mode) -> None:
     scenario = make_scenario("random", time_limit=20.0)
     env = TransportEnv(scenario)
-    expert = FactorGraphExpert(scenario, mode=mode)
+    expert = PlannerExpert(scenario, mode=mode)
     obs, _ = env.reset(seed=seed)
     for _ in range(60):
         action = expert(obs)

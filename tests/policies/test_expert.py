@@ -5,7 +5,7 @@ import pytest
 
 from mrcap_env import PRESETS, make_scenario
 from mrcap_env.envs.transport import TransportEnv
-from policies.expert import FactorGraphExpert, planner_params
+from policies.expert import PlannerExpert, planner_params
 from training.experiments.rollout import run_episode
 
 CLOSED_LOOP = [
@@ -21,7 +21,7 @@ CLOSED_LOOP = [
 def test_expert_reaches_goal_without_contact(name: str, mode: str) -> None:
     scenario = make_scenario(name)
     env = TransportEnv(scenario)
-    episode = run_episode(env, FactorGraphExpert(scenario, mode=mode), seed=0)
+    episode = run_episode(env, PlannerExpert(scenario, mode=mode), seed=0)
     m = episode.metrics
     assert m["success"], m
     assert m["distance_to_goal_m"] <= scenario.goal_tolerance
@@ -32,7 +32,7 @@ def test_expert_reaches_goal_without_contact(name: str, mode: str) -> None:
 def test_expert_recovers_from_disturbance() -> None:
     scenario = make_scenario("hw-disturbance")
     env = TransportEnv(scenario)
-    episode = run_episode(env, FactorGraphExpert(scenario, mode="paper"), seed=1)
+    episode = run_episode(env, PlannerExpert(scenario, mode="paper"), seed=1)
     trace = episode.trace
     before = trace.centroid_xy[np.searchsorted(trace.times, 29.9)]
     after = trace.centroid_xy[np.searchsorted(trace.times, 30.1)]
@@ -43,7 +43,7 @@ def test_expert_recovers_from_disturbance() -> None:
 def test_expert_finishes_after_robot_failure() -> None:
     scenario = make_scenario("hw-failure")
     env = TransportEnv(scenario)
-    episode = run_episode(env, FactorGraphExpert(scenario, mode="paper"), seed=0)
+    episode = run_episode(env, PlannerExpert(scenario, mode="paper"), seed=0)
     assert not episode.trace.alive[-1, 3] and episode.trace.alive[0, 3]
     assert episode.metrics["success"]
 
@@ -53,7 +53,7 @@ def test_expert_works_for_any_start_heading_and_team_size(heading: float) -> Non
     scenario = make_scenario("open", start=(0.0, 0.0, heading), goal=(-3.0, 2.0, 0.0), n_robots=6)
     env = TransportEnv(scenario)
     for mode in ("paper", "continuous"):
-        episode = run_episode(env, FactorGraphExpert(scenario, mode=mode), seed=0)
+        episode = run_episode(env, PlannerExpert(scenario, mode=mode), seed=0)
         assert episode.metrics["success"], (mode, episode.metrics)
 
 
@@ -62,7 +62,7 @@ def test_expert_works_for_any_start_heading_and_team_size(heading: float) -> Non
 def test_expert_on_random_layouts(seed: int) -> None:
     scenario = make_scenario("random")
     env = TransportEnv(scenario)
-    episode = run_episode(env, FactorGraphExpert(scenario, mode="continuous"), seed=seed)
+    episode = run_episode(env, PlannerExpert(scenario, mode="continuous"), seed=seed)
     assert episode.metrics["success"], episode.metrics
     assert episode.metrics["collisions"] == 0
 
@@ -77,7 +77,7 @@ def test_expert_reaches_goal_on_slip_tyres(name: str, mode: str) -> None:
     """The expert needs no change for tyres that push in proportion to their slip, and loads
     the joints by less than 1 N (about 0.6 N on the default tyres)."""
     scenario = make_scenario(name, traction="slip")
-    episode = run_episode(TransportEnv(scenario), FactorGraphExpert(scenario, mode=mode), seed=0)
+    episode = run_episode(TransportEnv(scenario), PlannerExpert(scenario, mode=mode), seed=0)
     m = episode.metrics
     assert m["success"] and m["collisions"] == 0, m
     assert m["distance_to_goal_m"] <= scenario.goal_tolerance
@@ -87,7 +87,7 @@ def test_expert_reaches_goal_on_slip_tyres(name: str, mode: str) -> None:
 @pytest.mark.parametrize("mode", ["paper", "continuous"])
 def test_paper_reference_also_reaches_goal(mode: str) -> None:
     scenario = make_scenario("exp1")
-    expert = FactorGraphExpert(scenario, mode=mode, reference="straight")
+    expert = PlannerExpert(scenario, mode=mode, reference="straight")
     episode = run_episode(TransportEnv(scenario), expert, seed=0)
     assert episode.metrics["success"] and episode.metrics["collisions"] == 0
 
@@ -95,7 +95,7 @@ def test_paper_reference_also_reaches_goal(mode: str) -> None:
 def test_twist_action_mode_matches_env() -> None:
     scenario = make_scenario("exp2")
     env = TransportEnv(scenario, action_mode="twist")
-    expert = FactorGraphExpert(scenario, mode="continuous", action_mode="twist")
+    expert = PlannerExpert(scenario, mode="continuous", action_mode="twist")
     obs, _ = env.reset(seed=0)
     action = expert(obs)
     assert action.shape == env.action_space.shape and env.action_space.contains(action)
@@ -105,17 +105,15 @@ def test_twist_action_mode_matches_env() -> None:
 
 def test_expert_is_deterministic() -> None:
     scenario = make_scenario("hw-obstacles")
-    runs = [
-        run_episode(TransportEnv(scenario), FactorGraphExpert(scenario), seed=3) for _ in range(2)
-    ]
+    runs = [run_episode(TransportEnv(scenario), PlannerExpert(scenario), seed=3) for _ in range(2)]
     np.testing.assert_array_equal(runs[0].trace.centroid_xy, runs[1].trace.centroid_xy)
 
 
 def test_bad_arguments_raise() -> None:
     with pytest.raises(ValueError, match="mode"):
-        FactorGraphExpert("open", mode="fast")
+        PlannerExpert("open", mode="fast")
     with pytest.raises(ValueError, match="wheels"):
-        FactorGraphExpert("open", mode="paper", action_mode="twist")
+        PlannerExpert("open", mode="paper", action_mode="twist")
     with pytest.raises(TypeError):
         planner_params(make_scenario("open", planner={"not_a_field": 1}))
 
@@ -123,7 +121,7 @@ def test_bad_arguments_raise() -> None:
 def test_solver_failure_gives_safe_action_and_is_recorded(monkeypatch) -> None:
     scenario = make_scenario("open")
     env = TransportEnv(scenario)
-    expert = FactorGraphExpert(scenario, mode="continuous")
+    expert = PlannerExpert(scenario, mode="continuous")
 
     def broken(*args, **kwargs):
         raise RuntimeError("Indeterminant linear system")
@@ -139,7 +137,7 @@ def test_solver_failure_gives_safe_action_and_is_recorded(monkeypatch) -> None:
 def test_stateless_label_drives_to_goal_and_keeps_episode_state() -> None:
     scenario = make_scenario("open", goal=(1.0, 0.5, 0.0), planner={"N": 5})
     env = TransportEnv(scenario)
-    expert = FactorGraphExpert(scenario, mode="continuous")
+    expert = PlannerExpert(scenario, mode="continuous")
     obs, _ = env.reset(seed=0)
     first = expert(obs)
     state = expert._episode
@@ -156,7 +154,7 @@ def test_stateless_label_drives_to_goal_and_keeps_episode_state() -> None:
 @pytest.mark.parametrize("mode", ["paper", "continuous"])
 def test_expert_goes_around_an_obstacle_on_the_straight_line(mode: str) -> None:
     scenario = make_scenario("open", obstacles=((2.5, 0.0, 0.2),))
-    episode = run_episode(TransportEnv(scenario), FactorGraphExpert(scenario, mode=mode), seed=0)
+    episode = run_episode(TransportEnv(scenario), PlannerExpert(scenario, mode=mode), seed=0)
     assert episode.metrics["success"] and episode.metrics["collisions"] == 0
 
 
@@ -170,8 +168,8 @@ def test_batch_expert_acts_as_each_teams_expert(mode: str) -> None:
     scenario = make_scenario("random")
     env = TransportVectorEnv(3, scenario)
     obs, _ = env.reset(seed=20)
-    batch = batch_policy([FactorGraphExpert(scenario, mode=mode) for _ in range(3)])
-    alone = [FactorGraphExpert(scenario, mode=mode) for _ in range(3)]
+    batch = batch_policy([PlannerExpert(scenario, mode=mode) for _ in range(3)])
+    alone = [PlannerExpert(scenario, mode=mode) for _ in range(3)]
     for step in range(40):
         active = np.array([True, step % 3 != 0, True])
         actions = batch(obs, active)

@@ -37,7 +37,7 @@ Keys (imitation: `bc`, `dagger`):
 | `learning_rate`, `batch_size`, `weight_decay`, `final_lr_fraction` | `imitation.BCTrainer` |
 | `gradient_steps` | BC: in total; DAgger: per round |
 | `noise_std`, `noise_correlation` | BC demonstrations and DAgger's round 0: AR(1) noise added to the executed action (DART, Laskey et al. 2017), std drawn uniformly from the range per episode, correlation from the list; the recorded action is the expert's own |
-| `labels` | DAgger's labeller: `"shadow"` (the closed-loop expert replayed on the learner's observations, `imitation.ShadowLabeler`) or `"stateless"` (`FactorGraphExpert.label`) |
+| `labels` | DAgger's labeller: `"shadow"` (the closed-loop expert replayed on the learner's observations, `imitation.ShadowLabeler`) or `"stateless"` (`PlannerExpert.label`) |
 | `takeover` | DAgger's learner rounds: the expert executes its own action at steps where the learner's differs by more than this (largest component, normalised units; None: never) (`imitation.TakeoverActor`) |
 | `rounds`, `max_episode_steps` | DAgger: rounds after round 0; cap on a learner rollout |
 | `expert_steps`, `expert_gradient_steps` | DAgger's round 0 (the expert acts): env steps (None: an even share of `--timesteps`) and gradient steps (None: `gradient_steps`) |

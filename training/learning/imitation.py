@@ -12,7 +12,7 @@ algorithms are written here:
   and relabels each state it visits with the expert's action for that state, aggregates
   everything and trains on. The labeller is the closed-loop expert replayed on the learner's
   observations (`ShadowLabeler`, the default) or the expert's stateless query
-  (`FactorGraphExpert.label`, `ExpertLabeler`); both act from observations alone. With a
+  (`PlannerExpert.label`, `ExpertLabeler`); both act from observations alone. With a
   `takeover` threshold the expert executes its own action wherever the learner's differs by
   more (`TakeoverActor`), so learner rounds stay near the states the expert's labels fit.
 """
@@ -34,7 +34,7 @@ from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.envs.vector import TransportVectorEnv
 from mrcap_env.scenario.config import Scenario
 from policies.batch import PerTeam, batch_policy
-from policies.expert import FactorGraphExpert
+from policies.expert import PlannerExpert
 from policies.learned.checkpoint import Checkpoint
 from policies.learned.loaders import OLD_FORMAT, TorchActor
 from policies.learned.networks import imitation_policy, mean_action
@@ -167,14 +167,14 @@ class BCTrainer:
 class ExpertLabeler:
     """The expert as a stateless labeller: `labeler(obs) -> action` from the observation alone.
 
-    Wraps `FactorGraphExpert.label` (continuous mode) and memoises the expert's corridor search
+    Wraps `PlannerExpert.label` (continuous mode) and memoises the expert's corridor search
     per layout (start and obstacles, rounded to 1 mm). The search depends only on the layout
     and is about 97 % of a label's cost (about 60 ms of 62 ms on `random`); the planner solve
     that remains takes 1-2 ms.
     """
 
     def __init__(self, scenario: Scenario, action_mode: str) -> None:
-        self.expert = FactorGraphExpert(scenario, mode="continuous", action_mode=action_mode)
+        self.expert = PlannerExpert(scenario, mode="continuous", action_mode=action_mode)
         corridor = getattr(self.expert, "_corridor", None)
         if corridor is not None:  # a private hook of the expert; without it, no cache
             cache: dict[bytes, Any] = {}
@@ -215,13 +215,13 @@ class ShadowLabeler:
     The continuous-mode expert's action depends on its plan, which it makes from the measured
     centroid at every plan step, and on the time; never on its own past actions. So replaying
     a learner's observations through it gives, at every state, what the expert would command
-    if it took over there: the same function BC imitates (`FactorGraphExpert.__call__`),
+    if it took over there: the same function BC imitates (`PlannerExpert.__call__`),
     unlike the stateless `label`, which replans at every query and whose position feedback
     then grows over each plan step.
     """
 
     def __init__(self, scenario: Scenario, action_mode: str) -> None:
-        self.expert = FactorGraphExpert(scenario, mode="continuous", action_mode=action_mode)
+        self.expert = PlannerExpert(scenario, mode="continuous", action_mode=action_mode)
         self.calls = 0
 
     def reset(self) -> None:

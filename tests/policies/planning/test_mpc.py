@@ -17,7 +17,7 @@ from mrcap_env.scenario.presets import (
     make_scenario,
 )
 from policies.catalog import make_policy
-from policies.expert import FactorGraphExpert, planner_params
+from policies.expert import PlannerExpert, planner_params
 from policies.kinematic.pure_simulation import KinematicResult, simulate, square_formation
 from policies.planning import mpc
 from policies.planning.factor_graph import straight_reference
@@ -321,4 +321,4 @@ def test_expert_rejects_a_planner_with_another_horizon():
     scenario = make_scenario("open")
     wrong = MPCPlanner(MPCParams.paper("C").matching(dataclasses.replace(FG, N=7)))
     with pytest.raises(ValueError, match="differs"):
-        FactorGraphExpert(scenario, params=planner_params(scenario), planner=wrong)
+        PlannerExpert(scenario, params=planner_params(scenario), planner=wrong)

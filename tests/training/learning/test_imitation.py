@@ -12,7 +12,7 @@ import torch
 from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.scenario.presets import make_scenario
 from policies.catalog import make_policy
-from policies.expert import FactorGraphExpert
+from policies.expert import PlannerExpert
 from policies.learned.loaders import run_config
 from policies.learned.networks import imitation_policy
 from policies.learned.view import LearnerView, observation_to_path_frame
@@ -94,7 +94,7 @@ def test_cached_labeler_gives_the_experts_label() -> None:
     env = TransportEnv(scenario, action_mode="twist")
     obs, _ = env.reset(seed=2)
     labeler = ExpertLabeler(scenario, "twist")
-    plain = FactorGraphExpert(scenario, mode="continuous", action_mode="twist")
+    plain = PlannerExpert(scenario, mode="continuous", action_mode="twist")
     for _ in range(3):
         assert np.allclose(labeler(obs), plain.label(obs), atol=1e-6)
         obs, *_ = env.step(labeler(obs))

@@ -33,7 +33,7 @@ from mrcap_env.metrics.spec import world_keys
 from mrcap_env.scenario.config import Scenario, with_overrides
 from mrcap_env.scenario.files import scenario_from_dict
 from mrcap_env.scenario.presets import PRESETS, make_scenario
-from policies.expert import FactorGraphExpert, planner_params
+from policies.expert import PlannerExpert, planner_params
 from policies.kinematic.pure_simulation import EXP1, EXP2, KinematicScenario, square_formation
 from policies.kinematic.run import kinematic_disturbance, kinematic_params, run_scenario
 from policies.planning.factory import scenario_planner
@@ -212,7 +212,7 @@ def _physics(setup: Setup, policy: dict[str, str], seed: int) -> dict[str, Any]:
     runs it, on an env that also sums the reward."""
     env = _ReturnEnv(setup.scenario)
     try:
-        expert = FactorGraphExpert(
+        expert = PlannerExpert(
             setup.scenario,
             mode=policy["mode"],  # type: ignore[arg-type]
             reference=policy["reference"],  # type: ignore[arg-type]
