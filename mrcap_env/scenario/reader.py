@@ -16,7 +16,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from mrcap_env.errors import did_you_mean
+from mrcap_env.errors import UsageError, did_you_mean
+from mrcap_env.inputs import MAX_SCENARIO_BYTES, read_input_text
 from mrcap_env.scenario.coerce import (
     ScenarioFileError,
     coerce,
@@ -76,13 +77,15 @@ def load_scenario(source: str | os.PathLike[str], *, checks: str | None = None) 
     """
     if isinstance(source, str) and _is_text(source):
         text, origin, stem, as_json = source, "scenario text", None, False
+        if len(text) > MAX_SCENARIO_BYTES:
+            raise ScenarioFileError(f"scenario text: {len(text):,} characters, above the "
+                                    f"{MAX_SCENARIO_BYTES:,} of a scenario file")  # fmt: skip
     else:
         path = Path(source)
         try:
-            text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as error:
-            reason = getattr(error, "strerror", None) or str(error)
-            raise ScenarioFileError(f"{path}: cannot read the scenario file ({reason})") from None
+            text = read_input_text(path, "scenario file", MAX_SCENARIO_BYTES)
+        except UsageError as error:
+            raise ScenarioFileError(str(error)) from None
         origin, stem, as_json = str(path), path.stem, path.suffix.lower() == ".json"
     data = parse_text(text, origin, as_json)
     if checks is not None and isinstance(data, dict) and "checks" not in data:

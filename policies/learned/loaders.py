@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from mrcap_env.errors import UsageError
+from mrcap_env.inputs import MAX_RUN_JSON_BYTES, read_input
 from mrcap_env.observation.agent import AgentObservationLayout
 from mrcap_env.observation.layout import ObservationLayout
 from mrcap_env.scenario.config import Scenario
@@ -52,8 +53,9 @@ OLD_FORMAT = (
 
 
 def _pointer(path: Path, key: str) -> str:
+    data = read_input(path, "run file", MAX_RUN_JSON_BYTES)
     try:
-        record = json.loads(path.read_bytes())
+        record = json.loads(data)
     except (UnicodeDecodeError, ValueError, RecursionError):
         raise UsageError(f"{path}: not valid JSON (damaged?)") from None
     value = record.get(key) if isinstance(record, dict) else None
@@ -120,7 +122,11 @@ def run_config(run: str | Path) -> dict[str, Any]:
     path = Path(run) / CONFIG_FILE
     if not path.exists():
         raise FileNotFoundError(f"{path} not found: is {run} a run folder of `mrcap train`?")
-    return json.loads(path.read_text())
+    data = read_input(path, "run config", MAX_RUN_JSON_BYTES)
+    try:
+        return json.loads(data)
+    except (UnicodeDecodeError, ValueError, RecursionError):
+        raise UsageError(f"{path}: the run config is not valid JSON (damaged?)") from None
 
 
 def spec_action_mode(spec: str) -> str | None:

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from mrcap_env.errors import UsageError
+from mrcap_env.inputs import MAX_RUN_FILE_BYTES, MAX_RUN_JSON_BYTES, check_input, read_input
 
 MANIFEST = "manifest.json"
 FORMAT = "mrcap-manifest/1"
@@ -64,10 +65,11 @@ class Manifest:
     def __init__(self, folder: str | Path, missing: str = "") -> None:
         self.folder = Path(folder)
         path = self.folder / MANIFEST
-        if not path.is_file():
+        if not path.exists():
             raise UsageError(f"{self.folder}: no {MANIFEST}{missing}")
+        data = read_input(path, "manifest", MAX_RUN_JSON_BYTES)
         try:
-            record = json.loads(path.read_bytes())
+            record = json.loads(data)
         except (UnicodeDecodeError, ValueError, RecursionError):
             raise UsageError(f"{path}: not a valid manifest (damaged?)") from None
         files = record.get("files") if isinstance(record, dict) else None
@@ -93,25 +95,32 @@ class Manifest:
             "or edited since it was written); restore the file or train the run again"
         )
 
-    def read(self, name: str) -> bytes:
-        """The bytes of the listed file `name`, checked against its hash."""
+    def _stat(self, name: str, limit: int) -> tuple[Path, dict[str, Any]]:
+        """The path and entry of the listed file `name`, once `stat` says it is a regular file
+        of at most `limit` bytes and of the size its entry lists."""
         entry = self._entry(name)
         path = self.folder / name
-        try:
-            data = path.read_bytes()
-        except FileNotFoundError:
-            raise UsageError(f"{path}: listed in {MANIFEST} but missing") from None
+        if not path.exists() and not path.is_symlink():
+            raise UsageError(f"{path}: listed in {MANIFEST} but missing")
+        check_input(path, "run file", limit)
+        if path.stat().st_size != entry["bytes"]:
+            raise self._refuse(name)
+        return path, entry
+
+    def read(self, name: str) -> bytes:
+        """The bytes of the listed file `name`, checked against its hash: a regular file of at
+        most `MAX_RUN_JSON_BYTES` (a `.json`) or `MAX_RUN_FILE_BYTES` (any other) bytes."""
+        limit = MAX_RUN_JSON_BYTES if name.endswith(".json") else MAX_RUN_FILE_BYTES
+        path, entry = self._stat(name, limit)
+        data = read_input(path, "run file", entry["bytes"])
         if len(data) != entry["bytes"] or hashlib.sha256(data).hexdigest() != entry["sha256"]:
             raise self._refuse(name)
         return data
 
-    def check(self, name: str) -> Path:
+    def check(self, name: str, limit: int = MAX_RUN_FILE_BYTES) -> Path:
         """The path of the listed file `name` once its contents match its hash (read in chunks,
-        for large files handed on by path)."""
-        entry = self._entry(name)
-        path = self.folder / name
-        if not path.is_file():
-            raise UsageError(f"{path}: listed in {MANIFEST} but missing")
+        for large files handed on by path); a regular file of at most `limit` bytes."""
+        path, entry = self._stat(name, limit)
         if file_digest(path) != (entry["sha256"], entry["bytes"]):
             raise self._refuse(name)
         return path

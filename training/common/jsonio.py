@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from mrcap_env.errors import UsageError
+from mrcap_env.inputs import MAX_RUN_JSON_BYTES, read_input
 from training.common.atomic import atomic_write
 
 
@@ -40,15 +41,18 @@ def _key(key: Any) -> Any:
     return key.item() if isinstance(key, np.generic) else key
 
 
-def read_json(path: str | os.PathLike, what: str = "file") -> Any:
-    """The JSON document at `path`; a `UsageError` naming the file if it is not valid JSON.
+def read_json(path: str | os.PathLike, what: str = "file", limit: int = MAX_RUN_JSON_BYTES) -> Any:
+    """The JSON document at `path`; a `UsageError` naming the file if it is not a regular file
+    of at most `limit` bytes (`mrcap_env.inputs.read_input`) or not valid JSON.
 
     Args:
         path: The file.
         what: What the file is, for the message (``"run config"``).
+        limit: Its largest size [bytes].
     """
+    data = read_input(path, what, limit)
     try:
-        text = open(path, encoding="utf-8").read()
+        text = data.decode("utf-8")
     except UnicodeDecodeError:
         raise UsageError(f"{path}: the {what} is not text (a corrupted file?)") from None
     try:

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from mrcap_env.errors import UsageError
+from mrcap_env.inputs import check_input, check_zip, memory_bytes
 from training.common.atomic import atomic_write
 from training.common.backend import Backend
 from training.learning.collection import CollectSpec, collect, with_metadata
@@ -102,12 +103,16 @@ def _save_episode(folder: Path, part: Demonstrations) -> None:
 
 
 def _load_episode(path: Path) -> Demonstrations | None:
-    """A saved episode, or None if the file is damaged (it is then collected again)."""
+    """A saved episode, or None if the file is damaged or inflates beyond half the machine's
+    memory (it is then collected again); anything but a regular file is refused."""
+    limit = memory_bytes() // 2
+    check_input(path, "collected episode", limit)
     try:
+        check_zip(path, "collected episode", limit)
         with np.load(path, allow_pickle=False) as data:
             return Demonstrations(**{name: data[name] for name in data.files})
     except (OSError, ValueError, KeyError, EOFError, TypeError, zipfile.BadZipFile):
-        return None
+        return None  # a UsageError of check_zip is a ValueError
 
 
 def collect_to_folder(

@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from mrcap_env.errors import UsageError
+from mrcap_env.inputs import check_zip, memory_bytes
 from training.common.atomic import atomic_write
 
 SCHEMA_VERSION = 1
@@ -128,6 +129,7 @@ class Demonstrations:
         path = Path(path)
         if path.is_dir():
             path = path / DATA_FILE
+        check_zip(path, "demonstrations file", memory_bytes() // 2)
         try:
             with np.load(path, allow_pickle=False) as data:
                 metadata = json.loads(str(data["metadata"]))

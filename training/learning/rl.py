@@ -37,6 +37,7 @@ from tqdm import tqdm
 
 from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.errors import UsageError
+from mrcap_env.inputs import check_zip, memory_bytes
 from mrcap_env.observation.layout import ObservationLayout
 from mrcap_env.protocol import RL_SEED, run_seeds
 from mrcap_env.scenario.config import Scenario
@@ -305,12 +306,21 @@ def train_rl(
     cls = getattr(stable_baselines3, SB3_ALGOS[config["algo"]])
     if checkpoint is not None:
         # The pickled files, only once the manifest vouches for them.
-        model_path = checkpoint.manifest.check(MODEL)
-        buffer_path = checkpoint.manifest.check(REPLAY_BUFFER) if checkpoint.has(
-            REPLAY_BUFFER) else None  # fmt: skip
-        model = cls.load(str(model_path), env=venv, device="cpu", tensorboard_log=tensorboard)
-        if buffer_path is not None:
-            model.load_replay_buffer(str(buffer_path))
+        # model.zip's members are inflated into memory: their declared sizes are bounded first.
+        model_path = check_zip(checkpoint.manifest.check(MODEL), "model.zip")
+        buffer_path = checkpoint.manifest.check(REPLAY_BUFFER, memory_bytes() // 2) if (
+            checkpoint.has(REPLAY_BUFFER)) else None  # fmt: skip
+        try:
+            model = cls.load(str(model_path), env=venv, device="cpu", tensorboard_log=tensorboard)
+            if buffer_path is not None:
+                model.load_replay_buffer(str(buffer_path))
+        except (UsageError, OSError):
+            raise
+        except Exception as error:  # noqa: BLE001 - SB3's readers raise anything on a bad file
+            raise UsageError(
+                f"{checkpoint.folder}: cannot resume from its model.zip or replay "
+                f"buffer (damaged?): {type(error).__name__}: {error}"
+            ) from None
     else:
         model = build_model(config, venv, tensorboard)
     if on_model is not None:

@@ -43,7 +43,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from mrcap_env.errors import did_you_mean
+from mrcap_env.errors import UsageError, did_you_mean
+from mrcap_env.inputs import MAX_SPACE_BYTES, read_input_text
 from mrcap_env.scenario.config import RewardWeights, Scenario
 from mrcap_env.scenario.files import load_json, load_yaml
 from policies.planning.factory import PLANNERS, canonical_method, method_choices
@@ -112,10 +113,13 @@ def load_space(path: str | Path, metric_keys: Sequence[str] | None = None) -> Sw
         SpaceError: Naming the file and the key, for every problem found at parse time.
     """
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise SpaceError(f"space file {path} does not exist")
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_input_text(path, "space file", MAX_SPACE_BYTES)
+    except UsageError as error:
+        raise SpaceError(str(error)) from None
+    try:
         if path.suffix == ".json":
             data = load_json(text, str(path))
         else:
