@@ -38,6 +38,24 @@ VARIANTS = ("disturbance", "failure", "noise")
 20 s, robot 1 detached at 20 s, and the Gazebo-like sensor and actuator noise."""
 
 
+MAX_SEED = 2**63
+"""Seeds are integers in [0, MAX_SEED), as the command line takes them."""
+
+
+def check_seed(seed: object, where: str = "seed") -> int | None:
+    """`seed` as an int (or None), or a ValueError naming `where` (`reset(seed=1.5)`).
+
+    NumPy takes any integer >= 0, Gymnasium refuses a float with a message that names no
+    argument; a bool is refused too (`seed=True` is a mistake, not seed 1).
+    """
+    if seed is None:
+        return None
+    integral = type(seed).__name__ != "bool" and hasattr(seed, "__index__")
+    if not integral or not 0 <= int(seed) < MAX_SEED:  # type: ignore[call-overload]
+        raise ValueError(f"{where}={seed!r}: expected None or an integer in [0, 2**63)")
+    return int(seed)  # type: ignore[call-overload]
+
+
 def run_seeds(base: int, seed: int) -> range:
     """The episode seeds base + SEED_STRIDE * seed + i, 0 <= i < SEED_STRIDE, of run `seed`."""
     if not 0 <= seed < 100:

@@ -14,6 +14,7 @@ from mrcap_env import kinematics
 from mrcap_env.envs.rules import REWARD_TERMS, TeamRules
 from mrcap_env.noise import PoseSensor, noise_generators
 from mrcap_env.observation.layout import ObservationLayout
+from mrcap_env.protocol import check_seed
 from mrcap_env.scenario.config import Scenario
 from mrcap_env.scenario.files import scenario_from_mapping
 from mrcap_env.scenario.layout import episode_layout
@@ -152,7 +153,7 @@ class TransportEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        super().reset(seed=seed)
+        super().reset(seed=check_seed(seed, "reset(seed)"))
         sc = self.scenario
         start, goal, obstacles = episode_layout(sc, self.np_random)
         self.start, self.goal, self.obstacles = start, goal, obstacles

@@ -19,6 +19,7 @@ from mrcap_env.envs.transport import ACTION_MODES
 from mrcap_env.noise import PoseSensor, noise_generators
 from mrcap_env.observation.agent import AgentObservationLayout
 from mrcap_env.observation.layout import ObservationLayout
+from mrcap_env.protocol import check_seed
 from mrcap_env.scenario.config import Scenario
 from mrcap_env.scenario.presets import make_scenario, sample_layout
 from mrcap_env.world.batch import BatchState, BatchWorld, check_batch_actions, check_team_count
@@ -149,9 +150,13 @@ class TransportVectorEnv(VectorEnv):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Reset every team (or those in `options["reset_mask"]`); `seed` an int or B seeds."""
         if seed is None or isinstance(seed, int | np.integer):
-            seeds = [None if seed is None else int(seed) + b for b in range(self.num_envs)]
+            first = check_seed(seed, "reset(seed)")
+            seeds = [None if first is None else first + b for b in range(self.num_envs)]
         else:
-            seeds = list(seed)
+            if not isinstance(seed, Sequence | np.ndarray) or isinstance(seed, str):
+                raise ValueError(f"reset(seed)={seed!r}: expected None, an integer or a list "
+                                 f"of {self.num_envs} seeds")  # fmt: skip
+            seeds = [check_seed(s, f"reset(seed)[{b}]") for b, s in enumerate(seed)]
             if len(seeds) != self.num_envs:
                 raise ValueError(
                     f"seed has {len(seeds)} values, need one per team ({self.num_envs})"

@@ -7,6 +7,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
+import types
+import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -49,6 +52,20 @@ MAX_ENV_STEPS = 10_000_000
 """Largest episode length `time_limit / control_period` [env steps]."""
 MAX_SUBSTEPS = 10_000
 """Largest number of physics steps per env step (`control_period / dt`)."""
+MAX_OBSTACLES = 10_000
+"""Most obstacles of a scenario or a random layout: the physics world, the observation's
+nearest-obstacle search and the expert's corridor grid stay within seconds per episode."""
+MAX_EVENTS = 1_000
+"""Most events (disturbances and failures) of a scenario: each is checked at every env step."""
+MIN_SIZE_M = 1e-3
+"""Smallest robot dimension (wheel radius, track, length, width), payload side and obstacle
+radius [m]: a body far smaller has a moment of inertia that rounds to zero, which Pymunk
+refuses, and a 1e-300 m size divides by zero."""
+MIN_MASS_KG = 1e-3
+"""Smallest robot or payload mass [kg], for the same reason."""
+MAX_GOAL_TOLERANCE_M = 1.0
+"""Largest `goal_tolerance` [m]: a wider one reports success far from the goal (the presets
+use 0.02 m; the team itself is about 1.8 m across)."""
 
 
 class UnknownFieldError(UsageError, TypeError):
@@ -62,6 +79,80 @@ def _check(condition: bool, owner: str, name: str, value: Any, rule: str) -> Non
 
 def _finite(values: Any) -> bool:
     return bool(np.all(np.isfinite(np.asarray(values, dtype=float))))
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def _is_sequence(value: Any) -> bool:
+    return isinstance(value, list | tuple | np.ndarray)
+
+
+def _conforms(value: Any, hint: Any) -> bool:
+    """True if `value` is of the type annotation `hint` (numbers for floats, sequences for
+    tuples, any mapping for dicts); the dataclasses' own checks then test the ranges."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        return any(_conforms(value, a) for a in args)
+    if hint is type(None):
+        return value is None
+    if origin is Literal:
+        return isinstance(value, str) and value in args
+    if origin is tuple:
+        if not _is_sequence(value):
+            return False
+        if len(args) == 2 and args[1] is Ellipsis:
+            return all(_conforms(v, args[0]) for v in value)
+        return len(value) == len(args) and all(map(_conforms, value, args))
+    if origin is dict or hint is dict:
+        return isinstance(value, Mapping)
+    if hint is float:
+        return _is_real(value)
+    if hint is int:
+        return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+    if hint is Any:
+        return True
+    return isinstance(value, hint)
+
+
+_HINTS: dict[type, dict[str, Any]] = {}
+
+
+def _check_types(obj: Any, owner: str, skip: tuple[str, ...] = ()) -> None:
+    """Raise ValueError naming the first field of the dataclass `obj` not of its declared
+    type (`scenario.start=None: expected (float, float, float)`), before any check uses it."""
+    cls = type(obj)
+    if cls not in _HINTS:
+        _HINTS[cls] = typing.get_type_hints(cls)
+    for name, hint in _HINTS[cls].items():
+        if name in skip:
+            continue
+        value = getattr(obj, name)
+        if not _conforms(value, hint):
+            text = repr(value)
+            text = text if len(text) <= 60 else text[:57] + "..."
+            also = " (or a mapping of its fields)" if dataclasses.is_dataclass(hint) else ""
+            raise ValueError(f"{owner}.{name}={text}: expected {_describe(hint)}{also}")
+
+
+def _describe(hint: Any) -> str:
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(_describe(a) for a in args)
+    if hint is type(None):
+        return "None"
+    if origin is Literal:
+        return "one of " + ", ".join(map(repr, args))
+    if origin is tuple:
+        if len(args) == 2 and args[1] is Ellipsis:
+            return f"a list of {_describe(args[0])}"
+        return f"({', '.join(_describe(a) for a in args)})"
+    if origin is dict or hint is dict:
+        return "a mapping"
+    if hint in (float, int, str):
+        return {"float": "a number", "int": "an integer", "str": "text"}[hint.__name__]
+    return f"a {getattr(hint, '__name__', hint)}"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -84,6 +175,7 @@ class RobotSpec:
     """Wheel angular acceleration limit [rad/s^2]."""
 
     def __post_init__(self) -> None:
+        _check_types(self, "robot")
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             _check(
@@ -91,8 +183,11 @@ class RobotSpec:
             )
         for name in ("wheel_radius", "track", "length", "width"):
             value = getattr(self, name)
-            _check(value <= MAX_COORDINATE_M, "robot", name, value,
-                   f"must be <= {MAX_COORDINATE_M:g} m (MAX_COORDINATE_M)")  # fmt: skip
+            _check(MIN_SIZE_M <= value <= MAX_COORDINATE_M, "robot", name, value,
+                   f"must be in [{MIN_SIZE_M:g}, {MAX_COORDINATE_M:g}] m "
+                   "(MIN_SIZE_M, MAX_COORDINATE_M)")  # fmt: skip
+        _check(self.mass >= MIN_MASS_KG, "robot", "mass", self.mass,
+               f"must be >= {MIN_MASS_KG:g} kg (MIN_MASS_KG)")  # fmt: skip
 
     @property
     def max_speed(self) -> float:
@@ -119,6 +214,7 @@ class Disturbance:
     """World-frame impulse on the payload centroid [N s], spread over one physics step."""
 
     def __post_init__(self) -> None:
+        _check_types(self, "disturbance")
         _check(
             self.time >= 0 and math.isfinite(self.time), "disturbance", "time", self.time, ">= 0"
         )
@@ -157,6 +253,7 @@ class RobotFailure:
     """`detach` removes the robot; `unpowered` leaves it attached with free-rolling wheels."""
 
     def __post_init__(self) -> None:
+        _check_types(self, "failure")
         _check(self.time >= 0 and math.isfinite(self.time), "failure", "time", self.time, ">= 0")
         _check(self.robot >= 0, "failure", "robot", self.robot, ">= 0")
         _check(
@@ -187,6 +284,7 @@ class RandomLayout:
     radius. Smaller keeps layouts whose gaps only a turned team passes."""
 
     def __post_init__(self) -> None:
+        _check_types(self, "layout")
         x0, y0, x1, y1 = self.area
         _check(
             x1 > x0 and y1 > y0, "layout", "area", self.area, "needs x_max > x_min, y_max > y_min"
@@ -201,13 +299,22 @@ class RandomLayout:
         _check(self.min_distance > 0, "layout", "min_distance", self.min_distance, "> 0")
         lo, hi = self.n_obstacles
         _check(0 <= lo <= hi, "layout", "n_obstacles", self.n_obstacles, "needs 0 <= low <= high")
+        _check(hi <= MAX_OBSTACLES, "layout", "n_obstacles", self.n_obstacles,
+               f"must be <= {MAX_OBSTACLES:,} (MAX_OBSTACLES)")  # fmt: skip
         rlo, rhi = self.obstacle_radius
         _check(
-            0 < rlo <= rhi,
+            _finite(self.obstacle_radius) and MIN_SIZE_M <= rlo <= rhi <= MAX_COORDINATE_M,
             "layout",
             "obstacle_radius",
             self.obstacle_radius,
-            "needs 0 < low <= high",
+            f"needs {MIN_SIZE_M:g} m <= low <= high <= {MAX_COORDINATE_M:g} m",
+        )
+        _check(
+            _finite((self.min_distance,)) and self.min_distance <= 4 * MAX_COORDINATE_M,
+            "layout",
+            "min_distance",
+            self.min_distance,
+            "must be finite and fit in the area",
         )
         _check(_finite((self.spread,)) and self.spread > 0, "layout", "spread", self.spread, "> 0")
         radius = self.corridor_radius
@@ -248,6 +355,7 @@ class Noise:
     """Std of each wheel's true radius about the nominal one, drawn per episode [m]."""
 
     def __post_init__(self) -> None:
+        _check_types(self, "noise")
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             if f.name.endswith("_bias"):
@@ -337,6 +445,7 @@ class RewardWeights:
     """Once, when the goal is reached."""
 
     def __post_init__(self) -> None:
+        _check_types(self, "reward")
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             _check(math.isfinite(value), "reward", f.name, value, "must be finite")
@@ -403,6 +512,15 @@ class Scenario:
 
     def __post_init__(self) -> None:
         own = "scenario"
+        for name, limit in (("obstacles", MAX_OBSTACLES), ("events", MAX_EVENTS),
+                            ("formation", MAX_ROBOTS)):  # fmt: skip
+            value = getattr(self, name)  # counted first: each is checked one by one below
+            if _is_sequence(value) and len(value) > limit:
+                raise ValueError(
+                    f"{own}.{name}: {len(value):,} entries; at most {limit:,} "
+                    f"(MAX_{'ROBOTS' if name == 'formation' else name.upper()})"
+                )
+        _check_types(self, own)
         _check(
             isinstance(self.n_robots, int | np.integer)
             and not isinstance(self.n_robots, bool)
@@ -455,6 +573,9 @@ class Scenario:
         ):
             value = getattr(self, name)
             _check(math.isfinite(value) and value > 0, own, name, value, "must be finite and > 0")
+        _check(self.payload_mass >= MIN_MASS_KG, own, "payload_mass", self.payload_mass,
+               f"must be >= {MIN_MASS_KG:g} kg (MIN_MASS_KG)")  # fmt: skip
+        self._check_goal_tolerance()
         _check(
             0 <= self.start_jitter <= MAX_COORDINATE_M,
             own,
@@ -495,12 +616,12 @@ class Scenario:
             _check(
                 len(self.payload_size) == 2
                 and _finite(self.payload_size)
-                and 0 < min(self.payload_size)
+                and MIN_SIZE_M <= min(self.payload_size)
                 and max(self.payload_size) <= 2 * MAX_COORDINATE_M,
                 own,
                 "payload_size",
                 self.payload_size,
-                f"must be two finite sizes in (0, {2 * MAX_COORDINATE_M:g}] m",
+                f"must be two finite sizes in [{MIN_SIZE_M:g}, {2 * MAX_COORDINATE_M:g}] m",
             )
         if self.system_radius is not None:
             _check(
@@ -514,12 +635,12 @@ class Scenario:
             _check(
                 len(obstacle) == 3
                 and _finite(obstacle)
-                and obstacle[2] > 0
+                and obstacle[2] >= MIN_SIZE_M
                 and max(abs(obstacle[0]), abs(obstacle[1]), obstacle[2]) <= MAX_COORDINATE_M,
                 own,
                 f"obstacles[{i}]",
                 obstacle,
-                f"must be (x, y, radius > 0), each within {MAX_COORDINATE_M:g} m",
+                f"must be (x, y, radius >= {MIN_SIZE_M:g}), each within {MAX_COORDINATE_M:g} m",
             )
         _check(isinstance(self.noise, Noise), own, "noise", self.noise, "must be a Noise")
         _check(
@@ -579,12 +700,35 @@ class Scenario:
                     f"robot {event.robot} already fails in an earlier event; a robot fails once",
                 )
                 failed.add(event.robot)
+        if self.layout is not None:
+            self._check_layout_area()
         if self.layout is None and self.checks == "physical":
             self.check_layout(
                 np.asarray(self.start),
                 np.asarray(self.goal),
                 np.asarray(self.obstacles, dtype=float).reshape(-1, 3),
             )
+
+    def _check_goal_tolerance(self) -> None:
+        tolerance = self.goal_tolerance
+        _check(tolerance <= MAX_GOAL_TOLERANCE_M, "scenario", "goal_tolerance", tolerance,
+               f"must be <= {MAX_GOAL_TOLERANCE_M:g} m (MAX_GOAL_TOLERANCE_M: a wider one "
+               "reports success away from the goal)")  # fmt: skip
+
+    def _check_layout_area(self) -> None:
+        """A random layout's area must hold the team at a start and a goal `min_distance`
+        apart: otherwise no draw can succeed (`presets.sample_layout`)."""
+        x0, y0, x1, y1 = self.layout.area
+        margin = self.team_radius
+        width, height = x1 - x0 - 2 * margin, y1 - y0 - 2 * margin
+        _check(
+            width > 0 and height > 0 and math.hypot(width, height) >= self.layout.min_distance,
+            "layout",
+            "area",
+            self.layout.area,
+            f"cannot hold a start and a goal {self.layout.min_distance:g} m apart with the "
+            f"team's radius {margin:.3g} m kept from its edges; widen it or lower min_distance",
+        )
 
     # Derived geometry -------------------------------------------------------------------------
 
@@ -664,6 +808,35 @@ def _reward_with(base: RewardWeights, changes: Mapping[str, Any]) -> RewardWeigh
     return dataclasses.replace(base, **{k: float(v) for k, v in changes.items()})
 
 
+def _replace_fields(base: Any, changes: Mapping[str, Any], owner: str) -> Any:
+    """The dataclass `base` with the fields of `changes` replaced (lists as tuples); an
+    unknown name raises `UnknownFieldError` with the closest field."""
+    names = [f.name for f in dataclasses.fields(base)]
+    for key in changes:
+        if key not in names:
+            raise UnknownFieldError(f"unknown {owner} field {key!r}{did_you_mean(key, names)}")
+    values = {k: tuple(v) if isinstance(v, list) else v for k, v in changes.items()}
+    return dataclasses.replace(base, **values)
+
+
+def _floats(value: Any) -> Any:
+    """A sequence of numbers as a tuple of floats; anything else as it is, for the field's
+    own check to name."""
+    if _is_sequence(value) and all(_is_real(v) for v in value):
+        return tuple(float(v) for v in value)
+    return value
+
+
+def _event(value: Any) -> Any:
+    """An event, or a mapping of a `RobotFailure`'s fields (it names a `robot`) or a
+    `Disturbance`'s."""
+    if not isinstance(value, Mapping):
+        return value
+    if "robot" in value:
+        return _replace_fields(RobotFailure(time=0.0, robot=0), value, "failure")
+    return _replace_fields(Disturbance(time=0.0), value, "disturbance")
+
+
 def with_overrides(base: Scenario, **overrides: Any) -> Scenario:
     """Return `base` with fields replaced; unknown names raise with the closest suggestion."""
     names = [f.name for f in dataclasses.fields(Scenario)]
@@ -675,17 +848,27 @@ def with_overrides(base: Scenario, **overrides: Any) -> Scenario:
             raise UnknownFieldError(
                 f"unknown scenario field {key!r} (got an unexpected keyword argument {key!r}){hint}"
             )
+    if isinstance(overrides.get("robot"), Mapping):
+        overrides["robot"] = _replace_fields(base.robot, overrides["robot"], "robot")
+    if isinstance(overrides.get("layout"), Mapping):
+        layout = overrides["layout"]
+        overrides["layout"] = _replace_fields(base.layout or RandomLayout(), layout, "layout")
     if robot_overrides:
-        overrides["robot"] = dataclasses.replace(
-            overrides.get("robot", base.robot), **robot_overrides
-        )
+        robot = overrides.get("robot", base.robot)
+        if not isinstance(robot, RobotSpec):
+            raise ValueError(f"scenario.robot={robot!r}: expected a RobotSpec or a mapping")
+        overrides["robot"] = _replace_fields(robot, robot_overrides, "robot")
     for key in ("start", "goal", "payload_size"):
-        if key in overrides and overrides[key] is not None:
-            overrides[key] = tuple(float(v) for v in overrides[key])
+        if key in overrides:
+            overrides[key] = _floats(overrides[key])
     if "noise" in overrides:
         overrides["noise"] = resolve_noise(overrides["noise"])
     if isinstance(overrides.get("reward"), Mapping):
         overrides["reward"] = _reward_with(base.reward, overrides["reward"])
+    if _is_sequence(overrides.get("events")):
+        overrides["events"] = tuple(_event(e) for e in overrides["events"])
     if "obstacles" in overrides:
-        overrides["obstacles"] = tuple(tuple(float(v) for v in o) for o in overrides["obstacles"])
+        obstacles = overrides["obstacles"]
+        if _is_sequence(obstacles):
+            overrides["obstacles"] = tuple(_floats(o) for o in obstacles)
     return dataclasses.replace(base, **overrides)

@@ -22,6 +22,23 @@ MAX_DOCUMENT_NODES = 1_000_000
 anchors can stand for billions of values."""
 MAX_DOCUMENT_DEPTH = 64
 """Deepest nesting of lists and mappings a file may have."""
+MAX_INTEGER_DIGITS = 20
+"""Most digits of an integer in a file or a `--set`/`--hp` value: every integer field is
+bounded far below (a seed is below 2**63, 19 digits), and Python refuses to read one of more
+than 4300 digits with a message that names neither field nor file."""
+_INT_TAG = "tag:yaml.org,2002:int"
+
+
+def check_integer(text: str, origin: str) -> None:
+    """Refuse the integer `text` if it has more than `MAX_INTEGER_DIGITS` digits.
+
+    Raises:
+        UsageError: Naming `origin` and the limit.
+    """
+    digits = sum(char.isalnum() for char in text)
+    if digits > MAX_INTEGER_DIGITS:
+        raise UsageError(f"{origin}: an integer of {digits} digits ({text[:12]}...); at most "
+                         f"{MAX_INTEGER_DIGITS} (MAX_INTEGER_DIGITS)")  # fmt: skip
 
 
 def check_document(root: yaml.Node, origin: str) -> None:
@@ -53,6 +70,8 @@ def check_document(root: yaml.Node, origin: str) -> None:
             continue
         if key in sizes:
             continue
+        if isinstance(node, yaml.ScalarNode) and node.tag == _INT_TAG:
+            check_integer(node.value, f"{origin}, line {node.start_mark.line + 1}")
         if key in open_nodes:
             raise UsageError(f"{origin}: an alias refers to a list or mapping that holds it")
         open_nodes.add(key)
@@ -89,10 +108,11 @@ def load_yaml(text: str, origin: str, loader: type[yaml.SafeLoader]) -> Any:
 
 
 def load_json(text: str, origin: str, **kwargs: Any) -> Any:
-    """JSON `text` (`json.loads` with `kwargs`), nesting bounded by `MAX_DOCUMENT_DEPTH`.
+    """JSON `text` (`json.loads` with `kwargs`), nesting bounded by `MAX_DOCUMENT_DEPTH`,
+    integers by `MAX_INTEGER_DIGITS`.
 
     Raises:
-        UsageError: Nested too deeply; `json.JSONDecodeError`: not JSON.
+        UsageError: Nested too deeply, or too long an integer; `json.JSONDecodeError`: not JSON.
     """
     depth = deepest = 0
     quoted = escaped = False
@@ -109,7 +129,26 @@ def load_json(text: str, origin: str, **kwargs: Any) -> Any:
     if deepest > MAX_DOCUMENT_DEPTH:
         raise UsageError(f"{origin}: nested deeper than {MAX_DOCUMENT_DEPTH} levels "
                          "(MAX_DOCUMENT_DEPTH)")  # fmt: skip
-    return json.loads(text, **kwargs)
+
+    def parse_int(digits: str) -> int:
+        check_integer(digits, origin)
+        return int(digits)
+
+    return json.loads(text, **{"parse_int": parse_int, **kwargs})
+
+
+def json_or_text(text: str, origin: str) -> Any:
+    """A command-line value: JSON if it parses (bounded as `load_json`), else the text itself.
+
+    Raises:
+        UsageError: Naming `origin`: nested too deeply or too long an integer.
+    """
+    try:
+        return load_json(text, origin)
+    except json.JSONDecodeError:
+        return text
+    except RecursionError:
+        raise UsageError(f"{origin}: nested too deeply to read") from None
 
 
 def parse_text(text: str, origin: str, as_json: bool) -> Any:
@@ -174,9 +213,12 @@ for _cls in (Loader, Dumper):
 __all__ = [
     "MAX_DOCUMENT_DEPTH",
     "MAX_DOCUMENT_NODES",
+    "MAX_INTEGER_DIGITS",
     "Dumper",
     "Loader",
     "check_document",
+    "check_integer",
+    "json_or_text",
     "load_json",
     "load_yaml",
     "parse_text",

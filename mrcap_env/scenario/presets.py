@@ -167,6 +167,10 @@ def make_scenario(scenario: str | Scenario = "exp1", **overrides: Any) -> Scenar
     return with_overrides(scenario, **overrides) if overrides else scenario
 
 
+class InfeasibleLayoutError(UsageError, RuntimeError):
+    """A random layout no draw satisfies; the message names the layout's fields."""
+
+
 def sample_layout(
     scenario: Scenario, rng: np.random.Generator, max_tries: int = 200
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -206,4 +210,9 @@ def sample_layout(
             continue
         if corridor_exists(start[:2], goal[:2], obstacles, corridor, layout.area):
             return start, goal, obstacles
-    raise RuntimeError(f"no feasible random layout found in {max_tries} draws; widen the area")
+    raise InfeasibleLayoutError(
+        f"layout: no feasible random layout found in {max_tries} draws (area {layout.area}, "
+        f"min_distance {layout.min_distance:g} m, {layout.n_obstacles} obstacles of radius "
+        f"{layout.obstacle_radius} m, corridor radius {corridor:.3g} m); widen the area, or "
+        "ask for fewer or smaller obstacles"
+    )

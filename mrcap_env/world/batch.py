@@ -35,6 +35,13 @@ from mrcap_env.world.physics import (
 from mrcap_env.world.pins import PinImpulses
 from mrcap_env.world.traction import traction_model
 
+MAX_TEAMS = 4096
+"""Most teams of one batch (`num_envs`): resetting a team takes about 5 ms here, so a batch
+of this size resets in about 20 s and holds about 0.8 GiB at four robots per team."""
+MAX_BATCH_ROBOTS = 65_536
+"""Most robots of one batch, over its teams (about 20 KiB of Pymunk bodies, shapes and
+joints each, 1.3 GiB in all)."""
+
 SHAPE_FIELDS = ("n_robots", "n_obstacle_obs", "dt", "control_period", "traction")
 """Scenario fields that must agree across the teams of one batch."""
 
@@ -45,6 +52,8 @@ def check_team_count(num_envs: object) -> int:
         raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
     if num_envs < 1:
         raise ValueError(f"num_envs must be an integer >= 1, got {num_envs}")
+    if num_envs > MAX_TEAMS:
+        raise ValueError(f"num_envs={num_envs}: at most {MAX_TEAMS} teams per batch (MAX_TEAMS)")
     return int(num_envs)
 
 
@@ -241,6 +250,11 @@ class BatchWorld:
         scenarios = list(scenarios)
         if not scenarios:
             raise ValueError("a batch needs at least one team")
+        check_team_count(len(scenarios))
+        robots = sum(sc.n_robots for sc in scenarios)
+        if robots > MAX_BATCH_ROBOTS:
+            raise ValueError(f"{len(scenarios)} teams: {robots:,} robots, above the "
+                             f"{MAX_BATCH_ROBOTS:,} of one batch (MAX_BATCH_ROBOTS)")  # fmt: skip
         first = scenarios[0]
         for b, sc in enumerate(scenarios):
             for name in SHAPE_FIELDS:

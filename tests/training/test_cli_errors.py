@@ -149,7 +149,63 @@ def _cases() -> list[tuple[str, list[str], str]]:
         (["bench", "report", "--markdown", "DIR"], "is a folder"),
         (["scenario", "validate", "DIR/missing.yaml"], "missing.yaml"),
         (["scenario", "dump", "nope"], "unknown scenario"),
+        (["scoreboard", "--policies", ""], "got none"),
+        (["scoreboard", "--policies", "zero,,zero"], "an empty spec"),
+        (["scoreboard", "--policies", "zero,zero"], "given twice"),
+        (["scoreboard", "--policies", "zero", "--bootstrap", "1000000000"], "MAX_BOOTSTRAP"),
+        (["collect", "--noise-std", "1", "2", "3", "--out", "DIR/c"], "LOW HIGH"),
+        (["collect", "--noise-std", "inf", "--out", "DIR/c"], "finite"),
+        (
+            [
+                "train",
+                "--algo",
+                "ppo",
+                "--timesteps",
+                "10",
+                "--out",
+                "DIR/r",
+                "--hp",
+                "policy_kwargs.net_arch=[-5]",
+            ],
+            "policy_kwargs.net_arch=[-5]: expected a list",
+        ),
+        (
+            [
+                "train",
+                "--algo",
+                "ppo",
+                "--timesteps",
+                "10",
+                "--out",
+                "DIR/r",
+                "--n-envs",
+                "1000000",
+            ],
+            "MAX_TEAMS",
+        ),
+        (
+            [
+                "train",
+                "--algo",
+                "ppo",
+                "--timesteps",
+                "10",
+                "--out",
+                "DIR/r",
+                "--hp",
+                "gamma=" + "[" * 50_000 + "]" * 50_000,
+            ],
+            "--hp gamma: nested deeper",
+        ),
+        (["evaluate", "--set", "n_robots=" + "7" * 5000], "--set n_robots: an integer of 5000"),
+        (["evaluate", "--set", "goal=" + "[" * 50_000 + "]" * 50_000], "--set goal: nested"),
     ]
+    for field in ("robot", "layout", "events", "planner"):
+        files.append((["evaluate", "--set", f"{field}=5"], f"scenario.{field}=5: expected"))
+    files.append((["evaluate", "--set", "start=null"], "scenario.start=None: expected"))
+    files.append((["evaluate", "--set", "goal_tolerance=1e300"], "MAX_GOAL_TOLERANCE_M"))
+    files.append((["evaluate", "--set", "length=1e-300"], "robot.length=1e-300"))
+    files.append((["evaluate", "--set", "payload_mass=1e-300"], "payload_mass=1e-300"))
     out += [(" ".join(argv), argv, message) for argv, message in files]
     return out
 
@@ -236,3 +292,29 @@ def test_ctrl_c_is_a_clean_interruption(argv, target, tmp_path, monkeypatch, cap
     assert main(argv) == 130
     err = capsys.readouterr().err
     assert "interrupted" in err and "Traceback" not in err
+
+
+def test_input_files_that_are_not_regular_files_are_refused_at_once(tmp_path, capsys) -> None:
+    import os
+    import time
+
+    os.mkfifo(tmp_path / "fifo.yaml")
+    (tmp_path / "zero.yaml").symlink_to("/dev/zero")
+    for argv in (["scenario", "validate", "fifo.yaml"], ["scenario", "validate", "zero.yaml"],
+                 ["simulate", "fifo.yaml"], ["evaluate", "--scenario", "zero.yaml"],
+                 ["sweep", "fifo.yaml", "--out", "s.out"]):  # fmt: skip
+        began = time.monotonic()
+        code = main([a if a.startswith("-") or "." not in a else str(tmp_path / a)
+                     for a in argv])  # fmt: skip
+        err = capsys.readouterr().err
+        assert code == 2 and err.count("\n") == 1 and "is a " in err, err
+        assert time.monotonic() - began < 5.0
+
+
+def test_validate_draws_a_random_layout(tmp_path, capsys) -> None:
+    file = tmp_path / "crowded.yaml"
+    file.write_text("layout: {area: [0, 0, 7, 7], n_obstacles: [40, 40], "
+                    "obstacle_radius: [0.4, 0.5]}\n")  # fmt: skip
+    assert main(["scenario", "validate", str(file)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "crowded.yaml: layout: no feasible random layout" in err

@@ -30,15 +30,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     options.add_mode(p, default="continuous", help="expert robot controller [continuous]")
     p.add_argument(
         "--noise-std",
-        type=float,
+        type=options.nonnegative_float,
         nargs="+",
+        action=options.LowHigh,
         default=[0.0],
         metavar="STD",
         help="exploration noise std, or a LOW HIGH range drawn per episode [0]",
     )
     p.add_argument(
         "--noise-correlation",
-        type=float,
+        type=options.unit_interval,
         nargs="+",
         default=[0.0],
         metavar="RHO",

@@ -28,11 +28,13 @@ import json
 import math
 import os
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn, get_args
 
 from mrcap_env.envs.transport import ACTION_MODES
 from mrcap_env.errors import UsageError
+from mrcap_env.scenario.documents import json_or_text
 from policies.expert import Mode, Reference
 from training.common.atomic import regular_target
 from training.common.backend import BACKENDS
@@ -74,6 +76,18 @@ def positive_int(text: str) -> int:
     return value
 
 
+def bounded_int(limit: int, name: str) -> Callable[[str], int]:
+    """An argparse type: an integer in [1, `limit`] (`name`: the limit's constant)."""
+
+    def parse(text: str) -> int:
+        value = positive_int(text)
+        if value > limit:
+            raise argparse.ArgumentTypeError(f"must be <= {limit:,} ({name}), got {value}")
+        return value
+
+    return parse
+
+
 def nonnegative_int(text: str) -> int:
     """An argparse type: an integer >= 0."""
     value = _integer(text)
@@ -90,6 +104,54 @@ def positive_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"must be finite and > 0, got {text}")
+    return value
+
+
+def spec_list(text: str) -> list[str]:
+    """An argparse type: comma-separated policy specs, none empty, none twice."""
+    specs = [part.strip() for part in text.split(",")]
+    if not any(specs):
+        raise argparse.ArgumentTypeError("expected comma-separated policy specs, got none")
+    if "" in specs:
+        raise argparse.ArgumentTypeError(f"{text!r}: an empty spec between commas")
+    twice = sorted({s for s in specs if specs.count(s) > 1})
+    if twice:
+        raise argparse.ArgumentTypeError(f"{text!r}: {twice[0]!r} is given twice")
+    return specs
+
+
+def nonnegative_float(text: str) -> float:
+    """An argparse type: a finite number >= 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"must be finite and >= 0, got {text}")
+    return value
+
+
+class LowHigh(argparse.Action):
+    """`nargs="+"` of one value or a LOW HIGH range (LOW <= HIGH); a third value is refused."""
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: Any,
+        option_string: str | None = None,
+    ) -> None:
+        if len(values) > 2 or values[0] > values[-1]:
+            parser.error(f"argument {option_string}: expected one value or LOW HIGH with "
+                         f"LOW <= HIGH, got {' '.join(map(str, values))}")  # fmt: skip
+        setattr(namespace, self.dest, list(values))
+
+
+def unit_interval(text: str) -> float:
+    """An argparse type: a number in [0, 1)."""
+    value = nonnegative_float(text)
+    if value >= 1:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1), got {text}")
     return value
 
 
@@ -201,11 +263,7 @@ def parse_set(items: list[str] | None) -> dict[str, Any]:
         key, sep, text = item.partition("=")
         if not sep or not key.strip():
             raise UsageError(f"--set {item!r}: expected FIELD=VALUE (e.g. n_robots=2)")
-        try:
-            value = json.loads(text)
-        except json.JSONDecodeError:
-            value = text
-        out[key.strip()] = value
+        out[key.strip()] = json_or_text(text, f"--set {key.strip()}")
     return out
 
 

@@ -5,8 +5,11 @@ from __future__ import annotations
 import argparse
 import json
 
+import numpy as np
+
+from mrcap_env.errors import UsageError
 from mrcap_env.scenario.files import dump_scenario, scenario_to_dict
-from mrcap_env.scenario.presets import PRESETS
+from mrcap_env.scenario.presets import PRESETS, InfeasibleLayoutError, sample_layout
 from training.common.scenarios import read_scenario
 
 
@@ -23,6 +26,11 @@ def validate(args: argparse.Namespace) -> None:
     """Check scenario files; print one line per valid file, stop at the first invalid one."""
     for spec in args.files:
         s = read_scenario(spec)
+        if s.layout is not None:  # a layout no draw satisfies fails here, not at reset
+            try:
+                sample_layout(s, np.random.default_rng(0))
+            except InfeasibleLayoutError as error:
+                raise UsageError(f"{spec}: {error}") from None
         formation = s.formation if isinstance(s.formation, str) else "given formation"
         events = f", {len(s.events)} event(s)" if s.events else ""
         print(f"{spec}: ok ({s.name}: {s.n_robots} robots, {formation}, "

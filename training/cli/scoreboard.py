@@ -10,7 +10,7 @@ from typing import Any
 
 from mrcap_env.scenario.presets import PRESETS
 from training.cli import options
-from training.experiments.scoreboard import run_scoreboard
+from training.experiments.scoreboard import MAX_BOOTSTRAP, run_scoreboard
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -18,6 +18,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("scoreboard", help="score policies against the expert on the same seeds")
     p.add_argument(
         "--policies",
+        type=options.spec_list,
         required=True,
         help="comma-separated specs, e.g. fg,bc:runs/X; a glob in a folder names the runs of "
         "several training seeds (bc:runs/bc-s*), scored together",
@@ -44,7 +45,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     options.add_action_mode(p, help="action mode of the non-learned policies [wheels]")
     options.add_set_option(p)
     p.add_argument(
-        "--bootstrap", type=options.positive_int, default=2000, help="bootstrap resamples [2000]"
+        "--bootstrap",
+        type=options.bounded_int(MAX_BOOTSTRAP, "MAX_BOOTSTRAP"),
+        default=2000,
+        help=f"bootstrap resamples, at most {MAX_BOOTSTRAP:,} [2000]",
     )
     p.add_argument(
         "--gifs", type=options.nonnegative_int, default=0, help="failure animations per policy [0]"
@@ -73,7 +77,7 @@ def scoreboard(args: argparse.Namespace) -> dict[str, Any]:
     overrides = options.parse_set(args.set)
     options.scenario_with_overrides(args.scenario, overrides)  # a bad value fails here
     return run_scoreboard(
-        policies=[s.strip() for s in args.policies.split(",") if s.strip()],
+        policies=args.policies,
         scenario=args.scenario,
         episodes=args.episodes,
         seed=args.seed,

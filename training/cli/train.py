@@ -33,6 +33,7 @@ import policies.learned.loaders  # noqa: F401  (registers bc:, dagger:, ppo:, sa
 from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.errors import UsageError, did_you_mean
 from mrcap_env.scenario.presets import PRESETS
+from mrcap_env.world.batch import MAX_TEAMS
 from policies.learned.loaders import ALGOS, TORCH_ALGOS
 from training.cli import options
 from training.common.folder_lock import folder_lock
@@ -105,13 +106,49 @@ def _init_view(args: argparse.Namespace, hp: dict[str, Any], scenario: Any) -> d
     return {key: source[key] for key in VIEW_KEYS}
 
 
+MAX_LAYER_WIDTH = 4096
+"""Widest hidden layer of `net_arch` [units]: a square layer of this width holds 16 million
+weights (64 MiB with Adam's two moments on top); a wider one exhausts memory, not a model."""
+MAX_LAYERS = 16
+"""Most hidden layers of `net_arch`."""
+
+
+def _check_layers(value: Any, where: str) -> None:
+    """`net_arch`: a list of layer widths in [1, `MAX_LAYER_WIDTH`], at most `MAX_LAYERS`
+    long, or a mapping (`pi`, `vf`, `qf`) of such lists, as SB3 takes it."""
+    if isinstance(value, dict):
+        for key, inner in value.items():
+            if key not in ("pi", "vf", "qf"):
+                raise UsageError(f"--hp {where}.{key}: unknown network; known: 'pi', 'vf', 'qf'")
+            _check_layers(inner, f"{where}.{key}")
+        return
+    ok = (
+        isinstance(value, list)
+        and len(value) <= MAX_LAYERS
+        and all(
+            isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= MAX_LAYER_WIDTH
+            for v in value
+        )
+    )
+    if not ok:
+        raise UsageError(f"--hp {where}={json.dumps(value)}: expected a list of at most "
+                         f"{MAX_LAYERS} layer widths, integers in [1, {MAX_LAYER_WIDTH}] "
+                         "(MAX_LAYERS, MAX_LAYER_WIDTH)")  # fmt: skip
+
+
 def _check_values(merged: Any, base: Any, where: str) -> None:
     """Each hyperparameter whose preset value is a positive number must stay one (of the same
-    kind): SB3 and the trainers would stop on an assertion or divide by zero otherwise."""
+    kind): SB3 and the trainers would stop on an assertion or divide by zero otherwise; a
+    `net_arch` must be layer widths (`_check_layers`)."""
+    if where.rsplit(".", 1)[-1] == "net_arch":
+        _check_layers(merged, where)
+        return
     if isinstance(merged, dict) and isinstance(base, dict):
         for key, value in merged.items():
             if key in base:
                 _check_values(value, base[key], f"{where}.{key}" if where else key)
+            elif key == "net_arch":
+                _check_layers(value, f"{where}.{key}" if where else key)
         return
     if isinstance(base, bool) or not isinstance(base, int | float) or base <= 0:
         return
@@ -272,7 +309,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--n-envs",
-        type=options.positive_int,
+        type=options.bounded_int(MAX_TEAMS, "MAX_TEAMS"),
         help="teams in the batched world (PPO/SAC; same as --hp n_envs=N) [the algo's default]",
     )
     p.add_argument(

@@ -152,11 +152,23 @@ def batch_episodes(
     return records
 
 
+MAX_BOOTSTRAP = 100_000
+"""Most bootstrap resamples (`--bootstrap`): an interval's Monte Carlo error shrinks as
+1/sqrt(resamples), so beyond this it moves in the fourth digit while the time keeps growing
+(about 1 s per policy here at this count)."""
+_CHUNK_ELEMENTS = 1 << 22
+"""Resampled values held at once (32 MiB): memory does not grow with `--bootstrap`."""
+
+
 def bootstrap(values: np.ndarray, rng: np.random.Generator, resamples: int) -> tuple[float, float]:
-    """95 % percentile interval of the mean of `values` (rows resampled with replacement)."""
+    """95 % percentile interval of the mean of `values` (rows resampled with replacement),
+    drawn in chunks of `_CHUNK_ELEMENTS` values."""
     values = np.asarray(values, dtype=float)
-    index = rng.integers(0, len(values), (resamples, len(values)))
-    means = values[index].mean(axis=1)
+    chunk = max(1, _CHUNK_ELEMENTS // max(1, len(values)))
+    means = np.concatenate([
+        values[rng.integers(0, len(values), (min(chunk, resamples - k), len(values)))].mean(axis=1)
+        for k in range(0, resamples, chunk)
+    ])  # fmt: skip
     low, high = np.percentile(means, [2.5, 97.5])
     return float(low), float(high)
 

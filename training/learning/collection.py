@@ -11,6 +11,7 @@ and adds the seeds it is given to a finished one (`training.learning.collection_
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -43,9 +44,11 @@ class Noise:
     correlation: tuple[float, ...] = (0.0,)
 
     def __post_init__(self) -> None:
+        if len(self.std) != 2 or not all(isinstance(v, int | float) for v in self.std):
+            raise ValueError(f"noise std={self.std!r}: expected (low, high)")
         lo, hi = self.std
-        if not 0.0 <= lo <= hi:
-            raise ValueError(f"noise std={self.std!r}: needs 0 <= low <= high")
+        if not 0.0 <= lo <= hi < math.inf:
+            raise ValueError(f"noise std={self.std!r}: needs 0 <= low <= high, finite")
         if not self.correlation or not all(0.0 <= r < 1.0 for r in self.correlation):
             raise ValueError(f"noise correlation={self.correlation!r}: values in [0, 1)")
 

@@ -50,11 +50,11 @@ from __future__ import annotations
 
 import argparse
 import copy
-import json
 from typing import Any
 
 from mrcap_env.errors import UsageError, did_you_mean
 from mrcap_env.protocol import VALIDATION_SEED
+from mrcap_env.scenario.documents import json_or_text
 from training.learning.vector_ppo_args import default_hyperparams
 
 FREE_FORM = ("algo_kwargs", "policy_kwargs", "env_kwargs")
@@ -202,14 +202,14 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
         key, sep, text = item.partition("=")
         if not sep or not key:
             raise ValueError(f"--hp {item!r}: expected KEY=VALUE")
-        try:
-            value = json.loads(text)
-        except json.JSONDecodeError:
-            value = text
+        value = json_or_text(text, f"--hp {key}")
         node = out
         *parents, leaf = key.split(".")
-        for part in parents:
+        for i, part in enumerate(parents):
             node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise UsageError(f"--hp {item!r}: {'.'.join(parents[: i + 1])} is given a value "
+                                 "of its own, so it has no keys")  # fmt: skip
         node[leaf] = value
     return out
 

@@ -4,13 +4,18 @@ field; hostile files are refused before they are built."""
 from __future__ import annotations
 
 import json
+import re
+import time
 
 import pytest
 
 from mrcap_env.errors import UsageError
 from mrcap_env.scenario.config import (
     MAX_COORDINATE_M,
+    MAX_EVENTS,
+    MAX_GOAL_TOLERANCE_M,
     MAX_HEADING_RAD,
+    MAX_OBSTACLES,
     MAX_ROBOTS,
     Disturbance,
     RobotFailure,
@@ -120,3 +125,121 @@ def test_documents_within_the_limits_are_read(tmp_path) -> None:
     with pytest.raises(UsageError, match="anchor"):  # an unknown key, so it was read
         load_scenario(path)
     assert MAX_DOCUMENT_NODES >= 10_000
+
+
+TINY_POSITIVE = [
+    ("length", 1e-300, "robot.length"),
+    ("wheel_radius", 1e-300, "robot.wheel_radius"),
+    ("mass", 1e-300, "robot.mass"),
+    ("payload_size", (1e-300, 1e-300), "payload_size"),
+    ("payload_mass", 1e-300, "payload_mass"),
+    ("obstacles", ((3.0, 3.0, 1e-300),), "obstacles[0]"),
+]
+
+
+@pytest.mark.parametrize("field, value, named", TINY_POSITIVE)
+def test_tiny_positive_sizes_and_masses_are_refused(field, value, named) -> None:
+    with pytest.raises(ValueError, match=named.replace(".", r"\.").replace("[", r"\[")):
+        make_scenario("tiny", **{field: value})
+
+
+def test_goal_tolerance_is_bounded() -> None:
+    with pytest.raises(ValueError, match="goal_tolerance.*MAX_GOAL_TOLERANCE_M"):
+        make_scenario("exp1", goal_tolerance=1e300)
+    assert make_scenario("exp1", goal_tolerance=MAX_GOAL_TOLERANCE_M).goal_tolerance == 1.0
+
+
+WRONG_KINDS = [
+    ("robot", 5, "scenario.robot=5: expected a RobotSpec"),
+    ("layout", 5, "scenario.layout=5: expected a RandomLayout"),
+    ("events", 5, "scenario.events=5: expected a list"),
+    ("events", [5], "scenario.events=(5,): expected a list"),
+    ("planner", 5, "scenario.planner=5: expected a mapping"),
+    ("start", None, "scenario.start=None: expected"),
+    ("goal", "far", "scenario.goal='far': expected"),
+    ("n_robots", 2.5, "scenario.n_robots=2.5: expected an integer"),
+    ("obstacles", [[1, 2]], "scenario.obstacles=((1.0, 2.0),): expected"),
+    ("reward", 5, "scenario.reward=5: expected a RewardWeights"),
+    ("formation", 5, "scenario.formation=5: expected text or a list"),
+    ("dt", "fast", "scenario.dt='fast': expected a number"),
+    ("mass", "heavy", "robot.mass='heavy': expected a number"),
+    ("robot", {"mas": 3.0}, "unknown robot field 'mas'; did you mean 'mass'"),
+    ("layout", {"aera": [0, 0, 9, 9]}, "unknown layout field 'aera'; did you mean 'area'"),
+]
+
+
+@pytest.mark.parametrize("field, value, message", WRONG_KINDS)
+def test_a_field_of_the_wrong_kind_is_named(field, value, message) -> None:
+    with pytest.raises(ValueError, match=re.escape(message)):
+        make_scenario("tiny", **{field: value})
+
+
+def test_nested_fields_take_mappings() -> None:
+    scenario = make_scenario(
+        "tiny",
+        robot={"mass": 3.0},
+        layout={"area": [-1.0, -4.0, 12.0, 4.0]},
+        events=[{"time": 1.0, "dy": 0.1}, {"time": 2.0, "robot": 1}],
+    )
+    assert scenario.robot.mass == 3.0 and scenario.layout.area == (-1.0, -4.0, 12.0, 4.0)
+    assert [type(e) for e in scenario.events] == [Disturbance, RobotFailure]
+
+
+def test_the_envs_name_the_field_too() -> None:
+    import gymnasium as gym
+
+    import mrcap_env  # noqa: F401
+
+    with pytest.raises(ValueError, match=r"scenario\.robot=5"):
+        gym.make("mrcap/Transport-v0", scenario="tiny", robot=5)
+    env = gym.make("mrcap/Transport-v0", scenario="tiny", robot={"mass": 2.5})
+    assert env.unwrapped.scenario.robot.mass == 2.5
+    for seed in (1.5, -1, "1", True):
+        with pytest.raises(ValueError, match=r"reset\(seed\)="):
+            env.reset(seed=seed)
+    with pytest.raises(ValueError, match=r"num_envs=1000000: at most 4096 teams"):
+        gym.make_vec("mrcap/Transport-v0", scenario="tiny", num_envs=10**6)
+    vec = gym.make_vec("mrcap/Transport-v0", scenario="tiny", num_envs=2)
+    with pytest.raises(ValueError, match=r"reset\(seed\)\[1\]=2.5"):
+        vec.reset(seed=[1, 2.5])
+
+
+@pytest.mark.parametrize("field, limit", [("obstacles", MAX_OBSTACLES), ("events", MAX_EVENTS)])
+def test_long_lists_are_refused_by_their_length_first(field, limit) -> None:
+    row = (50.0, 50.0, 0.05) if field == "obstacles" else Disturbance(time=1.0)
+    with pytest.raises(ValueError, match=f"scenario.{field}: {limit + 1:,} entries"):
+        make_scenario("tiny", **{field: (row,) * (limit + 1)})
+
+
+def test_a_file_of_100000_disturbances_is_refused_at_once(tmp_path) -> None:
+    path = tmp_path / "d.yaml"
+    path.write_text("goal: [5, 0]\ndisturbance:\n" + "  - {time: 1, dx: 0.01}\n" * 100_000)
+    began = time.monotonic()
+    with pytest.raises(UsageError, match=r"d\.yaml: the scenario file is .* bytes, above"):
+        load_scenario(path)
+    assert time.monotonic() - began < 1.0
+    text = "goal: [5, 0]\nplanner: {Ts: 1.0}\ndisturbance:\n" + "  - {time: 1}\n" * (MAX_EVENTS + 1)
+    with pytest.raises(UsageError, match=f"events: {MAX_EVENTS + 1:,} entries"):
+        load_scenario(text)
+
+
+@pytest.mark.parametrize("suffix", [".yaml", ".json"])
+def test_integers_of_thousands_of_digits_are_refused_naming_the_file(suffix, tmp_path) -> None:
+    path = tmp_path / f"s{suffix}"
+    path.write_text(json.dumps({"goal": [5, 0], "n_robots": int("9" * 4000)}))
+    with pytest.raises(UsageError, match=f"s\\{suffix}.*4000 digits.*MAX_INTEGER_DIGITS"):
+        load_scenario(path)
+
+
+def test_a_layout_no_draw_satisfies_is_a_one_line_usage_error() -> None:
+    import numpy as np
+
+    from mrcap_env.scenario.presets import sample_layout
+
+    with pytest.raises(ValueError, match=r"layout\.area.*cannot hold a start and a goal"):
+        make_scenario("random", layout={"area": [0.0, 0.0, 4.0, 4.0]})
+    crowded = make_scenario("random", layout={"area": [0.0, 0.0, 7.0, 7.0],
+                                              "n_obstacles": [40, 40],
+                                              "obstacle_radius": [0.4, 0.5]})  # fmt: skip
+    with pytest.raises(UsageError, match="layout: no feasible random layout"):
+        sample_layout(crowded, np.random.default_rng(0))
