@@ -33,6 +33,7 @@ from mrcap_env.metrics.measures import (
     min_obstacle_distance,
     paper_collision,
     path_collision,
+    path_collision_flags,
     path_length,
     path_obstacle_distance,
     peak_joint_force,
@@ -58,6 +59,7 @@ __all__ = [
     "min_obstacle_distance",
     "paper_collision",
     "path_collision",
+    "path_collision_flags",
     "path_length",
     "path_obstacle_distance",
     "peak_joint_force",
@@ -94,8 +96,9 @@ class EpisodeTrace:
         reference_xy: (T, 2) indexed reference (kinematic runs); None uses the path deviation.
         obstacles: (M, 2) or (M, 3) obstacle rows (x, y[, radius]), m; None means none.
         clearance: (T,) minimum surface clearance, m; None means not measured.
-        contacts: (T,) or (T, K) contact flags; None applies the paper's point check to the
-            centroid at each sample (`collision_flags`).
+        contacts: (T,) or (T, K) contact flags; None applies the kinematic world's check to
+            the centroid's path, each sample with the segment that reached it
+            (`path_collision_flags`).
         joint_force: (T, I) joint force magnitudes, N; None means not measured. Entries of
             dead robots (per `alive`) are ignored.
         lateral_speed: (T, I) robot lateral speeds, m/s; None means not measured. Entries of
@@ -200,7 +203,7 @@ def summarize_episode(trace: EpisodeTrace) -> dict[str, bool | int | float]:
     if trace.contacts is not None:
         contacts = trace.contacts
     else:
-        contacts = collision_flags(trace.centroid_xy, trace.obstacles)
+        contacts = path_collision_flags(trace.centroid_xy, trace.obstacles)
     return {
         "success": bool(trace.success),
         "distance_to_goal_m": distance_to_goal(trace.centroid_xy[-1], trace.goal_xy),

@@ -39,7 +39,9 @@ __all__ = [
     "min_obstacle_distance",
     "paper_collision",
     "path_collision",
+    "path_collision_flags",
     "path_obstacle_distance",
+    "sample_path_distances",
     "path_length",
     "peak_joint_force",
     "time_to_goal",
@@ -207,29 +209,29 @@ def _bounded_pairs(xy0: NDArray[np.float64]) -> tuple[NDArray[np.intp], NDArray[
     return both[:, 0], both[:, 1]
 
 
-def path_obstacle_distance(path_xy: ArrayLike, obstacles: ArrayLike) -> float:
-    """Smallest distance from the path's straight segments to any obstacle centre.
+def sample_path_distances(path_xy: ArrayLike, obstacles: ArrayLike) -> NDArray[np.float64]:
+    """Per sample, the smallest distance to any obstacle centre of the path that reached it:
+    sample 0 itself, then the straight segment from sample t - 1 to sample t.
 
     The pure kinematic simulation moves the centroid along the straight segment between two
     plan samples, so a centre between the samples is closer than any sample is.
 
     Args:
-        path_xy: (T, 2) positions, m, in order; one sample is a point.
+        path_xy: (T, 2) positions, m, in order.
         obstacles: (M, 2) centres or (M, 3) rows (x, y, radius), m; the radius is ignored.
 
     Returns:
-        Distance, m; inf when there are no obstacles.
+        (T,) distances, m; inf when there are no obstacles.
     """
     c = as_array("path_xy", path_xy, (None, 2))
     o = obstacle_xy(obstacles)
+    out = np.full(len(c), math.inf)
     if len(o) == 0 or len(c) == 0:
-        return math.inf
-    a = c if len(c) == 1 else c[:-1]
-    b = c if len(c) == 1 else c[1:]
-    step = b - a
+        return out
+    a = np.vstack([c[:1], c[:-1]])  # segment t ends at sample t; sample 0 is a point
+    step = c - a
     length2 = np.einsum("sd,sd->s", step, step)
     block = max(1, _PAIR_CHUNK_ELEMENTS // len(o))
-    best = math.inf
     for s0 in range(0, len(a), block):
         sa, sd, sl = a[s0 : s0 + block], step[s0 : s0 + block], length2[s0 : s0 + block]
         rel = o[None, :, :] - sa[:, None, :]
@@ -237,8 +239,34 @@ def path_obstacle_distance(path_xy: ArrayLike, obstacles: ArrayLike) -> float:
             t = np.where(sl[:, None] > 0, np.einsum("smd,sd->sm", rel, sd) / sl[:, None], 0.0)
         t = np.clip(t, 0.0, 1.0)
         gap = rel - t[..., None] * sd[:, None, :]
-        best = min(best, float(np.min(np.linalg.norm(gap, axis=-1))))
-    return best
+        out[s0 : s0 + block] = np.min(np.linalg.norm(gap, axis=-1), axis=1)
+    return out
+
+
+def path_obstacle_distance(path_xy: ArrayLike, obstacles: ArrayLike) -> float:
+    """Smallest distance from the path's straight segments to any obstacle centre.
+
+    Args:
+        path_xy: (T, 2) positions, m, in order; one sample is a point.
+        obstacles: (M, 2) centres or (M, 3) rows (x, y, radius), m; the radius is ignored.
+
+    Returns:
+        Distance, m; inf when there are no obstacles (`sample_path_distances`' minimum).
+    """
+    return float(np.min(sample_path_distances(path_xy, obstacles), initial=math.inf))
+
+
+def path_collision_flags(
+    path_xy: ArrayLike, obstacles: ArrayLike, system_radius: float = SYSTEM_RADIUS_M
+) -> NDArray[np.bool_]:
+    """Per sample, the kinematic world's collision test on the path that reached it: strictly
+    within `system_radius` of an obstacle centre (`sample_path_distances`). Its count of
+    onsets is the kinematic world's `collisions`, its any() the `collision` flag.
+
+    Returns:
+        (T,) bool.
+    """
+    return sample_path_distances(path_xy, obstacles) < system_radius
 
 
 def path_collision(
@@ -253,7 +281,7 @@ def path_collision(
         obstacles: (M, 2) or (M, 3) obstacle rows, m; only the centres are used.
         system_radius: Radius of the check, m.
     """
-    return path_obstacle_distance(path_xy, obstacles) < system_radius
+    return bool(np.any(path_collision_flags(path_xy, obstacles, system_radius)))
 
 
 def min_obstacle_distance(centroid_xy: ArrayLike, obstacles: ArrayLike) -> float:

@@ -124,8 +124,9 @@ METRICS: tuple[MetricSpec, ...] = (
           "First time the centroid is within the goal tolerance (NaN: never).",
           better="lower", **_EPISODE),
     _spec("collisions", "collisions", "", "{:.0f}",
-          "Contact onsets (a contact lasting many steps counts once); without contact data, "
-          "onsets of the centroid coming within 0.5 m of an obstacle centre.",
+          "Contact onsets (a contact lasting many steps counts once); in the kinematic world, "
+          "onsets of the executed centroid path (the segment to each plan sample) coming "
+          "strictly within 0.5 m of an obstacle centre, the test of `collision`.",
           better="lower", **_EPISODE),
     _spec("min_clearance_m", "min clearance", "m", "{:.3f}",
           "Smallest surface clearance between the robots or payload and an obstacle "
@@ -158,7 +159,8 @@ METRICS: tuple[MetricSpec, ...] = (
           "obstacle).", better="higher", table=True, **_KINEMATIC),
     _spec("collision", "collision (0.5 m check)", "", "{}",
           "Some point of the executed centroid path (segments, not only samples) is strictly "
-          "within 0.5 m of an obstacle centre; sweeps accept on this one.", better="lower",
+          "within 0.5 m of an obstacle centre, i.e. `collisions` > 0; sweeps accept on "
+          "this one.", better="lower",
           table=True, **_KINEMATIC),
     _spec("paper_collision", "collision (paper's sample check)", "", "{}",
           "The paper's check, for Table I: some of the N + 1 centroid samples is strictly "

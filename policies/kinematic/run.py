@@ -230,20 +230,23 @@ def run_scenario(
 def _record(result: KinematicResult, task: KinematicTask, Ts: float) -> dict[str, Any]:
     xy, heading = result.centroid_poses[:, :2], result.centroid_poses[:, 2]
     goal, centres, N = task.goal[:2], task.centres, len(result.controls_xy)
+    # The kinematic world's one collision test, the 0.5 m check along the executed path:
+    # `collisions` counts its onsets, `collision` says whether there is any.
+    contacts = metrics.path_collision_flags(xy, centres)
     trace = metrics.EpisodeTrace(
         times=Ts * np.arange(N + 1), centroid_xy=xy, centroid_heading=heading,
         robot_xy=result.robot_poses[..., :2], start_xy=task.start[:2], goal_xy=goal,
         goal_tolerance=task.goal_tolerance,
         success=metrics.distance_to_goal(xy[-1], goal) <= task.goal_tolerance,
         optimization_time_s=result.loop_time_s, reference_xy=result.reference_xy,
-        obstacles=centres,
+        obstacles=centres, contacts=contacts,
     )  # fmt: skip
     record: dict[str, Any] = metrics.summarize_episode(trace)
     record.update(
         steps=N, sim_time_s=float(trace.times[-1]),
         solver_failures=result.statuses.count("failed"), solver_plans=N, truncated=False,
         min_obstacle_distance_m=metrics.path_obstacle_distance(xy, centres),
-        collision=metrics.path_collision(xy, centres),
+        collision=bool(record["collisions"] > 0),
         paper_collision=metrics.paper_collision(xy, centres),
         paper_min_obstacle_distance_m=metrics.min_obstacle_distance(xy, centres),
         formation_rotations=metrics.formation_rotations(heading),

@@ -288,9 +288,10 @@ def test_summarize_episode_kinematic_run() -> None:
     assert summary["max_inter_robot_error_m"] == pytest.approx(0.0, abs=1e-12)
     assert summary["time_to_goal_s"] == 20 * 32.0
     assert summary["optimization_time_s"] == 0.02
-    # Without contact flags the paper's point check applies to the straight line: r_7 = (1.15, 0)
-    # is 0.427 m from (1, 0.4) and r_9 = (2.05, 0) 0.403 m from (2, -0.4); r_8 is clear.
-    assert summary["collisions"] == 2
+    # Without contact flags the kinematic world's check applies to the path: the samples
+    # r_7 = (1.15, 0) and r_9 = (2.05, 0) are within 0.5 m of (1, 0.4) and (2, -0.4), r_8 is
+    # not, but the segments to r_8, r_9 and r_10 are, so one contact lasts from r_7 to r_10.
+    assert summary["collisions"] == 1
     for key in ("min_clearance_m", "peak_joint_force_n", "mean_lateral_slip_mps"):
         assert math.isnan(summary[key])
     assert all(type(v) in (bool, int, float) for v in summary.values())

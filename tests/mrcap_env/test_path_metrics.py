@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from mrcap_env.metrics import measures
+from mrcap_env.metrics.episode import EpisodeTrace, summarize_episode
 from mrcap_env.metrics.spec import METRIC_BY_KEY
 
 
@@ -50,6 +51,38 @@ BETWEEN = [
 def test_a_path_through_obstacles_between_samples_collides(path, centres) -> None:
     assert not measures.paper_collision(path, centres)  # the samples alone miss it
     assert measures.path_collision(path, centres)
+    flags = measures.path_collision_flags(path, centres)
+    assert measures.count_contacts(flags) >= 1
+
+
+@pytest.mark.parametrize("seed, n_samples, n_obstacles", LAYOUTS)
+def test_the_kinematic_count_and_flag_come_from_one_test(seed, n_samples, n_obstacles) -> None:
+    rng = np.random.default_rng(seed)
+    path = np.cumsum(rng.normal(0.0, 1.0, (n_samples, 2)), axis=0)
+    centres = rng.uniform(path.min(0) - 1, path.max(0) + 1, (n_obstacles, 2))
+    flags = measures.path_collision_flags(path, centres)
+    summary = summarize_episode(EpisodeTrace(
+        times=np.arange(n_samples, dtype=float), centroid_xy=path,
+        centroid_heading=np.zeros(n_samples), robot_xy=path[:, None, :], start_xy=path[0],
+        goal_xy=path[-1], goal_tolerance=0.02, success=True, obstacles=centres,
+    ))  # fmt: skip
+    assert (summary["collisions"] > 0) == measures.path_collision(path, centres) == flags.any()
+    assert summary["collisions"] == measures.count_contacts(flags)
+
+
+def test_a_thin_wall_of_poles_counts_as_a_collision_in_the_table(tmp_path) -> None:
+    from training.cli.main import main
+
+    file = tmp_path / "wall.yaml"
+    poles = ", ".join(f"[3.0, {y:.1f}]" for y in (-1.5, -0.9, -0.3, 0.3, 0.9, 1.5))
+    file.write_text(f"goal: [6, 0]\nobstacles: [{poles}]\nplanner: {{N: 5, Ts: 2.0}}\n"
+                    "checks: kinematic\n")  # fmt: skip
+    out = tmp_path / "r.json"
+    assert main(["simulate", str(file), "--world", "kinematic", "--json", str(out)]) == 0
+    import json
+
+    record = json.loads(out.read_text())
+    assert record["collision"] is True and record["collisions"] >= 1
 
 
 def test_kinematic_run_reports_both_checks(tmp_path) -> None:
@@ -64,6 +97,7 @@ def test_kinematic_run_reports_both_checks(tmp_path) -> None:
 
     record = json.loads(out.read_text())
     assert record["collision"] is True and record["paper_collision"] is False
+    assert record["collisions"] >= 1  # the count follows the flag's test, the path's
     assert record["min_obstacle_distance_m"] < 0.01 < record["paper_min_obstacle_distance_m"]
     for key in ("collision", "paper_collision", "paper_min_obstacle_distance_m"):
         assert METRIC_BY_KEY[key].group == "kinematic"
