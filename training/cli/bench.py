@@ -16,7 +16,6 @@ is a deterministic function of the arguments. Each subcommand prints its table a
 from __future__ import annotations
 
 import argparse
-import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -24,6 +23,7 @@ from typing import Any
 from mrcap_env.errors import UsageError
 from training.cli import options
 from training.common.atomic import atomic_write
+from training.common.jsonio import read_json
 from training.experiments.paper.closed_loop import (
     TABLE3_POLICIES,
     draw_hardware,
@@ -146,7 +146,7 @@ def report(args: argparse.Namespace) -> str:
         path = folder / f"{name}.json"
         if not path.exists():
             continue
-        result: dict[str, Any] = with_method_keys(json.loads(path.read_text(encoding="utf-8")))
+        result: dict[str, Any] = with_method_keys(read_json(path, "bench result"))
         draw(folder, result)
         sections.append(f"```text\n{format_table(result)}\n```\n\n![{name}]({name}.png)")
     if not sections:

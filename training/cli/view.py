@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from mrcap_env.errors import UsageError
+from mrcap_env.inputs import MAX_RUN_JSON_BYTES, read_input
 from mrcap_env.scenario.presets import PRESETS
 from training.cli import options
 from training.experiments.simulate import WORLDS
@@ -55,8 +56,10 @@ def _source(args: argparse.Namespace) -> tuple[Any, str | None, Path]:
         raise UsageError(f"--folder {folder}: no such folder")
     if path.is_file() and path.suffix.lower() == ".json":
         try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, ValueError) as error:
+            data = json.loads(read_input(path, "result file", MAX_RUN_JSON_BYTES))
+        except UsageError:
+            raise
+        except (OSError, UnicodeDecodeError, ValueError, RecursionError) as error:
             raise UsageError(f"{path}: cannot read ({error})") from None
         if isinstance(data, dict) and "policy" in data:
             if path.resolve().parent != folder.resolve():
