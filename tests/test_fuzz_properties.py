@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from mrcap_env.scenario.files import KEYS
@@ -215,6 +215,8 @@ def command_lines(draw: st.DrawFn) -> tuple[str, list[str]]:
 
 @_SETTINGS
 @given(case=command_lines())
+@example(case=("collect", ["--episodes", "10000000000"]))  # listed 80 GB of seeds
+@example(case=("scoreboard", ["--workers", "10000000000"]))  # started that many processes
 def test_generated_command_lines_end_cleanly(case, tmp_path, capsys) -> None:
     command, argv = case
     folder = tempfile.mkdtemp(dir=tmp_path)  # one per example: no run folder is reused

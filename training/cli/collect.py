@@ -8,6 +8,7 @@ from pathlib import Path
 
 from mrcap_env.errors import UsageError
 from mrcap_env.scenario.presets import PRESETS
+from mrcap_env.world.batch import MAX_TEAMS
 from training.cli import options
 from training.learning.collection import CollectSpec, Noise, collect
 from training.learning.collection_folder import collect_to_folder
@@ -48,7 +49,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     options.add_set_option(p)
     p.add_argument(
         "--batch",
-        type=options.positive_int,
+        type=options.bounded_int(MAX_TEAMS, "MAX_TEAMS"),
         default=16,
         help="episodes run together as the teams of one batched world (1: the single env) [16]",
     )

@@ -43,6 +43,14 @@ MODES: tuple[str, ...] = get_args(Mode)
 REFERENCES: tuple[str, ...] = tuple(sorted(get_args(Reference)))
 
 
+MAX_EPISODES = 1_000_000
+"""Most episodes of one command (`--episodes`): each episode's seed and record are held in
+memory (a few hundred bytes each), and at 0.1 s or more per episode this is over a day;
+`--episodes 10**10` listed 80 GB of seeds before its first episode."""
+MAX_WORKERS = 1024
+"""Most worker processes, Ray tasks at once or torch threads (`--workers`, `--processes`,
+`--threads`): each local worker is a Python process of 100 MiB or more, started at once."""
+
 TEMP_NAME_EXTRA = 18
 """Characters the temporary sibling of an atomic write adds to a file name
 (`training.common.atomic`: ``.{stem}.{12 hex}.tmp{suffix}``)."""
@@ -324,7 +332,10 @@ def add_action_mode(
 def add_episodes(parser: argparse.ArgumentParser, *, episodes: int, seed: int) -> None:
     """`--episodes N --seed S`: the episodes of seeds S .. S + N - 1."""
     parser.add_argument(
-        "--episodes", type=positive_int, default=episodes, help=f"number of episodes [{episodes}]"
+        "--episodes",
+        type=bounded_int(MAX_EPISODES, "MAX_EPISODES"),
+        default=episodes,
+        help=f"number of episodes [{episodes}]",
     )
     parser.add_argument(
         "--seed",
@@ -354,7 +365,10 @@ def add_backend(
         default=default,
         help=f"local (this machine: --workers processes) or ray: Ray tasks [{default}]",
     )
-    parser.add_argument("--workers", type=positive_int, default=workers, help=workers_help)
+    parser.add_argument(
+        "--workers", type=bounded_int(MAX_WORKERS, "MAX_WORKERS"), default=workers,
+        help=workers_help,
+    )  # fmt: skip
     parser.add_argument(
         "--address",
         default=None,

@@ -9,6 +9,7 @@ import argparse
 from typing import Any
 
 from mrcap_env.scenario.presets import PRESETS
+from mrcap_env.world.batch import MAX_TEAMS
 from training.cli import options
 from training.experiments.scoreboard import MAX_BOOTSTRAP, run_scoreboard
 
@@ -61,7 +62,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--batch",
-        type=options.positive_int,
+        type=options.bounded_int(MAX_TEAMS, "MAX_TEAMS"),
         default=10,
         help="episodes run together as the teams of one batched world (1: the single env) [10]",
     )

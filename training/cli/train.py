@@ -314,10 +314,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--processes",
-        type=options.positive_int,
+        type=options.bounded_int(options.MAX_WORKERS, "MAX_WORKERS"),
         help="worker processes, each stepping --n-envs teams (PPO/SAC; same as --hp "
         "processes=P) [1]",
     )
-    p.add_argument("--threads", type=options.positive_int, default=1, help="torch threads [1]")
+    p.add_argument(
+        "--threads",
+        type=options.bounded_int(options.MAX_WORKERS, "MAX_WORKERS"),
+        default=1,
+        help="torch threads [1]",
+    )
     options.add_quiet(p, help="no progress bars")
     p.set_defaults(func=train)
