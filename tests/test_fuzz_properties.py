@@ -33,8 +33,28 @@ SECONDS = 60.0
 
 _NUMBERS = st.one_of(
     st.integers(-(10**30), 10**30),
-    st.sampled_from([0, 1, -1, 2, 5, 10**9, 10**19, 2**63, 1e-300, -1e-300, 1e300, 5e-324,
-                     1e17, 0.5, 1.5, 3.0, 100.0, 1000.0]),  # fmt: skip
+    st.sampled_from(
+        [
+            0,
+            1,
+            -1,
+            2,
+            5,
+            10**9,
+            10**19,
+            2**63,
+            1e-300,
+            -1e-300,
+            1e300,
+            5e-324,
+            1e17,
+            0.5,
+            1.5,
+            3.0,
+            100.0,
+            1000.0,
+        ]
+    ),  # fmt: skip
     st.floats(allow_nan=False, allow_infinity=False, width=64),
 )
 _SCALARS = st.one_of(
@@ -48,8 +68,13 @@ VALUES = st.recursive(
     _SCALARS,
     lambda inner: st.one_of(
         st.lists(inner, max_size=5),
-        st.dictionaries(st.sampled_from([*KEYS, "count", "time", "robot", "dx", "N", "Ts",
-                                         "area", "mass", "x"]), inner, max_size=4),  # fmt: skip
+        st.dictionaries(
+            st.sampled_from(
+                [*KEYS, "count", "time", "robot", "dx", "N", "Ts", "area", "mass", "x"]
+            ),
+            inner,
+            max_size=4,
+        ),  # fmt: skip
     ),
     max_leaves=12,
 )
@@ -59,14 +84,23 @@ ROBOT_KEYS = ("count", "formation", "mass", "length", "width", "wheel_radius", "
               "max_wheel_speed", "max_wheel_accel")  # fmt: skip
 SECTIONS = {
     "robots": st.dictionaries(st.sampled_from(ROBOT_KEYS), VALUES, max_size=3),
-    "planner": st.dictionaries(st.sampled_from(["N", "Ts", "max_iterations", "mpc", "x"]),
-                               VALUES, max_size=2),  # fmt: skip
-    "layout": st.one_of(st.none(), st.dictionaries(
-        st.sampled_from(["area", "min_distance", "n_obstacles", "obstacle_radius", "spread"]),
-        VALUES, max_size=3)),  # fmt: skip
-    "disturbance": st.lists(st.dictionaries(st.sampled_from(["step", "time", "dx", "dy",
-                                                             "impulse"]), VALUES, max_size=3),
-                            max_size=3),  # fmt: skip
+    "planner": st.dictionaries(
+        st.sampled_from(["N", "Ts", "max_iterations", "mpc", "x"]), VALUES, max_size=2
+    ),  # fmt: skip
+    "layout": st.one_of(
+        st.none(),
+        st.dictionaries(
+            st.sampled_from(["area", "min_distance", "n_obstacles", "obstacle_radius", "spread"]),
+            VALUES,
+            max_size=3,
+        ),
+    ),  # fmt: skip
+    "disturbance": st.lists(
+        st.dictionaries(
+            st.sampled_from(["step", "time", "dx", "dy", "impulse"]), VALUES, max_size=3
+        ),
+        max_size=3,
+    ),  # fmt: skip
 }
 SCENARIOS = st.fixed_dictionaries(
     {"goal": st.one_of(VALUES, st.just([3.0, 0.0]))},
@@ -174,8 +208,28 @@ def test_generated_set_overrides_end_cleanly(field, value, tmp_path, capsys) -> 
 
 
 TEXT_VALUES = st.one_of(
-    st.sampled_from(["", "0", "-1", "1", "2", "1e9", "10000000000", "nan", "inf", "1.5", "x",
-                     ",", "zero,,zero", "zero,zero", "fg", "[", "{}", "7" * 400]),  # fmt: skip
+    st.sampled_from(
+        [
+            "",
+            "0",
+            "-1",
+            "1",
+            "2",
+            "1e9",
+            "10000000000",
+            "nan",
+            "inf",
+            "1.5",
+            "x",
+            ",",
+            "zero,,zero",
+            "zero,zero",
+            "fg",
+            "[",
+            "{}",
+            "7" * 400,
+        ]
+    ),  # fmt: skip
     st.integers(-(10**12), 10**12).map(str),
     st.text(alphabet="0123456789.,-e[]{}:xz", max_size=10),
 )
@@ -206,8 +260,19 @@ def command_lines(draw: st.DrawFn) -> tuple[str, list[str]]:
     for option in options:
         values = draw(st.lists(TEXT_VALUES, min_size=1, max_size=3 if "noise" in option else 1))
         if option in ("--set", "--hp"):
-            key = draw(st.sampled_from(["n_robots", "goal", "robot", "gamma",
-                                        "policy_kwargs.net_arch", "net_arch", "batch_size"]))
+            key = draw(
+                st.sampled_from(
+                    [
+                        "n_robots",
+                        "goal",
+                        "robot",
+                        "gamma",
+                        "policy_kwargs.net_arch",
+                        "net_arch",
+                        "batch_size",
+                    ]
+                )
+            )
             values = [f"{key}={values[0]}"]
         argv += [option, *values]
     return command, argv
