@@ -8,6 +8,7 @@ from pathlib import Path
 
 from mrcap_env.errors import UsageError
 from mrcap_env.scenario.presets import PRESETS
+from mrcap_env.world.batch import MAX_TEAMS
 from training.cli import options
 from training.learning.collection import CollectSpec, Noise, collect
 from training.learning.collection_folder import collect_to_folder
@@ -30,15 +31,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     options.add_mode(p, default="continuous", help="expert robot controller [continuous]")
     p.add_argument(
         "--noise-std",
-        type=float,
+        type=options.nonnegative_float,
         nargs="+",
+        action=options.LowHigh,
         default=[0.0],
         metavar="STD",
         help="exploration noise std, or a LOW HIGH range drawn per episode [0]",
     )
     p.add_argument(
         "--noise-correlation",
-        type=float,
+        type=options.unit_interval,
         nargs="+",
         default=[0.0],
         metavar="RHO",
@@ -47,7 +49,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     options.add_set_option(p)
     p.add_argument(
         "--batch",
-        type=options.positive_int,
+        type=options.bounded_int(MAX_TEAMS, "MAX_TEAMS"),
         default=16,
         help="episodes run together as the teams of one batched world (1: the single env) [16]",
     )

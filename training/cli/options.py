@@ -28,11 +28,13 @@ import json
 import math
 import os
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn, get_args
 
 from mrcap_env.envs.transport import ACTION_MODES
 from mrcap_env.errors import UsageError
+from mrcap_env.scenario.documents import json_or_text
 from policies.expert import Mode, Reference
 from training.common.atomic import regular_target
 from training.common.backend import BACKENDS
@@ -40,6 +42,14 @@ from training.common.backend import BACKENDS
 MODES: tuple[str, ...] = get_args(Mode)
 REFERENCES: tuple[str, ...] = tuple(sorted(get_args(Reference)))
 
+
+MAX_EPISODES = 1_000_000
+"""Most episodes of one command (`--episodes`): each episode's seed and record are held in
+memory (a few hundred bytes each), and at 0.1 s or more per episode this is over a day;
+`--episodes 10**10` listed 80 GB of seeds before its first episode."""
+MAX_WORKERS = 1024
+"""Most worker processes, Ray tasks at once or torch threads (`--workers`, `--processes`,
+`--threads`): each local worker is a Python process of 100 MiB or more, started at once."""
 
 TEMP_NAME_EXTRA = 18
 """Characters the temporary sibling of an atomic write adds to a file name
@@ -74,6 +84,18 @@ def positive_int(text: str) -> int:
     return value
 
 
+def bounded_int(limit: int, name: str) -> Callable[[str], int]:
+    """An argparse type: an integer in [1, `limit`] (`name`: the limit's constant)."""
+
+    def parse(text: str) -> int:
+        value = positive_int(text)
+        if value > limit:
+            raise argparse.ArgumentTypeError(f"must be <= {limit:,} ({name}), got {value}")
+        return value
+
+    return parse
+
+
 def nonnegative_int(text: str) -> int:
     """An argparse type: an integer >= 0."""
     value = _integer(text)
@@ -90,6 +112,54 @@ def positive_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"must be finite and > 0, got {text}")
+    return value
+
+
+def spec_list(text: str) -> list[str]:
+    """An argparse type: comma-separated policy specs, none empty, none twice."""
+    specs = [part.strip() for part in text.split(",")]
+    if not any(specs):
+        raise argparse.ArgumentTypeError("expected comma-separated policy specs, got none")
+    if "" in specs:
+        raise argparse.ArgumentTypeError(f"{text!r}: an empty spec between commas")
+    twice = sorted({s for s in specs if specs.count(s) > 1})
+    if twice:
+        raise argparse.ArgumentTypeError(f"{text!r}: {twice[0]!r} is given twice")
+    return specs
+
+
+def nonnegative_float(text: str) -> float:
+    """An argparse type: a finite number >= 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"must be finite and >= 0, got {text}")
+    return value
+
+
+class LowHigh(argparse.Action):
+    """`nargs="+"` of one value or a LOW HIGH range (LOW <= HIGH); a third value is refused."""
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: Any,
+        option_string: str | None = None,
+    ) -> None:
+        if len(values) > 2 or values[0] > values[-1]:
+            parser.error(f"argument {option_string}: expected one value or LOW HIGH with "
+                         f"LOW <= HIGH, got {' '.join(map(str, values))}")  # fmt: skip
+        setattr(namespace, self.dest, list(values))
+
+
+def unit_interval(text: str) -> float:
+    """An argparse type: a number in [0, 1)."""
+    value = nonnegative_float(text)
+    if value >= 1:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1), got {text}")
     return value
 
 
@@ -201,11 +271,7 @@ def parse_set(items: list[str] | None) -> dict[str, Any]:
         key, sep, text = item.partition("=")
         if not sep or not key.strip():
             raise UsageError(f"--set {item!r}: expected FIELD=VALUE (e.g. n_robots=2)")
-        try:
-            value = json.loads(text)
-        except json.JSONDecodeError:
-            value = text
-        out[key.strip()] = value
+        out[key.strip()] = json_or_text(text, f"--set {key.strip()}")
     return out
 
 
@@ -266,7 +332,10 @@ def add_action_mode(
 def add_episodes(parser: argparse.ArgumentParser, *, episodes: int, seed: int) -> None:
     """`--episodes N --seed S`: the episodes of seeds S .. S + N - 1."""
     parser.add_argument(
-        "--episodes", type=positive_int, default=episodes, help=f"number of episodes [{episodes}]"
+        "--episodes",
+        type=bounded_int(MAX_EPISODES, "MAX_EPISODES"),
+        default=episodes,
+        help=f"number of episodes [{episodes}]",
     )
     parser.add_argument(
         "--seed",
@@ -296,7 +365,10 @@ def add_backend(
         default=default,
         help=f"local (this machine: --workers processes) or ray: Ray tasks [{default}]",
     )
-    parser.add_argument("--workers", type=positive_int, default=workers, help=workers_help)
+    parser.add_argument(
+        "--workers", type=bounded_int(MAX_WORKERS, "MAX_WORKERS"), default=workers,
+        help=workers_help,
+    )  # fmt: skip
     parser.add_argument(
         "--address",
         default=None,
