@@ -3,7 +3,7 @@
 Usage: `python examples/joint_force_per_step.py --policy bc:runs/bc-random-twist --seeds 0 1
 [--scenario random] [--action-mode twist] [--traction slip] [--slip-damping 300]`. Prints, per
 seed, the steps, success and the mean, median, 90th percentile and largest of
-`info["reward_terms"]["joint_stress"]` [N].
+`info["reward_joint_stress"]` [N].
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ def main() -> None:
         done = False
         while not done:
             obs, _, terminated, truncated, info = env.step(policy(obs))
-            forces.append(abs(info["reward_terms"]["joint_stress"]))
+            forces.append(abs(info["reward_joint_stress"]))
             done = terminated or truncated
         f = np.array(forces)
         print(f"seed {seed}: {len(f)} steps, success {info['is_success']}, joint force mean "

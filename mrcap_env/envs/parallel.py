@@ -65,7 +65,7 @@ class TransportParallelEnv(ParallelEnv):
     sum of `progress`, `collision`, `joint_stress`, `effort` and `success`. Each agent's
     `info` is its own copy of the Gymnasium env's info, flat (`agent_info`): every value a
     number or an array, so tools can stack them (`reward_progress`, ..., `is_success`,
-    `alive`; the nested `reward_terms` is left out).
+    `alive`).
 
     ## Episode End
     A robot that fails (a `RobotFailure` event, `detach` or `unpowered`) gets
@@ -219,12 +219,8 @@ class TransportParallelEnv(ParallelEnv):
 
 
 def agent_info(info: dict[str, Any]) -> dict[str, Any]:
-    """An agent's own copy of the Gymnasium env's `info`, flat: numbers and arrays only.
-
-    The nested `reward_terms` is left out; its terms are already there as `reward_<term>`.
-    """
-    return {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in info.items()
-            if k != "reward_terms"}  # fmt: skip
+    """An agent's own copy of the Gymnasium env's flat `info` (numbers and arrays only)."""
+    return {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in info.items()}
 
 
 def parallel_env(

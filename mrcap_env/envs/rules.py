@@ -111,16 +111,15 @@ class TeamRules:
         *,
         copy: bool = True,
     ) -> dict[str, Any]:
-        """The step's `info` as (B, ...) arrays (`reward_terms` a dict of them).
+        """The step's `info`: flat, every entry a (B, ...) array (the reward terms as
+        `reward_<term>`), so that vector envs, TorchRL and Minari stack it as it is.
 
         With `copy` (the default) no entry shares memory with the arguments or another entry;
         without, entries may be views (for a caller that only reads them).
         """
         own = np.array if copy else np.asarray
-        flat = {f"reward_{k}": own(v, dtype=float) for k, v in terms.items()}
         return {
-            "reward_terms": {k: own(v, dtype=float) for k, v in terms.items()},
-            **flat,
+            **{f"reward_{k}": own(v, dtype=float) for k, v in terms.items()},
             "is_success": own(success, dtype=bool),
             "time": own(state.time, dtype=float),
             "distance_to_goal": own(distance, dtype=float),
@@ -136,9 +135,4 @@ class TeamRules:
     def team_info(info: dict[str, Any], b: int) -> dict[str, Any]:
         """Team b's entries of a batched `info`, as the single env reports them (Python
         numbers and bools, `alive` an (I,) array)."""
-        terms = info["reward_terms"]
-        out: dict[str, Any] = {"reward_terms": {k: float(v[b]) for k, v in terms.items()}}
-        for key, value in info.items():
-            if key != "reward_terms":
-                out[key] = _SCALAR.get(key, float)(value[b])
-        return out
+        return {key: _SCALAR.get(key, float)(value[b]) for key, value in info.items()}

@@ -72,15 +72,15 @@ class TransportEnv(gym.Env):
     left. `env.unwrapped.layout.decode(obs)` names every slice.
 
     ## Rewards
-    Sum of weighted terms (`Scenario.reward`); `info["reward_terms"]` has them unweighted (and
-    `info["reward_<term>"]` each, flat, for tools that stack infos):
+    Sum of weighted terms (`Scenario.reward`); `info["reward_<term>"]` has each unweighted:
     `progress` (decrease of the distance to goal [m]), `collision` (1 while touching an
     obstacle), `joint_stress` (largest payload-joint force [N], the peak over the control
     period's physics steps), `effort` (sum of squared normalised wheel commands of the powered
     robots), `success` (1 on the step the goal is reached).
 
     ## Info
-    `reward_terms` (a dict), the same flat as `reward_progress`, `reward_collision`,
+    Flat (every value a number or an array, so that vector envs, TorchRL and Minari stack it):
+    `reward_progress`, `reward_collision`,
     `reward_joint_stress`, `reward_effort`, `reward_success`, `is_success`, `time` [s],
     `distance_to_goal` [m], `clearance` (smallest body-obstacle distance [m], inf without
     obstacles), `contact` (clearance <= 1 mm),

@@ -23,7 +23,7 @@ from mrcap_env.scenario.config import Scenario
 from mrcap_env.scenario.presets import make_scenario, sample_layout
 from mrcap_env.world.batch import BatchState, BatchWorld, check_batch_actions, check_team_count
 
-AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
+AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP, AutoresetMode.DISABLED)
 
 
 def team_scenarios(
@@ -54,14 +54,14 @@ class TransportVectorEnv(VectorEnv):
 
     Team b behaves as `TransportEnv` with seed `seed + b` (or the b-th of a list of seeds):
     the same observations, rewards, terminations and info values (to 1e-6 where the single env
-    is not chaotic). Spaces are the single env's, batched. Infos are dicts of (B, ...) arrays
-    with `_key` masks; `reward_terms` is a dict of such arrays, also given flat as
-    `reward_<term>`.
+    is not chaotic). Spaces are the single env's, batched. Infos are flat dicts of (B, ...)
+    arrays with `_key` masks (the single env's keys, so `reward_<term>` for each term).
 
     Autoreset: `AutoresetMode.NEXT_STEP` (Gymnasium's default: the step after a team's episode
     ends resets that team and ignores its action) or `SAME_STEP` (the ending step returns the
     reset observation, the final one in `info["final_obs"]`, the final info in
-    `info["final_info"]`).
+    `info["final_info"]`) or `DISABLED` (no autoreset: the caller resets ended teams with
+    `reset(options={"reset_mask": ...})`, as TorchRL's `GymWrapper` prefers).
 
     Args:
         num_envs: Number of teams B (an integer >= 1).
@@ -206,7 +206,7 @@ class TransportVectorEnv(VectorEnv):
         done = terminated | truncated
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             self._needs_reset = done
-        elif done.any():
+        elif self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             obs, info = self._same_step_reset(done, obs, info)
         return obs, rewards.astype(np.float64), terminated, truncated, info
 

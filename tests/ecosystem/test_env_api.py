@@ -19,6 +19,7 @@ from gymnasium.utils.env_checker import check_env
 import mrcap_env
 import mrcap_env.envs.parallel
 from mrcap_env import ENV_ID, ENV_IDS, PRESETS, TRAINING_TIME_LIMITS, make_scenario
+from mrcap_env.envs.rules import REWARD_TERMS
 from mrcap_env.errors import UsageError
 from mrcap_env.scenario.files import ScenarioFileError, scenario_to_dict
 
@@ -66,14 +67,15 @@ def test_infos_are_flat_numbers_and_arrays(name: str) -> None:
     _, infos = env.reset(seed=0)
     _, _, _, _, step_infos = env.step({a: np.zeros(2) for a in env.agents})
     for info in (*infos.values(), *step_infos.values()):
-        assert "reward_progress" in info and "reward_terms" not in info
+        assert "reward_progress" in info
         for key, value in info.items():
             assert isinstance(value, bool | int | float | np.ndarray), (key, type(value))
     gym_env = gym.make(ENV_ID, scenario=name)
     _, info = gym_env.reset(seed=0)
-    _, _, _, _, info = gym_env.step(gym_env.action_space.sample())
-    assert {f"reward_{k}" for k in info["reward_terms"]} <= set(info)
-    assert all(info[f"reward_{k}"] == v for k, v in info["reward_terms"].items())
+    _, _, _, _, step_info = gym_env.step(gym_env.action_space.sample())
+    for one in (info, step_info):
+        assert {f"reward_{k}" for k in REWARD_TERMS} <= set(one)
+        assert all(isinstance(v, bool | int | float | np.ndarray) for v in one.values())
 
 
 @pytest.mark.parametrize("name", sorted(PRESETS))

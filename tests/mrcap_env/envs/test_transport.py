@@ -21,7 +21,6 @@ from mrcap_env.world.physics import grip_limit
 
 ENV_ID = mrcap_env.ENV_ID
 INFO_KEYS = {
-    "reward_terms",
     *(f"reward_{k}" for k in REWARD_TERMS),
     "is_success",
     "time",
@@ -78,10 +77,10 @@ def test_spaces_info_and_reward_terms(mode: str) -> None:
     assert obs.shape == (env.unwrapped.layout.size,) and obs.dtype == np.float32
     assert set(info) == INFO_KEYS
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
-    assert set(info) == INFO_KEYS and set(info["reward_terms"]) == set(REWARD_TERMS)
-    assert all(info[f"reward_{k}"] == v for k, v in info["reward_terms"].items())
+    assert set(info) == INFO_KEYS
+    assert all(isinstance(v, bool | int | float | np.ndarray) for v in info.values())
     weights = scenario.reward
-    expected = sum(getattr(weights, k) * v for k, v in info["reward_terms"].items())
+    expected = sum(getattr(weights, k) * info[f"reward_{k}"] for k in REWARD_TERMS)
     assert reward == pytest.approx(expected)
     assert isinstance(env.unwrapped.state, WorldState)
     pose = env.unwrapped.state.payload_pose
@@ -315,8 +314,8 @@ def test_driving_into_a_pole_reports_contact_and_collision() -> None:
     infos = [env.step(np.ones(env.action_space.shape, np.float32))[4] for _ in range(80)]
     hits = [i for i in infos if i["contact"]]
     assert hits, "the team never touched the pole"
-    assert all(i["reward_terms"]["collision"] == 1.0 for i in hits)
-    assert all(i["reward_terms"]["collision"] == 0.0 for i in infos if not i["contact"])
+    assert all(i["reward_collision"] == 1.0 for i in hits)
+    assert all(i["reward_collision"] == 0.0 for i in infos if not i["contact"])
     assert not infos[0]["contact"] and infos[0]["clearance"] > 0
     assert min(i["clearance"] for i in hits) <= 0.0
 
@@ -343,7 +342,7 @@ def test_success_terminates_the_episode() -> None:
         if terminated or truncated:
             break
     assert terminated and not truncated
-    assert info["is_success"] and info["reward_terms"]["success"] == 1.0
+    assert info["is_success"] and info["reward_success"] == 1.0
     assert info["distance_to_goal"] <= scenario.goal_tolerance
     assert np.hypot(*env.unwrapped.state.payload_twist[:2]) <= scenario.settle_speed
     assert reward >= scenario.reward.success

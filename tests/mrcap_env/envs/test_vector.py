@@ -31,7 +31,8 @@ def test_make_vec_returns_the_native_vector_env() -> None:
     obs, info = env.reset(seed=0)
     assert obs in env.observation_space
     assert info["time"].shape == (4,) and info["_time"].all()
-    assert set(info["reward_terms"]) == set(REWARD_TERMS)
+    assert {f"reward_{k}" for k in REWARD_TERMS} <= set(info)
+    assert all(isinstance(value, np.ndarray) and len(value) == 4 for value in info.values())
 
 
 def _singles(name, mode, seeds, **overrides):
@@ -50,9 +51,9 @@ def _compare(b, single, batch, step) -> None:
     assert np.array_equal(v_info["alive"][b], info["alive"])
     for key in ("time", "distance_to_goal", "max_joint_force", "max_lateral_slip"):
         assert v_info[key][b] == pytest.approx(info[key], abs=1e-6), (key, step)
-    for key, value in info["reward_terms"].items():
-        assert v_info["reward_terms"][key][b] == pytest.approx(value, abs=1e-6), (key, step)
-        assert v_info[f"reward_{key}"][b] == v_info["reward_terms"][key][b], (key, step)
+    for key in REWARD_TERMS:
+        value = info[f"reward_{key}"]
+        assert v_info[f"reward_{key}"][b] == pytest.approx(value, abs=1e-6), (key, step)
 
 
 @pytest.mark.parametrize(
@@ -256,11 +257,9 @@ def test_a_batch_of_one_is_the_single_env_byte_for_byte(name: str, traction: str
         assert v_obs[0].tobytes() == obs.tobytes()
         assert (v_reward[0], v_term[0], v_trunc[0]) == (reward, terminated, truncated)
         assert _same_bytes(reward, v_reward[0])
+        assert set(v_info) == set(info) | {f"_{key}" for key in info}
         for key, value in info.items():
-            if key == "reward_terms":
-                assert all(_same_bytes(v, v_info[key][k][0]) for k, v in value.items())
-            else:
-                assert _same_bytes(value, v_info[key][0]), key
+            assert _same_bytes(value, v_info[key][0]), key
         done = terminated or truncated
     assert truncated and single.state.time >= 6.0 - 1e-9
     if name == "hw-failure":

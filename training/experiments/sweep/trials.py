@@ -202,8 +202,8 @@ class _ReturnEnv(TransportEnv):
     def step(self, action: Any) -> Any:
         obs, reward, terminated, truncated, info = super().step(action)
         self.episode_return += reward
-        for name, value in info["reward_terms"].items():
-            self.term_sums[name] += value
+        for name in REWARD_TERMS:
+            self.term_sums[name] += info[f"reward_{name}"]
         return obs, reward, terminated, truncated, info
 
 
