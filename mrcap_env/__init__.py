@@ -1,8 +1,9 @@
 """MR.CAP Gym: multi-robot cooperative object transport on a Pymunk world.
 
 Importing the package registers the Gymnasium env `mrcap/Transport-v0` (any scenario by
-keyword, the scenario's own time limit) and one id per use in `ENV_IDS`, each with a finite
-`max_episode_steps`, for tools that take only an id (`gym.pprint_registry()` lists them).
+keyword, the scenario's own time limit) and one id per use in `ENV_IDS`, for tools that take
+only an id (`gym.pprint_registry()` lists them). Every id has a finite `max_episode_steps` and
+the native vector env as its vector entry point, both by strings: nothing heavy is imported.
 """
 
 from __future__ import annotations
@@ -29,8 +30,24 @@ distances. On `open`, rl_zoo3's PPO reached the goal within 500k steps with 120 
 within 1M with 60 s (docs/ecosystem.md)."""
 
 
+SHORT_TIME_LIMITS = {"open": 30.0}
+"""Horizons [s] of the short ids (`mrcap/Transport-open-short-v0`, 300 steps, and its twist
+variant) for smoke runs and tutorials: about 1.5 times what the team needs at full speed for
+`open`'s 5 m, so that an episode ends every few hundred steps. `tiny` (20 s, 1 m) is shorter
+still."""
+
+ENTRY_POINT = "mrcap_env.envs.transport:TransportEnv"
+VECTOR_ENTRY_POINT = "mrcap_env.envs.vector:TransportVectorEnv"
+
+DEFAULT_MAX_EPISODE_STEPS = max(round(s.time_limit / s.control_period) for s in PRESETS.values())
+"""`max_episode_steps` of `ENV_ID`, which takes any scenario: the longest preset's horizon
+(9,000 steps, `exp1`'s 900 s). The env truncates at its scenario's own time limit first; a
+scenario with a longer one needs `gym.make(ENV_ID, ..., max_episode_steps=N)`."""
+
+
 def _registered_ids() -> dict[str, dict[str, Any]]:
-    """Id -> `register` arguments: one id per preset, the training presets also in twist mode.
+    """Id -> `register` arguments: one id per preset, the training presets and `tiny` also in
+    twist mode, and the short ids of `SHORT_TIME_LIMITS`.
 
     A tier preset or variant (`mrcap_env.protocol.tier_of`) has its tier's short horizon of
     `TRAINING_TIME_LIMITS` (`time_limit` overridden), every other one its own `time_limit`;
@@ -38,20 +55,25 @@ def _registered_ids() -> dict[str, dict[str, Any]]:
     Gymnasium's `TimeLimit` end the episode on the same step.
     """
     ids: dict[str, dict[str, Any]] = {}
-    for name, scenario in PRESETS.items():
-        kwargs: dict[str, Any] = {"scenario": name}
-        horizon = scenario.time_limit
-        tier = tier_of(name)
-        if tier is not None:
-            horizon = TRAINING_TIME_LIMITS[tier]
-            kwargs["time_limit"] = horizon
-        steps = round(horizon / scenario.control_period)
+
+    def add(name: str, kwargs: dict[str, Any], horizon: float, twist: bool) -> None:
+        steps = round(horizon / PRESETS[kwargs["scenario"]].control_period)
         ids[f"mrcap/Transport-{name}-v0"] = {"kwargs": kwargs, "max_episode_steps": steps}
-        if tier is not None:
+        if twist:
             ids[f"mrcap/Transport-{name}-twist-v0"] = {
                 "kwargs": {**kwargs, "action_mode": "twist"},
                 "max_episode_steps": steps,
             }
+
+    for name, scenario in PRESETS.items():
+        tier = tier_of(name)
+        if tier is None:
+            add(name, {"scenario": name}, scenario.time_limit, twist=name == "tiny")
+        else:
+            horizon = TRAINING_TIME_LIMITS[tier]
+            add(name, {"scenario": name, "time_limit": horizon}, horizon, twist=True)
+    for name, horizon in SHORT_TIME_LIMITS.items():
+        add(f"{name}-short", {"scenario": name, "time_limit": horizon}, horizon, twist=True)
     return ids
 
 
@@ -61,12 +83,13 @@ ENV_IDS: dict[str, dict[str, Any]] = _registered_ids()
 if ENV_ID not in registry:
     register(
         id=ENV_ID,
-        entry_point="mrcap_env.envs.transport:TransportEnv",
-        vector_entry_point="mrcap_env.envs.vector:TransportVectorEnv",
+        entry_point=ENTRY_POINT,
+        vector_entry_point=VECTOR_ENTRY_POINT,
+        max_episode_steps=DEFAULT_MAX_EPISODE_STEPS,
     )
-for _id, _args in ENV_IDS.items():  # `gym.make_vec` of these: Gymnasium's sync/async vector envs
+for _id, _args in ENV_IDS.items():  # `gym.make_vec` of these: the native vector env
     if _id not in registry:
-        register(id=_id, entry_point="mrcap_env.envs.transport:TransportEnv", **_args)
+        register(id=_id, entry_point=ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT, **_args)
 
 
 def register_pettingzoo() -> None:
@@ -107,6 +130,7 @@ def parallel_env(
 
 
 __all__ = [
+    "DEFAULT_MAX_EPISODE_STEPS",
     "ENV_ID",
     "ENV_IDS",
     "PRESETS",
@@ -117,6 +141,7 @@ __all__ = [
     "RandomLayout",
     "RobotFailure",
     "RobotSpec",
+    "SHORT_TIME_LIMITS",
     "Scenario",
     "make_scenario",
     "parallel_env",

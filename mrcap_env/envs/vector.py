@@ -71,6 +71,8 @@ class TransportVectorEnv(VectorEnv):
         autoreset_mode: See above.
         per_team: Scenario fields given per team, each a sequence of B values.
         render_team: The team `render` draws.
+        max_episode_steps: Truncate each team's episode after this many steps, as Gymnasium's
+            `TimeLimit` truncates the single env (`gym.make_vec` of an id passes the id's).
         **overrides: Scenario or robot fields for every team.
     """
 
@@ -89,9 +91,17 @@ class TransportVectorEnv(VectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         per_team: dict[str, Sequence] | None = None,
         render_team: int = 0,
+        max_episode_steps: int | None = None,
         **overrides: Any,
     ) -> None:
         self.num_envs = check_team_count(num_envs)
+        if max_episode_steps is not None and (
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, int | np.integer)
+            or max_episode_steps < 1
+        ):
+            raise ValueError(f"max_episode_steps={max_episode_steps!r}: must be an integer >= 1")
+        self.max_episode_steps = max_episode_steps
         if action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode={action_mode!r}: must be one of {ACTION_MODES}")
         if isinstance(autoreset_mode, str) and autoreset_mode.upper() in AutoresetMode.__members__:
@@ -138,6 +148,7 @@ class TransportVectorEnv(VectorEnv):
         self._sensors: list[PoseSensor | None] = [None] * self.num_envs
         self._seen: BatchState | None = None
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
+        self._steps = np.zeros(self.num_envs, dtype=np.int64)
         self._distance = np.zeros(self.num_envs)
         self._state: BatchState | None = None
         self._renderer = None
@@ -166,6 +177,7 @@ class TransportVectorEnv(VectorEnv):
                 self._rngs[b], _ = seeding.np_random(seeds[b])
             self._reset_team(int(b))
         self._needs_reset[mask] = False
+        self._steps[mask] = 0
         self._state = state = self.world.state()
         self._distance[mask] = self._rules.distances(state, self.goal)[mask]
         zeros = np.zeros(self.num_envs)
@@ -194,7 +206,11 @@ class TransportVectorEnv(VectorEnv):
         terms, success = out.terms, out.success
         terminated, truncated = out.terminated, out.truncated
         rewards = out.reward
+        self._steps += 1
+        if self.max_episode_steps is not None:  # as `TimeLimit`, even on a terminal step
+            truncated |= self._steps >= self.max_episode_steps
         if restart:
+            self._steps[resetting] = 0
             for value in (success, terminated, truncated):
                 value[resetting] = False
             for value in (*terms.values(), rewards):
@@ -340,6 +356,7 @@ class TransportVectorEnv(VectorEnv):
         final_info = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in info.items()}
         for b in np.flatnonzero(done):
             self._reset_team(int(b))
+        self._steps[done] = 0
         self._state = state = self.world.state()
         self._distance[done] = self._rules.distances(state, self.goal)[done]
         obs = obs.copy()

@@ -18,9 +18,19 @@ from gymnasium.utils.env_checker import check_env
 
 import mrcap_env
 import mrcap_env.envs.parallel
-from mrcap_env import ENV_ID, ENV_IDS, PRESETS, TRAINING_TIME_LIMITS, make_scenario
+from mrcap_env import (
+    DEFAULT_MAX_EPISODE_STEPS,
+    ENV_ID,
+    ENV_IDS,
+    PRESETS,
+    SHORT_TIME_LIMITS,
+    TRAINING_TIME_LIMITS,
+    make_scenario,
+)
 from mrcap_env.envs.rules import REWARD_TERMS
+from mrcap_env.envs.vector import TransportVectorEnv
 from mrcap_env.errors import UsageError
+from mrcap_env.protocol import tier_of
 from mrcap_env.scenario.files import ScenarioFileError, scenario_to_dict
 
 
@@ -30,6 +40,14 @@ def test_unknown_kwarg_is_a_type_error_worded_as_pythons_and_a_value_error() -> 
     assert isinstance(caught.value, ValueError) and isinstance(caught.value, UsageError)
     with pytest.raises(TypeError, match=r"unexpected keyword argument 'n_robot'.*'n_robots'"):
         mrcap_env.parallel_env(scenario="open", n_robot=3)
+
+
+def _expected_time_limit(env_id: str, name: str) -> float:
+    short = env_id.removeprefix("mrcap/Transport-").removesuffix("-v0").removesuffix("-twist")
+    if short.endswith("-short"):
+        return SHORT_TIME_LIMITS[short.removesuffix("-short")]
+    tier = tier_of(name)
+    return PRESETS[name].time_limit if tier is None else TRAINING_TIME_LIMITS[tier]
 
 
 def test_registered_ids_have_finite_horizons_and_are_listed() -> None:
@@ -45,9 +63,31 @@ def test_registered_ids_have_finite_horizons_and_are_listed() -> None:
         assert steps == args["max_episode_steps"] and 0 < steps < 10_000
         assert steps == round(scenario.time_limit / scenario.control_period)
         name = args["kwargs"]["scenario"]
-        expected = TRAINING_TIME_LIMITS.get(name, PRESETS[name].time_limit)
-        assert scenario.time_limit == expected
+        assert scenario.time_limit == _expected_time_limit(env_id, name), env_id
+        assert env.unwrapped.action_mode == ("twist" if "-twist-" in env_id else "wheels")
     assert ENV_IDS["mrcap/Transport-open-twist-v0"]["kwargs"]["action_mode"] == "twist"
+    assert ENV_IDS["mrcap/Transport-tiny-twist-v0"]["max_episode_steps"] == 200
+    assert ENV_IDS["mrcap/Transport-open-short-v0"]["max_episode_steps"] == 300
+
+
+def test_any_scenario_id_has_the_longest_presets_horizon() -> None:
+    assert gym.spec(ENV_ID).max_episode_steps == DEFAULT_MAX_EPISODE_STEPS == 9000
+    longest = max(round(s.time_limit / s.control_period) for s in PRESETS.values())
+    assert DEFAULT_MAX_EPISODE_STEPS == longest
+    assert gym.make(ENV_ID, scenario="tiny").spec.max_episode_steps == 9000
+    assert gym.make(ENV_ID, scenario="tiny", max_episode_steps=50).spec.max_episode_steps == 50
+
+
+@pytest.mark.parametrize("env_id", [ENV_ID, *ENV_IDS])
+def test_every_id_makes_the_native_vector_env_with_its_horizon(env_id: str) -> None:
+    env = gym.make_vec(env_id, num_envs=2)
+    assert isinstance(env.unwrapped, TransportVectorEnv)
+    spec = gym.spec(env_id)
+    assert env.unwrapped.max_episode_steps == spec.max_episode_steps
+    single = gym.make(env_id)
+    assert env.unwrapped.scenario == single.unwrapped.scenario
+    assert env.single_action_space == single.action_space
+    assert env.single_observation_space == single.observation_space
 
 
 def test_a_training_id_ends_its_episodes_on_the_time_limit() -> None:

@@ -82,9 +82,7 @@ def test_gym_wrapper_of_every_vector_env_of_an_id(vectorization_mode: str) -> No
     autoreset mode TorchRL's `GymWrapper` takes with infos: same-step."""
     same_step = gym.vector.AutoresetMode.SAME_STEP
     if vectorization_mode == "vector_entry_point":
-        vec = gym.make_vec(
-            mrcap_env.ENV_ID, 3, vectorization_mode, scenario="tiny", autoreset_mode=same_step
-        )
+        vec = gym.make_vec(TINY, num_envs=3, autoreset_mode=same_step)
         assert isinstance(vec.unwrapped, TransportVectorEnv)
     else:
         vec = gym.make_vec(TINY, 3, vectorization_mode, vector_kwargs={"autoreset_mode": same_step})
@@ -96,7 +94,5 @@ def test_gym_wrapper_of_every_vector_env_of_an_id(vectorization_mode: str) -> No
 
 def test_gym_wrapper_of_the_native_vector_env_without_autoreset() -> None:
     """TorchRL's preferred mode: it resets ended teams itself (`reset_mask`)."""
-    vec = gym.make_vec(
-        mrcap_env.ENV_ID, 2, "vector_entry_point", scenario="tiny", autoreset_mode="disabled"
-    )
+    vec = gym.make_vec(TINY, num_envs=2, autoreset_mode="disabled")
     _check_vector_rollout(GymWrapper(vec), 2)

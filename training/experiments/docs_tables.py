@@ -501,17 +501,21 @@ def metric_reference(results: Path) -> str:
 
 def env_ids(results: Path) -> str:
     """The registered Gymnasium ids, from their declaration (`mrcap_env.ENV_IDS`)."""
-    from mrcap_env import ENV_IDS, PRESETS
+    from mrcap_env import DEFAULT_MAX_EPISODE_STEPS, ENV_ID, ENV_IDS, PRESETS, SHORT_TIME_LIMITS
 
-    rows = []
+    rows = [[f"`{ENV_ID}`", "any (`scenario=`)", "any (`action_mode=`)", "the scenario's",
+             str(DEFAULT_MAX_EPISODE_STEPS)]]  # fmt: skip
     for env_id, args in ENV_IDS.items():
         kwargs = args["kwargs"]
         name = kwargs["scenario"]
-        short = "time_limit" in kwargs
-        limit = kwargs["time_limit"] if short else PRESETS[name].time_limit
+        limit = kwargs.get("time_limit", PRESETS[name].time_limit)
+        label = ""
+        if "time_limit" in kwargs:
+            short = SHORT_TIME_LIMITS.get(name) == limit and "-short-" in env_id
+            label = " (short)" if short else " (training)"
         rows.append([
             f"`{env_id}`", f"`{name}`", kwargs.get("action_mode", "wheels"),
-            _num(limit, ".0f") + (" (training)" if short else ""), str(args["max_episode_steps"]),
+            _num(limit, ".0f") + label, str(args["max_episode_steps"]),
         ])  # fmt: skip
     return _table(["id", "scenario", "actions", "time limit [s]", "max_episode_steps"], rows)
 

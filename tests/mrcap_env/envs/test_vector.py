@@ -133,6 +133,35 @@ def test_next_step_autoreset_restarts_the_ended_team() -> None:
     assert reward[0] == 0.0 and not (terminated[0] or truncated[0])
 
 
+@pytest.mark.parametrize(
+    ("mode", "team_0", "team_1"),
+    [("same_step", [2, 5], [4, 7]), ("next_step", [2, 6], [4])],
+)
+def test_max_episode_steps_truncates_each_team_as_time_limit_would(
+    mode: str, team_0: list[int], team_1: list[int]
+) -> None:
+    """3 steps per episode; team 1 is reset before step 2. Next-step autoreset spends one
+    step on the reset, which does not count."""
+    env = TransportVectorEnv(2, "open", max_episode_steps=3, autoreset_mode=mode)
+    env.reset(seed=0)
+    action = np.zeros(env.action_space.shape, dtype=np.float32)
+    ends: list[list[bool]] = []
+    for step in range(8):
+        if step == 2:
+            env.reset(options={"reset_mask": [False, True]})
+        _, _, terminated, truncated, _ = env.step(action)
+        assert not terminated.any()
+        ends.append(truncated.tolist())
+    assert [i for i, e in enumerate(ends) if e[0]] == team_0
+    assert [i for i, e in enumerate(ends) if e[1]] == team_1
+
+
+@pytest.mark.parametrize("value", [0, 2.5, True])
+def test_invalid_max_episode_steps_raise(value) -> None:
+    with pytest.raises(ValueError, match="max_episode_steps"):
+        TransportVectorEnv(1, "open", max_episode_steps=value)
+
+
 def test_render_draws_the_chosen_team() -> None:
     env = make_vec(2, scenario="hw-obstacles", render_mode="rgb_array", render_team=1)
     env.reset(seed=0)
