@@ -1,116 +1,106 @@
-"""A CleanRL-style PPO loop (`ppo_continuous_action.py`, shortened) that knows only an env id."""
+"""CleanRL's scripts, written for Gymnasium 0.29, on the registered ids through the runner
+`training.ecosystem.gymnasium029`.
+
+CleanRL's own `ppo_continuous_action.py` and `sac_continuous_action.py` run when
+`CLEANRL_DIR` names a CleanRL checkout (its root, with `cleanrl/` and `cleanrl_utils/`); the
+other tests run a script of this folder in the same idioms, and the runner's conversions.
+"""
 
 from __future__ import annotations
 
+import os
 import re
+import subprocess
+import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
-import torch
-from torch import nn
-from torch.distributions.normal import Normal
+import pytest
 
 from mrcap_env import ENV_IDS
+from training.ecosystem.gymnasium029 import SyncVectorEnv, TransformObservation, env_info
+
+ROOT = Path(__file__).resolve().parents[2]
+TINY = "mrcap/Transport-tiny-v0"
+HORIZON = ENV_IDS[TINY]["max_episode_steps"]
+CLEANRL = os.environ.get("CLEANRL_DIR")
+RETURN = re.compile(r"global_step=(\d+), episodic_return=(\S+)")
 
 
-def make_env(env_id: str, gamma: float):
-    def thunk() -> gym.Env:
-        env = gym.make(env_id)
-        env = gym.wrappers.FlattenObservation(env)
-        env = gym.wrappers.RecordEpisodeStatistics(env)
-        env = gym.wrappers.ClipAction(env)
-        env = gym.wrappers.NormalizeObservation(env)
-        env = gym.wrappers.TransformObservation(env, lambda o: np.clip(o, -10, 10), None)
-        env = gym.wrappers.NormalizeReward(env, gamma=gamma)
-        return gym.wrappers.TransformReward(env, lambda r: float(np.clip(r, -10, 10)))
-
-    return thunk
+def run(script: Path, *args: str, cwd: Path) -> str:
+    """Run `script` through the runner in `cwd` (CleanRL's `cleanrl_utils` importable); its
+    stdout."""
+    command = [sys.executable, "-m", "training.ecosystem.gymnasium029", str(script), *args]
+    path = os.pathsep.join([str(ROOT), *([CLEANRL] if CLEANRL else [])])
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": path}
+    done = subprocess.run(command, capture_output=True, text=True, env=env, cwd=cwd, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return done.stdout
 
 
-class Agent(nn.Module):
-    def __init__(self, obs_size: int, act_size: int) -> None:
-        super().__init__()
-        self.critic = nn.Sequential(nn.Linear(obs_size, 64), nn.Tanh(), nn.Linear(64, 1))
-        self.actor_mean = nn.Sequential(nn.Linear(obs_size, 64), nn.Tanh(), nn.Linear(64, act_size))
-        self.actor_logstd = nn.Parameter(torch.zeros(1, act_size))
-
-    def value(self, x: torch.Tensor) -> torch.Tensor:
-        return self.critic(x)
-
-    def action_and_value(self, x: torch.Tensor, action: torch.Tensor | None = None):
-        mean = self.actor_mean(x)
-        dist = Normal(mean, self.actor_logstd.expand_as(mean).exp())
-        action = dist.sample() if action is None else action
-        return action, dist.log_prob(action).sum(1), dist.entropy().sum(1), self.critic(x)
+def test_a_gymnasium_029_script_runs_unmodified_and_logs_every_episode(tmp_path) -> None:
+    out = run(ROOT / "tests/ecosystem/gymnasium029_script.py", TINY, "450", cwd=tmp_path)
+    steps = [int(step) for step, _ in RETURN.findall(out)]
+    assert steps == [HORIZON - 1] * 2 + [2 * HORIZON - 1] * 2  # both envs, two episodes each
 
 
-def ppo(env_id: str, total_timesteps: int, num_envs: int = 2, num_steps: int = 128,
-        seed: int = 0, gamma: float = 0.99, gae_lambda: float = 0.95, epochs: int = 2,
-        minibatches: int = 4, clip: float = 0.2, lr: float = 3e-4) -> list[float]:  # fmt: skip
-    """Train; print and return every finished episode's return (CleanRL's log lines)."""
-    torch.manual_seed(seed)
-    envs = gym.vector.SyncVectorEnv([make_env(env_id, gamma) for _ in range(num_envs)])
-    obs_size = int(np.prod(envs.single_observation_space.shape))
-    act_size = int(np.prod(envs.single_action_space.shape))
-    agent = Agent(obs_size, act_size)
-    optimizer = torch.optim.Adam(agent.parameters(), lr=lr, eps=1e-5)
-    shape = (num_steps, num_envs)
-    obs_buf, act_buf = torch.zeros((*shape, obs_size)), torch.zeros((*shape, act_size))
-    logp_buf, rew_buf, done_buf, val_buf = (torch.zeros(shape) for _ in range(4))
-    returns_seen: list[float] = []
-    next_obs = torch.tensor(envs.reset(seed=seed)[0], dtype=torch.float32)
-    next_done = torch.zeros(num_envs)
-    global_step = 0
-    for _ in range(total_timesteps // (num_envs * num_steps)):
-        for step in range(num_steps):
-            global_step += num_envs
-            obs_buf[step], done_buf[step] = next_obs, next_done
-            with torch.no_grad():
-                action, logp, _, value = agent.action_and_value(next_obs)
-            val_buf[step], act_buf[step], logp_buf[step] = value.flatten(), action, logp
-            next_obs, reward, term, trunc, infos = envs.step(action.numpy())
-            rew_buf[step] = torch.tensor(reward, dtype=torch.float32)
-            next_obs = torch.tensor(next_obs, dtype=torch.float32)
-            next_done = torch.tensor(np.logical_or(term, trunc), dtype=torch.float32)
-            if "episode" in infos:
-                for i in np.flatnonzero(infos["_episode"]):
-                    episodic_return = float(infos["episode"]["r"][i])
-                    print(f"global_step={global_step}, episodic_return={episodic_return}")
-                    returns_seen.append(episodic_return)
-        with torch.no_grad():  # generalised advantage estimation
-            next_value = agent.value(next_obs).flatten()
-            advantages, last = torch.zeros(shape), torch.zeros(num_envs)
-            for t in reversed(range(num_steps)):
-                nonterminal = 1.0 - (next_done if t == num_steps - 1 else done_buf[t + 1])
-                following = next_value if t == num_steps - 1 else val_buf[t + 1]
-                delta = rew_buf[t] + gamma * following * nonterminal - val_buf[t]
-                advantages[t] = last = delta + gamma * gae_lambda * nonterminal * last
-            returns = advantages + val_buf
-        b_obs, b_act = obs_buf.reshape(-1, obs_size), act_buf.reshape(-1, act_size)
-        b_logp, b_adv, b_ret = logp_buf.flatten(), advantages.flatten(), returns.flatten()
-        batch = num_envs * num_steps
-        for _ in range(epochs):
-            for mb in np.array_split(np.random.default_rng(seed).permutation(batch), minibatches):
-                _, logp, entropy, value = agent.action_and_value(b_obs[mb], b_act[mb])
-                ratio = (logp - b_logp[mb]).exp()
-                adv = (b_adv[mb] - b_adv[mb].mean()) / (b_adv[mb].std() + 1e-8)
-                pg_loss = torch.max(-adv * ratio, -adv * ratio.clamp(1 - clip, 1 + clip)).mean()
-                v_loss = 0.5 * ((value.flatten() - b_ret[mb]) ** 2).mean()
-                loss = pg_loss + 0.5 * v_loss
-                optimizer.zero_grad()
-                loss.backward()
-                nn.utils.clip_grad_norm_(agent.parameters(), 0.5)
-                optimizer.step()
-    envs.close()
-    return returns_seen
+def test_the_029_final_keys_hold_each_ended_envs_last_observation_and_info() -> None:
+    def make():
+        return gym.wrappers.RecordEpisodeStatistics(gym.make(TINY, time_limit=0.3))
+
+    envs = SyncVectorEnv([make, lambda: gym.make(TINY)])
+    assert envs.autoreset_mode == gym.vector.AutoresetMode.SAME_STEP
+    envs.reset(seed=0)
+    zeros = np.zeros(envs.action_space.shape, dtype=np.float32)
+    for _ in range(2):
+        *_, infos = envs.step(zeros)
+        assert "final_observation" not in infos
+    obs, _, _, truncated, infos = envs.step(zeros)
+    assert truncated.tolist() == [True, False]
+    assert infos["_final_observation"].tolist() == infos["_final_info"].tolist() == [True, False]
+    assert infos["final_info"][1] is None and infos["final_observation"][1] is None
+    last = infos["final_info"][0]
+    assert last["episode"]["l"] == 3 and last["time"] == pytest.approx(0.3)
+    assert last["reward_progress"] == infos["final_info"][0]["reward_progress"]
+    assert infos["final_observation"][0].shape == obs[0].shape
+    assert infos["time"].tolist() == pytest.approx([0.0, 0.3])  # env 0 restarted
 
 
-def test_cleanrl_style_ppo_on_a_registered_id_reports_episodes(capsys) -> None:
-    env_id = "mrcap_env:mrcap/Transport-open-twist-v0"  # the form that imports the package
-    horizon = ENV_IDS["mrcap/Transport-open-twist-v0"]["max_episode_steps"]
-    steps = 128 * (horizon // 128 + 1)  # per env: just over one episode
-    returns = ppo(env_id, total_timesteps=2 * steps)
-    lines = re.findall(r"global_step=(\d+), episodic_return=(\S+)", capsys.readouterr().out)
-    assert len(lines) == len(returns) == 2
-    assert all(int(step) == 2 * horizon for step, _ in lines)
-    assert all(np.isfinite(r) for r in returns)
+def test_env_info_applies_the_masks_at_every_level() -> None:
+    batched = {"a": np.array([1, 2]), "_a": np.array([True, False]),
+               "episode": {"r": np.array([0.5, 0.0]), "_r": np.array([True, False])},
+               "_episode": np.array([True, False])}  # fmt: skip
+    assert env_info(batched, 0) == {"a": 1, "episode": {"r": 0.5}}
+    assert env_info(batched, 1) == {}
+
+
+def test_transform_observation_keeps_the_space_when_given_none() -> None:
+    env = gym.make(TINY)
+    wrapped = TransformObservation(env, lambda obs: np.clip(obs, -10, 10))
+    assert wrapped.observation_space == env.observation_space
+
+
+needs_cleanrl = pytest.mark.skipif(
+    CLEANRL is None, reason="CLEANRL_DIR (a CleanRL checkout) is not set"
+)
+
+
+@needs_cleanrl
+def test_cleanrls_ppo_continuous_action_logs_episodic_returns(tmp_path) -> None:
+    steps, num_envs = 128 * (2 * HORIZON // 128 + 1), 2  # per env: just over two episodes
+    out = run(Path(CLEANRL, "cleanrl/ppo_continuous_action.py"), "--env-id", TINY, "--no-cuda",
+              "--num-envs", str(num_envs), "--num-steps", "128", "--num-minibatches", "4",
+              "--update-epochs", "2", "--total-timesteps", str(num_envs * steps),
+              cwd=tmp_path)  # fmt: skip
+    lines = RETURN.findall(out)
+    assert [int(s) for s, _ in lines] == [num_envs * HORIZON] * 2 + [2 * num_envs * HORIZON] * 2
+    assert all(np.isfinite(float(r)) for _, r in lines)
+
+
+@needs_cleanrl
+def test_cleanrls_sac_continuous_action_logs_episodic_returns(tmp_path) -> None:
+    out = run(Path(CLEANRL, "cleanrl/sac_continuous_action.py"), "--env-id", TINY, "--no-cuda",
+              "--total-timesteps", str(2 * HORIZON + 10), "--learning-starts", "100",
+              "--batch-size", "32", cwd=tmp_path)  # fmt: skip
+    assert [int(s) for s, _ in RETURN.findall(out)] == [HORIZON - 1, 2 * HORIZON - 1]
