@@ -32,3 +32,20 @@ mrcap/Transport-random-twist-v0:
 mrcap/Transport-random-v0:
   <<: *ppo
   n_timesteps: !!float 3e6
+
+# The short ids, for first runs and smoke tests (docs/ecosystem.md).
+mrcap/Transport-tiny-v0:
+  <<: *ppo
+  n_timesteps: !!float 2e5
+
+mrcap/Transport-tiny-twist-v0:
+  <<: *ppo
+  n_timesteps: !!float 1e5
+
+mrcap/Transport-open-short-v0:
+  <<: *ppo
+  n_timesteps: !!float 5e5
+
+mrcap/Transport-open-short-twist-v0:
+  <<: *ppo
+  n_timesteps: !!float 3e5

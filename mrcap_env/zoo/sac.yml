@@ -31,3 +31,16 @@ mrcap/Transport-random-twist-v0:
 mrcap/Transport-random-v0:
   <<: *sac
   n_timesteps: !!float 1e6
+
+# The short ids, for first runs and smoke tests (docs/ecosystem.md).
+mrcap/Transport-tiny-v0:
+  <<: *sac
+
+mrcap/Transport-tiny-twist-v0:
+  <<: *sac
+
+mrcap/Transport-open-short-v0:
+  <<: *sac
+
+mrcap/Transport-open-short-twist-v0:
+  <<: *sac

@@ -1,8 +1,10 @@
-"""`mrcap collect --format minari`: Minari reads the dataset, recovers the env, BC trains on it."""
+"""`mrcap collect --format minari`: Minari reads the dataset, recovers the env, BC trains on it;
+the commands and the `DataCollector` recipe of docs/ecosystem.md as written."""
 
 from __future__ import annotations
 
 import json
+import os
 
 import minari
 import numpy as np
@@ -81,3 +83,35 @@ def test_bc_trains_on_the_dataset(datasets, tmp_path) -> None:
     assert result["demo_steps"] == demos.n_steps and result["demo_episodes"] == 2
     with pytest.raises(UsageError, match="minari:mrcap/none-v0"):
         read_minari("mrcap/none-v0")
+
+
+def test_the_docs_commands_run_as_written_with_a_relative_datasets_path(
+    tmp_path, doc_blocks, run_block
+) -> None:
+    """`mrcap collect --format minari` then BC on it, in well under a minute."""
+    (commands,) = doc_blocks("Minari", "bash")
+    run_block(commands, "bash", tmp_path, MINARI_DATASETS_PATH="datasets")
+    assert (tmp_path / "datasets/mrcap/tiny/fg-v0/data/main_data.hdf5").is_file()
+    result = json.loads((tmp_path / "runs/bc-minari/result.json").read_text())
+    assert result["demo_episodes"] == 20
+    load, collector = doc_blocks("Minari", "python")
+    done = run_block(load + "\nprint(env.unwrapped.scenario.name, dataset.total_episodes)",
+                     "python", tmp_path, MINARI_DATASETS_PATH="datasets")  # fmt: skip
+    assert done.stdout.split() == ["tiny", "20"]
+    # Minari's own writer needs an absolute root (a relative one fails inside Minari 0.5.4).
+    root = str(tmp_path / "datasets")
+    done = run_block(collector + "\nprint(dataset.total_episodes, dataset.total_steps)",
+                     "python", tmp_path, MINARI_DATASETS_PATH=root)  # fmt: skip
+    assert done.stdout.split() == ["3", "600"]  # 3 episodes of tiny's 200 steps
+
+
+def test_a_relative_datasets_path_is_taken_from_the_working_directory(
+    tmp_path, monkeypatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("MINARI_DATASETS_PATH", "rel")
+    assert collect() == 0
+    assert (tmp_path / "rel" / DATASET / "data/main_data.hdf5").is_file()
+    assert read_minari(DATASET).n_episodes == 2
+    assert collect() == 2  # it exists, found through the relative root too
+    assert os.environ["MINARI_DATASETS_PATH"] == "rel"

@@ -1,4 +1,4 @@
-"""rl_zoo3's `train` with the hyperparameter files that ship in `mrcap_env.zoo`."""
+"""rl_zoo3's `train` and `enjoy` with the hyperparameter files that ship in `mrcap_env.zoo`."""
 
 from __future__ import annotations
 
@@ -17,8 +17,10 @@ from mrcap_env.zoo import ALGOS, load
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def test_every_training_id_has_ppo_and_sac_hyperparameters() -> None:
+def test_every_training_and_short_id_has_ppo_and_sac_hyperparameters() -> None:
     training = [i for i, a in ENV_IDS.items() if a["kwargs"]["scenario"] in ("open", "random")]
+    training += [i for i in ENV_IDS if i.startswith("mrcap/Transport-tiny-")]
+    assert len(training) == 8
     for algo in ALGOS:
         table = load(algo)
         assert set(training) <= set(table), algo
@@ -27,8 +29,34 @@ def test_every_training_id_has_ppo_and_sac_hyperparameters() -> None:
         load("td3")
 
 
+def test_the_docs_first_run_trains_logs_episodes_and_replays(
+    tmp_path, doc_blocks, run_block
+) -> None:
+    """The train and enjoy lines of docs/ecosystem.md, pasted as they are."""
+    first = doc_blocks("rl_zoo3", "bash")[0]
+    done = run_block(first, "bash", tmp_path)
+    assert "Loading hyperparameters from: mrcap_env.zoo.ppo" in done.stdout
+    assert "Using 'default'" not in done.stdout and "('n_envs', 8)" in done.stdout
+    run = tmp_path / "logs/ppo/mrcap-Transport-tiny-twist-v0_1"
+    episodes = [line for f in run.glob("*.monitor.csv") for line in f.read_text().splitlines()[2:]]
+    assert len(episodes) == 16 and all(line.split(",")[1] == "200" for line in episodes)
+    assert "2 Episodes" in done.stdout and "Mean episode length: 200.00" in done.stdout
+
+
+def test_without_conf_file_rl_zoo3_takes_its_own_default(tmp_path) -> None:
+    """What the docs warn of: rl_zoo3 does not look for the package's hyperparameters."""
+    command = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env",
+               "mrcap/Transport-tiny-v0", "--gym-packages", "mrcap_env", "-n", "64",
+               "--eval-freq", "-1", "--log-folder", str(tmp_path), "--hyperparams",
+               "n_steps:64"]  # fmt: skip
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
+    done = subprocess.run(command, capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "rl_zoo3/hyperparams/ppo.yml" in done.stdout
+    assert "Using 'default' hyperparameters" in done.stdout
+
+
 @pytest.mark.parametrize(("algo", "extra"), [
-    ("ppo", ["-n", "2048"]),
     ("sac", ["-n", "150", "--hyperparams", "learning_starts:100", "batch_size:32",
              "policy_kwargs:dict(net_arch=[32])"]),
 ])  # fmt: skip

@@ -1,8 +1,9 @@
 """Demonstrations as a Minari dataset: `mrcap collect --format minari`, and BC reading one.
 
 `write_minari(demos, dataset_id, scenario, action_mode)` writes the episodes of a
-`Demonstrations` as the Minari dataset `dataset_id` (under `MINARI_DATASETS_PATH`, Minari's
-default `~/.minari/datasets` without it; nothing is uploaded). Its env spec is
+`Demonstrations` as the Minari dataset `dataset_id` (under `MINARI_DATASETS_PATH`, a relative
+one from the working directory, Minari's default `~/.minari/datasets` without it; nothing is
+uploaded). Its env spec is
 `mrcap/Transport-v0` with the scenario as a plain mapping (the scenario-file schema), so
 `minari.load_dataset(dataset_id).recover_environment()` rebuilds the env exactly. Per episode:
 
@@ -23,9 +24,12 @@ default `~/.minari/datasets` without it; nothing is uploaded). Its env spec is
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import shutil
 import warnings
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -48,6 +52,24 @@ def _minari() -> Any:
             "the Minari format needs the ecosystem extra: pip install -e '.[ecosystem]'"
         ) from None
     return minari
+
+
+@contextlib.contextmanager
+def absolute_datasets_path() -> Iterator[None]:
+    """Within: `MINARI_DATASETS_PATH`, if relative, made absolute from the working directory.
+
+    Minari 0.5 joins a relative root into its own file paths twice
+    (`data/mrcap/x-v0/data/data/mrcap/x-v0/data/main_data.hdf5`) and fails to write.
+    """
+    root = os.environ.get("MINARI_DATASETS_PATH")
+    if root is None or os.path.isabs(root):
+        yield
+        return
+    os.environ["MINARI_DATASETS_PATH"] = os.path.abspath(root)
+    try:
+        yield
+    finally:
+        os.environ["MINARI_DATASETS_PATH"] = root
 
 
 def write_minari(
@@ -80,7 +102,8 @@ def write_minari(
     env = gym.make(ENV_ID, scenario=scenario_to_dict(scenario), action_mode=action_mode)
     buffers = [_episode_buffer(demos, e, EpisodeBuffer) for e in range(demos.n_episodes)]
     try:
-        with warnings.catch_warnings():  # Minari asks for an author and a code link
+        # Minari asks for an author and a code link.
+        with absolute_datasets_path(), warnings.catch_warnings():
             for field in ("author", "code_permalink"):
                 warnings.filterwarnings("ignore", message=f"`{field}", category=UserWarning)
             return minari.create_dataset_from_buffers(
@@ -93,7 +116,8 @@ def write_minari(
             )
     except Exception:
         # No half-written dataset: the collection is in memory and can be written again.
-        shutil.rmtree(get_dataset_path(dataset_id), ignore_errors=True)
+        with absolute_datasets_path():
+            shutil.rmtree(get_dataset_path(dataset_id), ignore_errors=True)
         raise
     finally:
         env.close()
@@ -112,7 +136,9 @@ def check_new_dataset(dataset_id: str) -> None:
             f"Minari dataset id {dataset_id!r}: malformed; expected "
             "(namespace/)(env_name/)dataset_name-v(version), e.g. mrcap/open/fg-v0"
         ) from None
-    if get_dataset_path(dataset_id).exists():
+    with absolute_datasets_path():
+        exists = get_dataset_path(dataset_id).exists()
+    if exists:
         raise UsageError(
             f"Minari dataset {dataset_id!r} exists; delete it (minari delete "
             f"{dataset_id}) or choose another id"
@@ -149,7 +175,8 @@ def read_minari(dataset_id: str) -> Demonstrations:
     """
     minari = _minari()
     try:
-        dataset = minari.load_dataset(dataset_id)
+        with absolute_datasets_path():
+            dataset = minari.load_dataset(dataset_id)
     except (FileNotFoundError, ValueError) as error:
         raise UsageError(f"--demos {PREFIX}{dataset_id}: {error}") from None
     parts = []
