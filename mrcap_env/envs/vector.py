@@ -24,7 +24,7 @@ from mrcap_env.scenario.config import Scenario
 from mrcap_env.scenario.presets import make_scenario, sample_layout
 from mrcap_env.world.batch import BatchState, BatchWorld, check_batch_actions, check_team_count
 
-AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
+AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP, AutoresetMode.DISABLED)
 
 
 def team_scenarios(
@@ -55,14 +55,14 @@ class TransportVectorEnv(VectorEnv):
 
     Team b behaves as `TransportEnv` with seed `seed + b` (or the b-th of a list of seeds):
     the same observations, rewards, terminations and info values (to 1e-6 where the single env
-    is not chaotic). Spaces are the single env's, batched. Infos are dicts of (B, ...) arrays
-    with `_key` masks; `reward_terms` is a dict of such arrays, also given flat as
-    `reward_<term>`.
+    is not chaotic). Spaces are the single env's, batched. Infos are flat dicts of (B, ...)
+    arrays with `_key` masks (the single env's keys, so `reward_<term>` for each term).
 
     Autoreset: `AutoresetMode.NEXT_STEP` (Gymnasium's default: the step after a team's episode
     ends resets that team and ignores its action) or `SAME_STEP` (the ending step returns the
     reset observation, the final one in `info["final_obs"]`, the final info in
-    `info["final_info"]`).
+    `info["final_info"]`) or `DISABLED` (no autoreset: the caller resets ended teams with
+    `reset(options={"reset_mask": ...})`, as TorchRL's `GymWrapper` prefers).
 
     Args:
         num_envs: Number of teams B (an integer >= 1).
@@ -72,6 +72,8 @@ class TransportVectorEnv(VectorEnv):
         autoreset_mode: See above.
         per_team: Scenario fields given per team, each a sequence of B values.
         render_team: The team `render` draws.
+        max_episode_steps: Truncate each team's episode after this many steps, as Gymnasium's
+            `TimeLimit` truncates the single env (`gym.make_vec` of an id passes the id's).
         **overrides: Scenario or robot fields for every team.
     """
 
@@ -90,9 +92,17 @@ class TransportVectorEnv(VectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         per_team: dict[str, Sequence] | None = None,
         render_team: int = 0,
+        max_episode_steps: int | None = None,
         **overrides: Any,
     ) -> None:
         self.num_envs = check_team_count(num_envs)
+        if max_episode_steps is not None and (
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, int | np.integer)
+            or max_episode_steps < 1
+        ):
+            raise ValueError(f"max_episode_steps={max_episode_steps!r}: must be an integer >= 1")
+        self.max_episode_steps = max_episode_steps
         if action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode={action_mode!r}: must be one of {ACTION_MODES}")
         if isinstance(autoreset_mode, str) and autoreset_mode.upper() in AutoresetMode.__members__:
@@ -139,6 +149,7 @@ class TransportVectorEnv(VectorEnv):
         self._sensors: list[PoseSensor | None] = [None] * self.num_envs
         self._seen: BatchState | None = None
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
+        self._steps = np.zeros(self.num_envs, dtype=np.int64)
         self._distance = np.zeros(self.num_envs)
         self._state: BatchState | None = None
         self._renderer = None
@@ -171,6 +182,7 @@ class TransportVectorEnv(VectorEnv):
                 self._rngs[b], _ = seeding.np_random(seeds[b])
             self._reset_team(int(b))
         self._needs_reset[mask] = False
+        self._steps[mask] = 0
         self._state = state = self.world.state()
         self._distance[mask] = self._rules.distances(state, self.goal)[mask]
         zeros = np.zeros(self.num_envs)
@@ -199,7 +211,11 @@ class TransportVectorEnv(VectorEnv):
         terms, success = out.terms, out.success
         terminated, truncated = out.terminated, out.truncated
         rewards = out.reward
+        self._steps += 1
+        if self.max_episode_steps is not None:  # as `TimeLimit`, even on a terminal step
+            truncated |= self._steps >= self.max_episode_steps
         if restart:
+            self._steps[resetting] = 0
             for value in (success, terminated, truncated):
                 value[resetting] = False
             for value in (*terms.values(), rewards):
@@ -211,7 +227,7 @@ class TransportVectorEnv(VectorEnv):
         done = terminated | truncated
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             self._needs_reset = done
-        elif done.any():
+        elif self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             obs, info = self._same_step_reset(done, obs, info)
         return obs, rewards.astype(np.float64), terminated, truncated, info
 
@@ -345,6 +361,7 @@ class TransportVectorEnv(VectorEnv):
         final_info = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in info.items()}
         for b in np.flatnonzero(done):
             self._reset_team(int(b))
+        self._steps[done] = 0
         self._state = state = self.world.state()
         self._distance[done] = self._rules.distances(state, self.goal)[done]
         obs = obs.copy()
