@@ -13,12 +13,13 @@ What each world simulates:
 
 Rows, for each team size and batch size B: the single env (`gym.make`, one team) once per
 team size; the batched vector env (`gym.make_vec`, constant wheel action, `open`, grid
-formation above 8 robots); the same world's `space.step` alone for the same physics steps
-(per-team cost against raw physics); VMAS `transport` and `joint_passage` with B worlds on the
-CPU at 4 robots (skipped with a message if `vmas` is not installed; torch on `--vmas-threads`
-threads). Then: the memory of 1024 teams of 4 robots (a fresh process), two worker processes
-against one (`SubprocBatchVecEnv`, timed in alternating blocks), and PPO's training steps/s
-(`PPO_SETTINGS`).
+formation above 8 robots); the same world's physics alone (`BatchWorld.step_physics`) for the
+same physics steps (per-team cost against raw physics), and the per-team rate at the largest B
+against that at B = 256 (1.0: no cost per team grows with B); VMAS `transport` and
+`joint_passage` with B worlds on the CPU at 4 robots (skipped with a message if `vmas` is not
+installed; torch on `--vmas-threads` threads). Then: the memory of 1024 teams of 4 robots (a
+fresh process), two worker processes against one (`SubprocBatchVecEnv`, timed in alternating
+blocks), and PPO's training steps/s (`PPO_SETTINGS`).
 Results go to a JSON file and a plot.
 
 Usage: `python benchmarks/bench_batch.py [--batch 1 16 64 256 1024] [--robots 4 16 64]
@@ -114,10 +115,25 @@ def time_batch(
         full.append(batch * steps / (time.perf_counter() - started))
         started = time.perf_counter()
         for _ in range(steps * world.substeps):
-            world.space.step(world.dt)
+            world.step_physics()
         raw.append(batch * steps / (time.perf_counter() - started))
     env.close()
     return _best(full), _best(raw)
+
+
+def per_team_scaling(rows: list[dict], n_robots: int, reference: int = 256) -> dict | None:
+    """The batched rate per team at the largest B above `reference` against that at
+    `reference`, for teams of `n_robots` (None if either B was not run)."""
+    rates = {r["B"]: r["batched"] for r in rows if r["robots"] == n_robots}
+    largest = max(rates)
+    if reference not in rates or largest <= reference:
+        return None
+    return {
+        "robots": n_robots,
+        "B": largest,
+        "B_reference": reference,
+        "ratio": rates[largest] / rates[reference],
+    }
 
 
 def time_vmas(name: str, batch: int, steps: int) -> float | None:
@@ -351,6 +367,14 @@ def main() -> None:
                     line += f"  {full / rate:6.2f}x VMAS {name}"
             print(line, flush=True)
             results["rows"].append(row)
+        scaling = per_team_scaling(results["rows"], n)
+        if scaling:
+            results.setdefault("scaling", []).append(scaling)
+            print(
+                f"  per-team rate at B={scaling['B']} against B={scaling['B_reference']}: "
+                f"x{scaling['ratio']:.2f}",
+                flush=True,
+            )
     results["memory"] = memory_per_team(4, 1024)
     print(
         f"memory: 1024 teams of 4 robots {results['memory']['total_mib']:.0f} MiB "

@@ -1,10 +1,17 @@
-"""Many teams in one Pymunk space: the batched counterpart of `mrcap_env.world.physics.World`.
+"""Many teams in a few Pymunk spaces: the batched counterpart of `mrcap_env.world.physics.World`.
 
 Each team (payload, robots, control bodies, joints, obstacle field) sits in its own square
 cell of the plane, far enough from every other cell that no team can reach a neighbour within
 its time limit, so the broad phase never pairs shapes of two teams. All measurements are
 returned in each team's own frame (its cell origin subtracted), so team b behaves as the
 single-team `World` does, up to the rounding of its cell offset (about 1e-12 m).
+
+The teams are dealt to spaces of at most `ROBOTS_PER_SPACE` robots each (whole teams, in
+order: team b in space b // teams_per_space), each stepped in turn. Chipmunk's solver sweeps
+every joint of a space 20 times per step; a space of a few hundred robots keeps what those
+sweeps touch in the core's cache, where one space of 1024 teams of 4 robots (about 10 MB of
+bodies, shapes and joints) would read it from memory at every sweep. The cells stay where a
+single space would put them, so a team's numbers do not depend on how the batch is split.
 
 Per physics step the robots' headings are one NumPy gather and the control bodies' velocities
 one scatter (`mrcap_env.world.bodies`), the payload pins' impulses one gather
@@ -41,6 +48,9 @@ of this size resets in about 20 s and holds about 0.8 GiB at four robots per tea
 MAX_BATCH_ROBOTS = 65_536
 """Most robots of one batch, over its teams (about 20 KiB of Pymunk bodies, shapes and
 joints each, 1.3 GiB in all)."""
+ROBOTS_PER_SPACE = 256
+"""Robots per Pymunk space, by default: as many whole teams as fit, at least one (the
+fastest per team of 64 to 1024 robots per space, 4 robots a team; docs/speed.md)."""
 
 SHAPE_FIELDS = ("n_robots", "n_obstacle_obs", "dt", "control_period", "traction")
 """Scenario fields that must agree across the teams of one batch."""
@@ -76,6 +86,24 @@ def check_batch_actions(actions: object, shape: tuple[int, ...]) -> np.ndarray:
             f"{array[team][tuple(index)]}"
         )
     return array
+
+
+def check_teams_per_space(teams_per_space: object) -> int:
+    """Return `teams_per_space` as an int >= 1, or raise ValueError saying what is wrong."""
+    if isinstance(teams_per_space, bool) or not isinstance(teams_per_space, int | np.integer):
+        raise ValueError(f"teams_per_space must be an integer >= 1, got {teams_per_space!r}")
+    if teams_per_space < 1:
+        raise ValueError(f"teams_per_space must be an integer >= 1, got {teams_per_space}")
+    return int(teams_per_space)
+
+
+def new_space() -> pymunk.Space:
+    """An empty Pymunk space with the batched world's (and the single world's) settings."""
+    space = pymunk.Space()
+    space.gravity = (0.0, 0.0)
+    space.iterations = 20
+    space.collision_slop = COLLISION_SLOP
+    return space
 
 
 def cell_size(scenarios: Sequence[Scenario]) -> float:
@@ -239,14 +267,20 @@ class _Team:
 
 
 class BatchWorld:
-    """B teams' episodes in one Pymunk space, stepped and measured together.
+    """B teams' episodes in a few Pymunk spaces, stepped and measured together.
 
     Args:
         scenarios: One scenario per team; `SHAPE_FIELDS` must agree across them.
         cell: Side of each team's cell [m]; None derives it (`cell_size`).
+        teams_per_space: Teams in each Pymunk space; None fits `ROBOTS_PER_SPACE` robots.
     """
 
-    def __init__(self, scenarios: Sequence[Scenario], cell: float | None = None) -> None:
+    def __init__(
+        self,
+        scenarios: Sequence[Scenario],
+        cell: float | None = None,
+        teams_per_space: int | None = None,
+    ) -> None:
         scenarios = list(scenarios)
         if not scenarios:
             raise ValueError("a batch needs at least one team")
@@ -279,12 +313,12 @@ class BatchWorld:
             float
         )
 
-        space = pymunk.Space()
-        space.gravity = (0.0, 0.0)
-        space.iterations = 20
-        space.collision_slop = COLLISION_SLOP
-        self.space = space
-        self._keeper = _ConstraintOrder(space)
+        if teams_per_space is None:
+            teams_per_space = max(1, ROBOTS_PER_SPACE // n)
+        self.teams_per_space = per_space = check_teams_per_space(teams_per_space)
+        self.spaces = [new_space() for _ in range(math.ceil(B / per_space))]
+        """The Pymunk spaces; team b is in `spaces[b // teams_per_space]`."""
+        self._keepers = [_ConstraintOrder(space) for space in self.spaces]
 
         def per_team(values: list[float]) -> np.ndarray:
             return np.asarray(values, dtype=float)
@@ -344,12 +378,13 @@ class BatchWorld:
         old = self._teams[b]
         # A team whose robots were all attached keeps its slots: only its rows are re-pointed.
         in_place = old is not None and not self._dirty and bool(self.attached[b].all())
+        keeper = self._keeper_of(b)
         if old is not None:
-            old.remove(self._keeper)
+            old.remove(keeper)
         obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
         if self.scenarios[b].checks != "physical":
             self.scenarios[b].check_physical(start, obstacles)
-        self._teams[b] = _Team(self._keeper, self.scenarios[b], start, obstacles, self.origins[b])
+        self._teams[b] = _Team(keeper, self.scenarios[b], start, obstacles, self.origins[b])
         self._obstacles[b] = obstacles
         self.time[b] = 0.0
         self.alive[b] = True
@@ -371,6 +406,19 @@ class BatchWorld:
             self._stale.add(b)
         else:
             self._dirty = True
+
+    def space_of(self, b: int) -> pymunk.Space:
+        """The Pymunk space team b is in."""
+        return self.spaces[b // self.teams_per_space]
+
+    def _keeper_of(self, b: int) -> _ConstraintOrder:
+        """The constraint order of team b's space."""
+        return self._keepers[b // self.teams_per_space]
+
+    def step_physics(self) -> None:
+        """One physics step of `dt` in every space (no drive, no events)."""
+        for space in self.spaces:
+            space.step(self.dt)
 
     def obstacles(self, b: int) -> np.ndarray:
         """Team b's obstacles (M, 3) x, y, radius [m] in its own frame."""
@@ -494,7 +542,8 @@ class BatchWorld:
             for b in noisy:
                 self._wheels[b] = self._actuators[b].wheel_speeds(commands[b])
             self._drive()
-            self.space.step(dt)
+            for space in self.spaces:
+                space.step(dt)
             self.time += dt
             if self._all_attached:
                 np.maximum(peak, self._pins.read(), out=peak)
@@ -542,7 +591,7 @@ class BatchWorld:
                         if body.space is not None:
                             x, y = body.position
                             body.position = (x + event.dx, y + event.dy)
-                    self.space.reindex_shapes_for_body(team.payload)
+                    self.space_of(int(b)).reindex_shapes_for_body(team.payload)
                     if any(event.impulse):
                         force = (event.impulse[0] / sc.dt, event.impulse[1] / sc.dt)
                         team.payload.apply_force_at_world_point(force, team.payload.position)
@@ -561,7 +610,7 @@ class BatchWorld:
         self._target[b, index] = 0.0
         if mode == "detach":
             self.attached[b, index] = False
-            self._teams[b].detach(self._keeper, index)
+            self._teams[b].detach(self._keeper_of(b), index)
             self._dirty = True
         elif not self._dirty:
             self._update_drive_status()
@@ -656,6 +705,6 @@ class BatchWorld:
                 max(x.right for x in boxes) + margin,
                 max(x.top for x in boxes) + margin,
             )
-            hits = self.space.bb_query(bb, pymunk.ShapeFilter())
+            hits = self.space_of(b).bb_query(bb, pymunk.ShapeFilter())
             count += sum(owner.get(id(shape), b) != b for shape in hits)
         return count

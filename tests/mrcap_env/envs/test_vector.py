@@ -265,3 +265,37 @@ def test_a_batch_of_one_is_the_single_env_byte_for_byte(name: str, traction: str
     assert truncated and single.state.time >= 6.0 - 1e-9
     if name == "hw-failure":
         assert not info["alive"].all()
+
+
+def _assert_same_tree(a, b, where: str) -> None:
+    if isinstance(a, dict):
+        assert a.keys() == b.keys(), where
+        for key in a:
+            _assert_same_tree(a[key], b[key], f"{where}/{key}")
+    elif isinstance(a, tuple):
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _assert_same_tree(x, y, f"{where}/{i}")
+    else:
+        assert _same_bytes(a, b), where
+
+
+def test_a_sharded_world_changes_no_bit(monkeypatch) -> None:
+    """Four teams, one per Pymunk space, against four in one space: a run of 2 s episodes
+    with autoresets (obstacles, random layouts) gives the same observations, rewards and
+    infos to the last bit."""
+    import mrcap_env.world.batch as batch_module
+
+    envs = [TransportVectorEnv(4, "random", time_limit=2.0)]
+    monkeypatch.setattr(batch_module, "ROBOTS_PER_SPACE", 1)
+    envs.append(TransportVectorEnv(4, "random", time_limit=2.0))
+    assert [len(env.world.spaces) for env in envs] == [1, 4]
+    one, sharded = (env.reset(seed=3) for env in envs)
+    _assert_same_tree(one, sharded, "reset")
+    rng = np.random.default_rng(2)
+    ended = 0
+    for step in range(50):
+        actions = rng.uniform(-0.2, 1.2, envs[0].action_space.shape).astype(np.float32)
+        one, sharded = (env.step(actions) for env in envs)
+        _assert_same_tree(one, sharded, f"step {step}")
+        ended += int(one[2].sum() + one[3].sum())
+    assert ended > 0

@@ -11,7 +11,12 @@ import pytest
 
 from mrcap_env.scenario.config import Disturbance, RobotFailure
 from mrcap_env.scenario.presets import PRESETS, make_scenario, sample_layout
-from mrcap_env.world.batch import BatchWorld, check_batch_actions, check_team_count
+from mrcap_env.world.batch import (
+    ROBOTS_PER_SPACE,
+    BatchWorld,
+    check_batch_actions,
+    check_team_count,
+)
 from mrcap_env.world.physics import World
 
 TOLERANCE = 1e-6
@@ -111,10 +116,10 @@ def test_a_team_resets_while_the_others_go_on(name: str, traction: str) -> None:
     sweeps = 0
     for step in range(160):
         if step % 8 == 0:
-            before = batch._keeper.placeholders
+            before = batch._keeper_of(1).placeholders
             start_1, obstacles_1 = layout(sc, step)
             batch.reset_team(1, start_1, obstacles_1)
-            sweeps += batch._keeper.placeholders < before
+            sweeps += batch._keeper_of(1).placeholders < before
             second = World(sc, start_1, obstacles_1)
         batch.step(wheels)
         first.step(wheels[0].copy())
@@ -125,6 +130,49 @@ def test_a_team_resets_while_the_others_go_on(name: str, traction: str) -> None:
     assert sweeps > 0
     if sc.events:
         assert not state.robot_alive[0, 3] and state.robot_alive[1].all()
+
+
+@pytest.mark.parametrize("traction", ["coulomb", "slip"])
+def test_a_sharded_batch_is_the_one_space_batch_bit_for_bit(traction: str) -> None:
+    """Five teams in three spaces (2, 2, 1 teams) against the same five in one space: obstacle
+    contacts, a detach, a disturbance, team 3 restarting every 25 steps; every measurement
+    equal to the last bit."""
+    sc = make_scenario("hw-obstacles", events=MIXED_EVENTS, traction=traction)
+    n_teams = 5
+    worlds = [BatchWorld([sc] * n_teams, teams_per_space=k) for k in (n_teams, 2)]
+    assert [len(w.spaces) for w in worlds] == [1, 3]
+    assert worlds[1].space_of(3) is worlds[1].spaces[1]
+    for world in worlds:
+        for b in range(n_teams):
+            world.reset_team(b, *layout(sc, b))
+    rng = np.random.default_rng(1)
+    contacts = 0
+    for step in range(120):
+        if step % 25 == 24:
+            for world in worlds:
+                world.reset_team(3, *layout(sc, step))
+        wheels = rng.uniform(0.0, 1.0, (n_teams, sc.n_robots, 2)) * sc.robot.max_wheel_speed
+        for world in worlds:
+            world.step(wheels)
+        one, sharded = (world.state() for world in worlds)
+        for field in dataclasses.fields(one):
+            a, b = getattr(one, field.name), getattr(sharded, field.name)
+            assert a.tobytes() == b.tobytes(), f"{field.name} at step {step}"
+        contacts += int(one.contact.sum())
+    assert contacts > 0 and not one.robot_alive.all()
+    assert worlds[1].cross_team_pairs() == 0
+
+
+def test_the_default_split_fits_the_robot_budget() -> None:
+    """Whole teams, as many as `ROBOTS_PER_SPACE` robots hold, and at least one per space."""
+    four, big = make_scenario("open"), make_scenario("open", n_robots=ROBOTS_PER_SPACE + 1)
+    per_space = ROBOTS_PER_SPACE // four.n_robots
+    assert len(BatchWorld([four] * (2 * per_space + 1)).spaces) == 3
+    assert len(BatchWorld([four] * per_space).spaces) == 1
+    assert BatchWorld([big] * 3).teams_per_space == 1
+    for value in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match="teams_per_space"):
+            BatchWorld([four], teams_per_space=value)
 
 
 def test_no_team_reaches_another_teams_cell() -> None:
