@@ -11,16 +11,17 @@ What each world simulates:
 * VMAS `joint_passage`: 2 agents jointed to a rod that must pass a gap in a wall, 10 physics
   substeps per env step.
 
-Rows, for each team size and batch size B: the single env (`gym.make`, one team) once per
-team size; the batched vector env (`gym.make_vec`, constant wheel action, `open`, grid
-formation above 8 robots); the same world's physics alone (`BatchWorld.step_physics`) for the
-same physics steps (per-team cost against raw physics), and the per-team rate at the largest B
+Rows, for each team size and batch size B: the single env (`gym.make`, one team) once per team
+size; the batched vector env (`gym.make_vec`, constant wheel action, `open`, grid formation
+above 8 robots); the same world's physics alone (`BatchWorld.step_physics`) for the same
+physics steps (per-team cost against raw physics), and the per-team rate at the largest B
 against that at B = 256 (1.0: no cost per team grows with B); VMAS `transport` and
 `joint_passage` with B worlds on the CPU at 4 robots (skipped with a message if `vmas` is not
-installed; torch on `--vmas-threads` threads). Then: the memory of 1024 teams of 4 robots (a
-fresh process), two worker processes against one (`SubprocBatchVecEnv`, timed in alternating
-blocks), and PPO's training steps/s (`PPO_SETTINGS`).
-Results go to a JSON file and a plot.
+installed; torch on `--vmas-threads` threads). Then: the per-team rate at the largest B against
+B = 256 again (4 robots), the two timed in alternating blocks; the memory of 1024 teams of 4
+robots (a fresh process); two worker processes against one (`SubprocBatchVecEnv`, timed in
+alternating blocks); PPO's training steps/s (`PPO_SETTINGS`). Results go to a JSON file and a
+plot.
 
 Usage: `python benchmarks/bench_batch.py [--batch 1 16 64 256 1024] [--robots 4 16 64]
 [--steps 50] [--vmas/--no-vmas] [--out docs/results/speed/bench_batch.json]
@@ -93,10 +94,8 @@ def time_single(n_robots: int, steps: int) -> float:
     return _best(rates)
 
 
-def time_batch(
-    n_robots: int, batch: int, steps: int, traction: str = "coulomb"
-) -> tuple[float, float]:
-    """(team-steps/s of the vector env, team-steps/s of its raw `space.step`)."""
+def _vector_env(n_robots: int, batch: int, traction: str = "coulomb"):
+    """The batched vector env, reset and stepped once, and its constant action."""
     env = gym.make_vec(
         mrcap_env.ENV_ID,
         num_envs=batch,
@@ -106,6 +105,14 @@ def time_batch(
     env.reset(seed=0)
     action = np.full(env.action_space.shape, 0.5, dtype=np.float32)
     env.step(action)
+    return env, action
+
+
+def time_batch(
+    n_robots: int, batch: int, steps: int, traction: str = "coulomb"
+) -> tuple[float, float]:
+    """(team-steps/s of the vector env, team-steps/s of its physics alone)."""
+    env, action = _vector_env(n_robots, batch, traction)
     world = env.unwrapped.world
     full, raw = [], []
     for _ in range(3):
@@ -133,6 +140,30 @@ def per_team_scaling(rows: list[dict], n_robots: int, reference: int = 256) -> d
         "B": largest,
         "B_reference": reference,
         "ratio": rates[largest] / rates[reference],
+    }
+
+
+def time_scaling(batch: int, reference: int, steps: int, rounds: int = 7) -> dict:
+    """Per-team rate of `batch` teams of 4 robots against `reference` teams, timed in
+    alternating blocks (`rounds` of each, as `time_processes`), so that the load of a shared
+    machine drifts alike for both; the ratio is that of their medians."""
+    envs = {b: _vector_env(4, b) for b in (reference, batch)}
+    rates: dict[int, list[float]] = {b: [] for b in envs}
+    for _ in range(rounds):
+        for b, (env, action) in envs.items():
+            started = time.perf_counter()
+            for _ in range(steps):
+                env.step(action)
+            rates[b].append(b * steps / (time.perf_counter() - started))
+    for env, _ in envs.values():
+        env.close()
+    return {
+        "robots": 4,
+        "B": batch,
+        "B_reference": reference,
+        "rates": {str(b): _best(r) for b, r in rates.items()},
+        "ratio": _best(rates[batch]) / _best(rates[reference]),
+        "round_ratios": [a / b for a, b in zip(rates[batch], rates[reference], strict=True)],
     }
 
 
@@ -375,6 +406,14 @@ def main() -> None:
                 f"x{scaling['ratio']:.2f}",
                 flush=True,
             )
+    if 4 in args.robots and 256 in args.batch and max(args.batch) > 256:
+        results["scaling_alternating"] = alt = time_scaling(max(args.batch), 256, args.steps)
+        print(
+            f"per-team rate at B={alt['B']} against B=256, 4 robots, alternating blocks: "
+            f"x{alt['ratio']:.2f} (rounds {min(alt['round_ratios']):.2f}-"
+            f"{max(alt['round_ratios']):.2f})",
+            flush=True,
+        )
     results["memory"] = memory_per_team(4, 1024)
     print(
         f"memory: 1024 teams of 4 robots {results['memory']['total_mib']:.0f} MiB "

@@ -462,6 +462,19 @@ def speed_batch_extras(results: Path) -> str:
     """Memory, worker processes and PPO from the same benchmark run as `speed_batch`."""
     data = _load(results, SPEED_BATCH)
     rows = []
+    for scaling in data.get("scaling", []):
+        rows.append(
+            [f"per team, B = {scaling['B']} against B = {scaling['B_reference']} "
+             f"({scaling['robots']} robots, the rows above)", f"{scaling['ratio']:.2f}×"]
+        )  # fmt: skip
+    alternating = data.get("scaling_alternating")
+    if alternating:
+        rounds = alternating["round_ratios"]
+        rows.append(
+            [f"per team, B = {alternating['B']} against B = {alternating['B_reference']} "
+             f"({alternating['robots']} robots, alternating blocks)",
+             f"{alternating['ratio']:.2f}× (blocks {min(rounds):.2f}–{max(rounds):.2f}×)"]
+        )  # fmt: skip
     memory = data.get("memory")
     if memory:
         rows.append(

@@ -1,4 +1,4 @@
-"""An SB3 `VecEnv` on the batched world: all of a process's envs are teams of one Pymunk space.
+"""An SB3 `VecEnv` on the batched world: all of a process's envs are teams of one `BatchWorld`.
 
 It wraps `TransportVectorEnv` in same-step autoreset and adds what SB3's `Monitor` and
 `DummyVecEnv` would: `info["episode"]` (return `r`, length `l`, wall time `t`) and
