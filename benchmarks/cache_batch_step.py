@@ -38,7 +38,7 @@ def main() -> None:
     for _ in range(2 + args.steps):
         world.step(wheels)
         world.state()
-    print(f"B = {args.batch} in {len(world.spaces)} spaces: {2 + args.steps} env steps")
+    print(f"B = {args.batch}, Pymunk spaces: {len(world.spaces)}, env steps: {2 + args.steps}")
 
 
 if __name__ == "__main__":

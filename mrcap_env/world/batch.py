@@ -9,9 +9,10 @@ single-team `World` does, up to the rounding of its cell offset (about 1e-12 m).
 The teams are dealt to spaces of at most `ROBOTS_PER_SPACE` robots each (whole teams, in
 order: team b in space b // teams_per_space), each stepped in turn. Chipmunk's solver sweeps
 every joint of a space 20 times per step; a space of a few hundred robots keeps what those
-sweeps touch in the core's cache, where one space of 1024 teams of 4 robots (about 10 MB of
-bodies, shapes and joints) would read it from memory at every sweep. The cells stay where a
-single space would put them, so a team's numbers do not depend on how the batch is split.
+sweeps touch in the core's cache, where one space of 1024 teams of 4 robots (about 11 MB of
+bodies, shapes and joints) would read it from the shared cache or memory at every sweep. The
+cells stay where a single space would put them, so a team's numbers do not depend on how the
+batch is split.
 
 Per physics step the robots' headings are one NumPy gather and the control bodies' velocities
 one scatter (`mrcap_env.world.bodies`), the payload pins' impulses one gather
@@ -49,8 +50,9 @@ MAX_BATCH_ROBOTS = 65_536
 """Most robots of one batch, over its teams (about 20 KiB of Pymunk bodies, shapes and
 joints each, 1.3 GiB in all)."""
 ROBOTS_PER_SPACE = 256
-"""Robots per Pymunk space, by default: as many whole teams as fit, at least one (the
-fastest per team of 64 to 1024 robots per space, 4 robots a team; docs/speed.md)."""
+"""Robots per Pymunk space, by default: as many whole teams as fit, at least one. Spaces of
+128 to 512 robots ran alike and faster per team than one space of 1024 teams (docs/speed.md,
+"Why a space holds at most 256 robots")."""
 
 SHAPE_FIELDS = ("n_robots", "n_obstacle_obs", "dt", "control_period", "traction")
 """Scenario fields that must agree across the teams of one batch."""
