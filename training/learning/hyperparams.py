@@ -12,7 +12,7 @@ Keys (RL: `ppo`, `sac`, `ppo-shared`):
 | key | meaning |
 |---|---|
 | `n_envs` | teams of the batched world per process (`ppo-shared`: slots = teams x robots) |
-| `batched` | true: the batched world (one Pymunk space per process); false: SB3's `DummyVecEnv` of single envs (`ppo-shared`: PettingZoo copies) |
+| `batched` | true: the batched world (one `BatchWorld` per process); false: SB3's `DummyVecEnv` of single envs (`ppo-shared`: PettingZoo copies) |
 | `processes` | worker processes, each stepping its own batch of `n_envs` teams (SB3's `SubprocVecEnv`); 1: in the training process |
 | `normalize` | `VecNormalize` arguments (`norm_obs`, `norm_reward`, `clip_obs`, `gamma`), or None |
 | `policy_kwargs` | SB3 `policy_kwargs` (`net_arch`, `log_std_init`, ...) |

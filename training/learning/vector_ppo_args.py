@@ -24,7 +24,7 @@ class Args:
     10 epochs of minibatches of 512), with which both learners reach the goal of `open`.
 
     Attributes:
-        n_envs: Teams B of the batched world (one Pymunk space).
+        n_envs: Teams B of the batched world (one `BatchWorld`).
         n_steps: Env steps T per team and rollout; a rollout holds B x T transitions.
         n_epochs: Passes over each rollout.
         minibatch_size: Transitions per gradient step.
