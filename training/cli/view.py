@@ -20,15 +20,29 @@ from training.cli import options
 from training.experiments.simulate import WORLDS
 
 
+def port(text: str) -> int:
+    """A TCP port from the command line: an integer in [0, 65535] (0 picks a free one)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer port, got {text!r}") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"{value} is not a port: choose 0 to 65535")
+    return value
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Add `view` to the `mrcap` parser."""
     p = sub.add_parser("view", help="interactive web viewer and planner workbench")
     p.add_argument("source", nargs="?", default="exp2", metavar="PRESET|FILE|RESULT_JSON",
                    help="a preset, a scenario file, or a --json result of mrcap evaluate / "
                    "simulate to replay [exp2]")  # fmt: skip
-    p.add_argument("--port", type=int, default=8765, help="port; 0 picks a free one [8765]")
+    p.add_argument("--port", type=port, default=8765, help="port; 0 picks a free one [8765]")
     p.add_argument("--host", default="127.0.0.1",
                    help="address to bind; other than loopback it warns [127.0.0.1]")  # fmt: skip
+    p.add_argument("--allow-host", action="append", default=[], metavar="NAME",
+                   help="a further Host name the page may be opened under (e.g. the "
+                   "machine's name when --host 0.0.0.0); repeatable")  # fmt: skip
     p.add_argument("--policy", default="fg", help="policy spec, as mrcap evaluate's [fg]")
     p.add_argument("--compare", help="a second policy run side by side on the same layout")
     p.add_argument(
@@ -72,12 +86,13 @@ def view(args: argparse.Namespace) -> None:
     """Serve the viewer until interrupted."""
     try:
         from training.viewer.server import ViewerServer, create_app, warn_if_public
-        from training.viewer.session import Session
+        from training.viewer.session import Session, rebase_spec
     except ImportError as error:
         raise UsageError(f"mrcap view needs the viewer extra ({error.name} is missing): "
                          "pip install -e '.[viewer]'") from None  # fmt: skip
     scenario, replay, folder = _source(args)
-    specs = (args.policy,) + ((args.compare,) if args.compare else ())
+    # a run folder is named from the current folder here, and must lie inside --folder
+    specs = tuple(rebase_spec(s, Path.cwd(), folder) for s in (args.policy, args.compare) if s)
 
     def make_session() -> Session:
         session = Session(scenario, folder, policies=specs, seed=args.seed, world=args.world,
@@ -91,7 +106,8 @@ def view(args: argparse.Namespace) -> None:
 
     make_session().close()  # a bad policy, planner value or result fails here, in one line
     warn_if_public(args.host)
-    server = ViewerServer(create_app(make_session), host=args.host, port=args.port).start()
+    server = ViewerServer(create_app(make_session), host=args.host, port=args.port,
+                          allow=args.allow_host).start()  # fmt: skip
     print(f"mrcap view: {server.url} (folder {folder.resolve()}; Ctrl-C stops)", flush=True)
     try:
         while server.thread.is_alive():

@@ -16,24 +16,29 @@ import json
 import math
 import sys
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Collection, Iterable
 from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
 
 from starlette.applications import Starlette
+from starlette.middleware import Middleware
 from starlette.responses import FileResponse, JSONResponse
 from starlette.routing import Mount, Route, WebSocketRoute
 from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
+from training.viewer.guard import HostGuard, allowed_hosts
 from training.viewer.session import Session
 
 STATIC = Path(__file__).parent / "static"
 MAX_RATE = 60.0
 """Most ``frames`` updates per second sent to one page while playing."""
 MAX_MESSAGE = 256 * 1024
-"""Longest message accepted from a page [characters]."""
+"""Longest message accepted from a page [characters]; a longer one gets an `error` reply."""
+MAX_FRAME = 16 * MAX_MESSAGE
+"""Longest WebSocket message the transport reads [bytes]; a longer one closes the socket
+(1009), as the transport cannot skip it unread."""
 LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
 
 
@@ -58,19 +63,40 @@ def encode(reply: dict[str, Any]) -> str:
 
 def _same_origin(websocket: WebSocket) -> bool:
     """True when the page that opened the socket was served by this server (or sent no
-    Origin, as a non-browser client)."""
+    Origin, as a non-browser client); the `Host` itself is checked by `HostGuard`."""
     origin = websocket.headers.get("origin")
     if origin is None:
         return True
-    return urlsplit(origin).netloc == websocket.headers.get("host")
+    return urlsplit(origin).netloc.lower() == websocket.headers.get("host", "").lower()
 
 
-def create_app(make_session: Callable[[], Session]) -> Starlette:
+async def _incoming(websocket: WebSocket) -> str | None:
+    """The next text message of the socket (None once it closed).
+
+    Raises:
+        ValueError: A binary message or one longer than `MAX_MESSAGE`, with the reply's text.
+    """
+    message = await websocket.receive()
+    if message["type"] == "websocket.disconnect":
+        return None
+    if message.get("text") is None:
+        raise ValueError("binary messages are not read: send JSON text")
+    text = message["text"]
+    if len(text) > MAX_MESSAGE:
+        raise ValueError(f"message longer than {MAX_MESSAGE} characters")
+    return text
+
+
+def create_app(
+    make_session: Callable[[], Session], hosts: Collection[str] | None = None
+) -> Starlette:
     """The viewer app: ``/`` the page, ``/static`` its files, ``/ws`` a session per socket,
     ``/status`` the number of open sessions.
 
     Args:
         make_session: Builds a new page's session (called in a worker thread).
+        hosts: The `Host` values answered (`guard.allowed_hosts`); None leaves them to
+            `ViewerServer`, which sets them once it knows its port (until then, none).
     """
     sessions: dict[int, Session] = {}
 
@@ -119,13 +145,15 @@ def create_app(make_session: Callable[[], Session]) -> Starlette:
         player = asyncio.create_task(play())
         try:
             while True:
-                text = await websocket.receive_text()
-                if len(text) > MAX_MESSAGE:
-                    replies = [{"type": "error", "message": f"message longer than "
-                                f"{MAX_MESSAGE} characters"}]  # fmt: skip
-                else:
-                    async with lock:
-                        replies = await asyncio.to_thread(session.handle, text)
+                try:
+                    text = await _incoming(websocket)
+                except ValueError as error:
+                    await send([{"type": "error", "message": str(error)}])
+                    continue
+                if text is None:
+                    break
+                async with lock:
+                    replies = await asyncio.to_thread(session.handle, text)
                 await send(replies)
                 if session.playing:
                     wake.set()
@@ -139,11 +167,14 @@ def create_app(make_session: Callable[[], Session]) -> Starlette:
                 sessions.pop(key, None)
                 await asyncio.to_thread(session.close)
 
-    app = Starlette(routes=[
+    routes = [
         Route("/", index), Route("/status", status), WebSocketRoute("/ws", socket),
         Mount("/static", StaticFiles(directory=STATIC), name="static"),
-    ])  # fmt: skip
+    ]  # fmt: skip
+    app = Starlette(routes=routes,
+                    middleware=[Middleware(HostGuard, hosts=lambda: app.state.hosts)])  # fmt: skip
     app.state.sessions = sessions
+    app.state.hosts = None if hosts is None else frozenset(h.lower() for h in hosts)
     return app
 
 
@@ -161,15 +192,20 @@ class ViewerServer:
         app: The app of `create_app`.
         host: Address to bind; loopback unless told otherwise.
         port: Port; 0 picks a free one.
+        allow: More `Host` names the app answers beside the bound address and ``localhost``
+            (`guard.allowed_hosts`), when `create_app` was given none.
     """
 
-    def __init__(self, app: Starlette, host: str = "127.0.0.1", port: int = 0) -> None:
+    def __init__(self, app: Starlette, host: str = "127.0.0.1", port: int = 0,
+                 allow: Iterable[str] = ()) -> None:  # fmt: skip
         import uvicorn
 
-        config = uvicorn.Config(
-            app, host=host, port=port, log_level="warning", ws="websockets-sansio", lifespan="off"
-        )
+        config = uvicorn.Config(app, host=host, port=port, log_level="warning",
+                                ws="websockets-sansio", ws_max_size=MAX_FRAME,
+                                lifespan="off")  # fmt: skip
         self.server = uvicorn.Server(config)
+        self.app = app
+        self.allow = tuple(allow)
         self.host = host
         self.thread = threading.Thread(target=self.server.run, daemon=True)
 
@@ -186,6 +222,8 @@ class ViewerServer:
             ready.wait(0.05)
         if not ready.is_set():
             raise OSError(f"the viewer server did not start on {self.host}")
+        if self.app.state.hosts is None:
+            self.app.state.hosts = allowed_hosts(self.host, self.port, self.allow)
         return self
 
     @property
@@ -205,4 +243,13 @@ class ViewerServer:
         self.thread.join(timeout=10.0)
 
 
-__all__ = ["MAX_RATE", "STATIC", "ViewerServer", "create_app", "encode", "warn_if_public"]
+__all__ = [
+    "MAX_FRAME",
+    "MAX_MESSAGE",
+    "MAX_RATE",
+    "STATIC",
+    "ViewerServer",
+    "create_app",
+    "encode",
+    "warn_if_public",
+]

@@ -49,6 +49,7 @@ from mrcap_env.scenario.files import (
 )
 from mrcap_env.scenario.presets import PRESETS, make_scenario
 from policies.catalog import names as policy_names
+from policies.planning.factory import PLANNERS
 from policies.planning.params import MPC_SECTION
 from training.common.atomic import atomic_write
 from training.common.scenarios import read_scenario
@@ -69,6 +70,30 @@ _FILE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,120}$")
 
 class MessageError(UsageError):
     """A message the session cannot accept; its text is the one-line reply."""
+
+
+def spec_path(spec: str) -> str | None:
+    """The path in a `--policy` spec (``bc:runs/NAME`` -> ``runs/NAME``), or None.
+
+    A planner's argument is its variant (``mpc-c:gf``); any other policy's argument is taken
+    as a path (a run folder), so a policy added later cannot open files unchecked.
+    """
+    name, _, arg = spec.partition(":")
+    return None if not arg or name in PLANNERS else arg
+
+
+def rebase_spec(spec: str, base: str | Path, folder: str | Path) -> str:
+    """`spec` with its path (`spec_path`), named from `base`, named from `folder` instead
+    (absolute when it lies outside `folder`, which a session then refuses)."""
+    arg = spec_path(spec)
+    if arg is None:
+        return spec
+    path = (Path(base) / arg).resolve()
+    try:
+        path = path.relative_to(Path(folder).resolve())
+    except ValueError:
+        pass
+    return f"{spec.partition(':')[0]}:{path}"
 
 
 def _number(value: Any, where: str) -> float:
@@ -137,10 +162,13 @@ class Session:
     def _build(self, scenario: Scenario, specs: tuple[str, ...], world: str) -> list[Any]:
         """New lanes; the old ones are freed only when every new one was built."""
         lanes: list[Any] = []
+        opened = [self.policy_spec(spec) for spec in specs]
         try:
-            for spec in specs:
-                lanes.append(LANES[world](scenario, spec, self.seed, mode=self.mode,
-                                          reference=self.reference))  # fmt: skip
+            for spec, spec_opened in zip(specs, opened, strict=True):
+                lane = LANES[world](scenario, spec_opened, self.seed, mode=self.mode,
+                                    reference=self.reference)  # fmt: skip
+                lane.spec = spec
+                lanes.append(lane)
         except BaseException:
             for lane in lanes:
                 lane.close()
@@ -432,6 +460,22 @@ class Session:
 
     # ----------------------------------------------------------------------------- files
 
+    def inside(self, path: str | Path, what: str) -> Path:
+        """`path` (relative to the folder, or absolute) resolved, symlinks followed; a
+        MessageError unless it lies inside the folder."""
+        resolved = (self.folder / path).resolve()
+        if resolved != self.folder and self.folder not in resolved.parents:
+            raise MessageError(f"{what} {str(path)!r}: outside the folder {self.folder}")
+        return resolved
+
+    def policy_spec(self, spec: str) -> str:
+        """`spec` as the lanes build it: its run folder (`spec_path`) resolved inside the
+        session's folder, else a MessageError."""
+        arg = spec_path(spec)
+        if arg is None:
+            return spec
+        return f"{spec.partition(':')[0]}:{self.inside(arg, 'run folder')}"
+
     def path(self, name: Any, suffixes: tuple[str, ...] = SUFFIXES) -> Path:
         """`name` as a file of the session's folder, or a MessageError.
 
@@ -443,7 +487,7 @@ class Session:
                                "is needed")  # fmt: skip
         if not name.lower().endswith(suffixes):
             raise MessageError(f"name: {name!r}: must end with {', '.join(suffixes)}")
-        path = (self.folder / name).resolve()
+        path = self.inside(name, "name:")
         if path.parent != self.folder:
             raise MessageError(f"name: {name!r}: outside the folder {self.folder}")
         return path
@@ -461,7 +505,8 @@ class Session:
 
     def _files(self, _: dict[str, Any]) -> list[dict[str, Any]]:
         names = sorted(p.name for p in self.folder.iterdir()
-                       if p.is_file() and p.suffix.lower() in SUFFIXES)  # fmt: skip
+                       if p.is_file() and p.suffix.lower() in SUFFIXES
+                       and p.resolve().parent == self.folder)  # fmt: skip
         return [{"type": "files", "names": names[:500]}]
 
     def _replay(self, m: dict[str, Any]) -> list[dict[str, Any]]:
@@ -471,8 +516,13 @@ class Session:
         except (OSError, UnicodeDecodeError, ValueError) as error:
             raise MessageError(f"{path.name}: cannot read the result ({error})") from None
         replay = replay_plan(record, self, episode=m.get("episode", 0))
+        old = (self.seed, self.mode, self.reference)
         self.seed, self.mode, self.reference = replay["seed"], replay["mode"], replay["reference"]
-        self._rebuild(replay["scenario"], (replay["policy"],), replay["world"])
+        try:
+            self._rebuild(replay["scenario"], (replay["policy"],), replay["world"])
+        except BaseException:
+            self.seed, self.mode, self.reference = old
+            raise
         self.run_to_end()
         self.last_replay = compare_record(self, replay["expected"], path.name)
         return [*self._both(), self.last_replay]
@@ -578,4 +628,4 @@ def _events(scenario: Scenario) -> list[str]:
     return out
 
 
-__all__ = ["MessageError", "Session", "compare_record", "replay_plan"]
+__all__ = ["MessageError", "Session", "compare_record", "rebase_spec", "replay_plan", "spec_path"]

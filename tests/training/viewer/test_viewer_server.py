@@ -20,7 +20,7 @@ from training.viewer.session import Session  # noqa: E402
 @pytest.fixture
 def client(tmp_path):
     scenario = make_scenario("exp2", planner={"N": 6, "Ts": 4.0})
-    app = create_app(lambda: Session(scenario, tmp_path))
+    app = create_app(lambda: Session(scenario, tmp_path), hosts={"testserver"})
     with TestClient(app) as c:
         yield c
 
@@ -97,6 +97,8 @@ def test_view_refuses_a_bad_source_in_one_line(capsys) -> None:
     assert "no-such-scenario.yaml" in capsys.readouterr().err
     assert main(["view", "exp2", "--policy", "nope", "--port", "0"]) == 2
     assert "unknown policy 'nope'" in capsys.readouterr().err
+    assert main(["view", "exp2", "--policy", "bc:/etc", "--port", "0"]) == 2
+    assert "outside the folder" in capsys.readouterr().err
 
 
 def test_view_serves_on_loopback_and_prints_its_url(tmp_path) -> None:
@@ -129,3 +131,121 @@ def test_view_serves_on_loopback_and_prints_its_url(tmp_path) -> None:
         warn_if_public("127.0.0.1")
         warn_if_public("0.0.0.0")
     assert err.getvalue().count("warning") == 1 and "0.0.0.0" in err.getvalue()
+
+
+# --------------------------------------------------------------------------- hostile input
+
+
+REBIND = "rebind.example:8765"
+"""A name a DNS-rebinding page would send as `Host` (and `Origin`)."""
+
+
+def test_a_foreign_host_is_refused_over_http_and_websocket(client, tmp_path) -> None:
+    assert client.get("/", headers={"host": REBIND}).status_code == 403
+    assert client.get("/status", headers={"host": REBIND}).status_code == 403
+    with pytest.raises(Exception):  # noqa: B017  (the handshake is refused)
+        headers = {"host": REBIND, "origin": f"http://{REBIND}"}
+        with client.websocket_connect("/ws", headers=headers) as ws:
+            ws.send_text(json.dumps({"type": "save", "name": "pwned.yaml"}))
+            ws.receive_text()
+    assert list(tmp_path.iterdir()) == []
+    assert client.get("/").status_code == 200  # the allowed host still is
+
+
+def test_binary_and_oversized_messages_get_errors_and_the_session_lives_on(client) -> None:
+    with client.websocket_connect("/ws") as ws:
+        ws.send_bytes(b"\x00\x01binary")
+        assert "binary" in _until(ws, "error")["message"]
+        ws.send_text(json.dumps({"type": "files", "pad": "x" * (MAX_MESSAGE + 10)}))
+        assert "longer than" in _until(ws, "error")["message"]
+        ws.send_text(json.dumps({"type": "step", "count": 2}))
+        assert _until(ws, "frames")["lanes"][0]["frame"]["i"] == 2
+
+
+@pytest.fixture
+def served(tmp_path):
+    """The app served by uvicorn on a free loopback port (the real transport)."""
+    from training.viewer.server import ViewerServer
+
+    scenario = make_scenario("exp2", planner={"N": 6, "Ts": 4.0})
+    server = ViewerServer(create_app(lambda: Session(scenario, tmp_path))).start()
+    yield server
+    server.stop()
+
+
+def _handshake(port: int, host: str) -> int:
+    """The HTTP status of a WebSocket handshake sent with `host` as Host and Origin."""
+    import http.client
+
+    connection = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
+    connection.putrequest("GET", "/ws", skip_host=True)
+    for key, value in (("Host", host), ("Origin", f"http://{host}"), ("Upgrade", "websocket"),
+                       ("Connection", "Upgrade"), ("Sec-WebSocket-Version", "13"),
+                       ("Sec-WebSocket-Key", "dGhlIHNhbXBsZSBub25jZQ==")):  # fmt: skip
+        connection.putheader(key, value)
+    connection.endheaders()
+    status = connection.getresponse().status
+    connection.close()
+    return status
+
+
+def _get(port: int, host: str) -> int:
+    import http.client
+
+    connection = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
+    connection.request("GET", "/status", headers={"Host": host})
+    status = connection.getresponse().status
+    connection.close()
+    return status
+
+
+def test_the_served_viewer_answers_only_its_own_host_names(served) -> None:
+    port = served.port
+    assert _get(port, f"127.0.0.1:{port}") == 200
+    assert _get(port, f"localhost:{port}") == 200
+    assert _get(port, f"LOCALHOST:{port}") == 200
+    for host in (REBIND, f"rebind.example:{port}", f"127.0.0.1:{port + 1}", "127.0.0.1", ""):
+        assert _get(port, host) == 403, host
+    assert _handshake(port, f"localhost:{port}") == 101
+    assert _handshake(port, f"rebind.example:{port}") == 403
+
+
+def test_the_served_socket_answers_binary_and_oversized_frames(served) -> None:
+    import asyncio
+
+    import websockets
+
+    async def talk() -> list[dict]:
+        replies = []
+        async with websockets.connect(f"ws://127.0.0.1:{served.port}/ws", max_size=None) as ws:
+            for frame in (b"\x00" * 10, "x" * 200_000, "x" * (MAX_MESSAGE + 1),
+                          json.dumps({"type": "step", "count": 1})):  # fmt: skip
+                await ws.send(frame)
+                replies.append(json.loads(await asyncio.wait_for(ws.recv(), 30)))
+        return replies
+
+    binary, big, oversized, step = asyncio.run(talk())
+    assert binary["type"] == "error" and "binary" in binary["message"]
+    assert big["type"] == "error" and big["message"] == "not a JSON message"
+    assert oversized["type"] == "error" and "longer than" in oversized["message"]
+    assert step["type"] == "frames" and step["lanes"][0]["frame"]["i"] == 1
+
+
+def test_allowed_hosts_name_the_bound_address_localhost_and_the_extra_names() -> None:
+    from training.viewer.guard import allowed_hosts
+
+    assert allowed_hosts("127.0.0.1", 8765) == {"127.0.0.1:8765", "localhost:8765"}
+    assert allowed_hosts("::1", 9000) == {"[::1]:9000", "localhost:9000"}
+    wide = allowed_hosts("0.0.0.0", 8765, ["Box.lan", "10.0.0.5:8765"])
+    assert wide == {"127.0.0.1:8765", "[::1]:8765", "localhost:8765", "box.lan:8765",
+                    "10.0.0.5:8765"}  # fmt: skip
+    assert "localhost" in allowed_hosts("127.0.0.1", 80)
+
+
+@pytest.mark.parametrize("port", ["-1", "70000", "http"])
+def test_view_refuses_a_bad_port_in_one_line(port, capsys) -> None:
+    with pytest.raises(SystemExit) as exit_:
+        main(["view", "exp2", "--port", port])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert "--port" in err and "Error" not in err.replace("error:", "")

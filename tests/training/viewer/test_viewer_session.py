@@ -267,3 +267,56 @@ def test_a_policy_without_a_plan_and_a_world_switch(session) -> None:
         "choose one of physics, kinematic"
         in _one(session.handle({"type": "world", "value": "gazebo"}), "error")["message"]
     )
+
+
+# --------------------------------------------------------------------------- paths
+
+
+@pytest.fixture
+def outside(tmp_path):
+    """A folder beside the session's folder, with a run-like folder in it."""
+    other = tmp_path.parent / f"{tmp_path.name}-outside"
+    (other / "run").mkdir(parents=True, exist_ok=True)
+    (other / "run" / "config.json").write_text("{}")
+    return other
+
+
+@pytest.mark.parametrize("kind", ["absolute", "dotdot", "symlink", "etc"])
+def test_run_folders_outside_the_folder_are_refused(session, tmp_path, outside, kind) -> None:
+    if kind == "symlink":
+        (tmp_path / "link").symlink_to(outside / "run", target_is_directory=True)
+    spec = {"absolute": f"bc:{outside / 'run'}", "dotdot": f"bc:../{outside.name}/run",
+            "symlink": "bc:link", "etc": "bc:/etc"}[kind]  # fmt: skip
+    session.handle({"type": "step", "count": 2})
+    before = (session.specs, session.lanes)
+    reply = _one(session.handle({"type": "policies", "specs": ["fg", spec]}), "error")
+    assert "outside the folder" in reply["message"]
+    assert (session.specs, session.lanes) == before
+
+
+def test_a_run_folder_inside_the_folder_is_opened(session, tmp_path) -> None:
+    (tmp_path / "runs" / "mine").mkdir(parents=True)
+    reply = _one(session.handle({"type": "policies", "specs": ["bc:runs/mine"]}), "error")
+    assert "config.json not found" in reply["message"]  # checked, then read: it is no run
+    assert session.policy_spec("mpc-c:gf") == "mpc-c:gf"  # a planner's variant is no path
+
+
+def test_a_replay_opens_nothing_outside_the_folder(session, tmp_path, outside) -> None:
+    (outside / "far.yaml").write_text("name: far\n")
+    (tmp_path / "near.yaml").symlink_to(outside / "far.yaml")
+    for record, words in (
+        ({"policy": "bc:/etc", "scenario": "exp2", "episodes": [{"seed": 0}]},
+         "outside the folder"),
+        ({"policy": "fg", "file": str(outside / "far.yaml")}, "neither a file"),
+        ({"policy": "fg", "file": "near.yaml"}, "neither a file"),
+        ({"policy": "fg", "file": f"../{outside.name}/far.yaml"}, "neither a file"),
+    ):  # fmt: skip
+        (tmp_path / "result.json").write_text(json.dumps(record))
+        before = (session.scenario, session.lanes, session.seed, session.specs)
+        reply = _one(session.handle({"type": "replay", "name": "result.json"}), "error")
+        assert words in reply["message"], reply
+        assert (session.scenario, session.lanes, session.seed, session.specs) == before
+    (tmp_path / "escape.json").symlink_to(outside / "run" / "config.json")
+    assert "escape.json" not in _one(session.handle({"type": "files"}), "files")["names"]
+    assert "outside" in _one(session.handle({"type": "replay", "name": "escape.json"}),
+                             "error")["message"]  # fmt: skip
