@@ -19,8 +19,11 @@ A frame is plain data (lists, numbers, text) that JSON encodes as it is:
 | `formation_error` | largest change of an inter-robot distance since the start [m] |
 | `peak_force` | largest payload-joint force at this step [N] |
 | `solve_ms` | planner time of a replan at this step [ms], or null when none ran |
+| `solver` | that replan's `status`, `iterations` and final `cost` (the graph's error; null where the planner reports none), or null |
+| `joint_force` | each robot's payload-joint force [N] (kinematic world: zeros) |
+| `wheels` | each robot's commanded left, right wheel speed [rad/s], flattened (2 I numbers; kinematic world: zeros) |
 | `status` | `running`, `success`, `failed` (no robot left powered) or `timeout` |
-"""
+"""  # noqa: E501
 
 from __future__ import annotations
 
@@ -50,6 +53,16 @@ def _formation_error(first: np.ndarray, now: np.ndarray, alive: np.ndarray) -> f
     mask = np.vstack([np.ones(len(now), dtype=bool), alive])
     error = max_inter_robot_error(np.stack([first, now]), mask)
     return 0.0 if math.isnan(error) else round(error, 6)
+
+
+def _solver(status: Any, iterations: Any, cost: Any) -> dict[str, Any]:
+    """A replan's solver record of a frame (`status`, `iterations`, `cost`; None if unknown)."""
+    cost = None if cost is None or not math.isfinite(float(cost)) else float(f"{float(cost):.6g}")
+    return {
+        "status": None if status is None else str(status),
+        "iterations": None if iterations is None else int(iterations),
+        "cost": cost,
+    }
 
 
 def path_of(frames: list[dict[str, Any]], end: int, limit: int = 600) -> list[list[float]]:
@@ -116,7 +129,8 @@ class PhysicsLane:
         self.action = None if self.done else self.policy(obs)
         stats = getattr(self.policy, "stats", {})
         replanned = stats.get("plans", 0) > before
-        solve = getattr(self.policy, "last_info", {}).get("solve_time_s") if replanned else None
+        last = getattr(self.policy, "last_info", {}) if replanned else {}
+        solve = last.get("solve_time_s")
         plan = getattr(self.policy, "last_plan", None)
         state = self.env.state
         self.frames.append({
@@ -129,6 +143,10 @@ class PhysicsLane:
                                                 state.robot_alive),
             "peak_force": round(float(info["max_joint_force"]), 4),
             "solve_ms": None if solve is None else round(1e3 * float(solve), 3),
+            "solver": _solver(last.get("status"), last.get("iterations"), last.get("cost"))
+            if replanned else None,
+            "joint_force": np.round(state.joint_force, 3).tolist(),
+            "wheels": _round(state.robot_commands.ravel()),
             "status": self.status,
         })  # fmt: skip
 
@@ -185,6 +203,7 @@ class KinematicLane:
         success = bool(self.run.record.get("success", False))
         self._frames = []
         n = len(result.centroid_poses)
+        zeros = [0.0] * len(first)
         for k in range(n):
             plan = result.plans_xy[k, k:] if k < len(result.plans_xy) else None
             solve = result.solve_times_s[k] if k < len(result.solve_times_s) else None
@@ -199,6 +218,9 @@ class KinematicLane:
                 "formation_error": _formation_error(first, result.robot_poses[k, :, :2], alive),
                 "peak_force": 0.0,
                 "solve_ms": None if solve is None else round(1e3 * float(solve), 3),
+                "solver": None if solve is None else _solver(
+                    result.statuses[k], result.lm_iterations[k], None),
+                "joint_force": zeros, "wheels": zeros + zeros,
                 "status": status,
             })  # fmt: skip
         self.steps = 0

@@ -5,7 +5,7 @@ frees it when the page closes. The session's own code answers every message
 (`Session.handle`); this module only moves text: it bounds message sizes, runs the session's
 work in a worker thread (so one slow planner step does not stall other pages), and, while the
 session is playing, sends one ``frames`` update per `Session.advance`, at most `MAX_RATE` per
-second.
+second, paced by the page's acknowledgements (`Connection`).
 """
 
 from __future__ import annotations
@@ -33,7 +33,9 @@ from training.viewer.session import Session
 
 STATIC = Path(__file__).parent / "static"
 MAX_RATE = 60.0
-"""Most ``frames`` updates per second sent to one page while playing."""
+"""Most session updates per second while playing (each sent when the page keeps up)."""
+MAX_IN_FLIGHT = 2
+"""Most ``frames`` updates sent to a page and not yet acknowledged as drawn."""
 MAX_MESSAGE = 256 * 1024
 """Longest message accepted from a page [characters]; a longer one gets an `error` reply."""
 MAX_FRAME = 16 * MAX_MESSAGE
@@ -87,6 +89,123 @@ async def _incoming(websocket: WebSocket) -> str | None:
     return text
 
 
+class Connection:
+    """One page's socket: its messages to the session, and the play loop paced by the page.
+
+    Every ``frames`` update gets a sequence number `seq`; the page acknowledges each one it
+    has drawn (``{"type": "ack", "seq": N}``). While playing, the session advances at up to
+    `MAX_RATE` updates per second whatever the page does, but an update is sent only while
+    fewer than `MAX_IN_FLIGHT` are unacknowledged: the others are dropped (their plot rows
+    travel with the next one sent), so a slow page sees fewer, newer frames and never a
+    backlog. Pacing starts with the first ``ack`` (the page sends ``seq`` 0 on opening); a
+    client that never acknowledges gets every update. Replies to the page's own messages
+    are sent at once. A ``pause`` stops a running advance after its current control period.
+    """
+
+    def __init__(self, websocket: WebSocket, session: Session) -> None:
+        self.websocket = websocket
+        self.session = session
+        self.lock = asyncio.Lock()
+        """Held while the session works or a reply is sent: one at a time, in order."""
+        self.wake = asyncio.Event()
+        self.seq = 0
+        """Number of the latest ``frames`` update sent."""
+        self.acked = 0
+        """Number of the latest ``frames`` update the page drew."""
+        self.pending = False
+        """True when the session has advanced past the latest update sent."""
+        self.paced = False
+        """True once the page has acknowledged (sent an ``ack``)."""
+
+    @property
+    def in_flight(self) -> int:
+        """``frames`` updates sent and not yet drawn by the page."""
+        return self.seq - self.acked
+
+    async def send(self, replies: list[dict[str, Any]]) -> None:
+        """Send replies in order, numbering ``frames`` updates (hold `lock`)."""
+        for reply in replies:
+            if reply.get("type") == "frames":
+                self.seq += 1
+                reply["seq"] = self.seq
+                if not reply["seek"]:
+                    self.pending = False
+            await self.websocket.send_text(encode(reply))
+
+    async def send_newest(self) -> None:
+        """Send the session's newest state if it is newer than the page's (hold `lock`)."""
+        if self.pending and (not self.paced or self.in_flight < MAX_IN_FLIGHT):
+            await self.send([self.session.frames_message()])
+
+    async def play(self) -> None:
+        """While the session plays: advance, send when the page keeps up, at most
+        `MAX_RATE` times a second."""
+        loop = asyncio.get_running_loop()
+        while True:
+            await self.wake.wait()
+            started = loop.time()
+            async with self.lock:
+                if not self.session.playing:
+                    self.wake.clear()
+                    continue
+                await asyncio.to_thread(self.session.advance_lanes)
+                self.pending = True
+                await self.send_newest()
+            await asyncio.sleep(max(0.0, 1.0 / MAX_RATE - (loop.time() - started)))
+
+    def _ack(self, message: Any) -> bool:
+        """Read an ``ack`` (True), or leave a message that is none to the session."""
+        if not isinstance(message, dict) or message.get("type") != "ack":
+            return False
+        seq = message.get("seq")
+        if isinstance(seq, bool) or not isinstance(seq, int):
+            return False  # the session answers with the error
+        self.acked = max(self.acked, min(seq, self.seq))
+        self.paced = True
+        return True
+
+    async def receive(self) -> None:
+        """Answer the page's messages until it closes."""
+        while True:
+            try:
+                text = await _incoming(self.websocket)
+            except ValueError as error:
+                async with self.lock:
+                    await self.send([{"type": "error", "message": str(error)}])
+                continue
+            if text is None:
+                return
+            try:
+                message: Any = json.loads(text)
+            except ValueError:
+                message = text  # the session replies with the error
+            if self._ack(message):
+                async with self.lock:
+                    await self.send_newest()
+                continue
+            if isinstance(message, dict) and message.get("type") == "pause":
+                self.session.interrupt()
+            async with self.lock:
+                replies = await asyncio.to_thread(self.session.handle, message)
+                await self.send(replies)
+            if self.session.playing:
+                self.wake.set()
+
+    async def run(self) -> None:
+        """Serve the page until it closes, then free the session."""
+        player = asyncio.create_task(self.play())
+        try:
+            await self.receive()
+        except (WebSocketDisconnect, RuntimeError):
+            pass
+        finally:
+            player.cancel()
+            with contextlib.suppress(asyncio.CancelledError, WebSocketDisconnect, RuntimeError):
+                await player
+            async with self.lock:
+                await asyncio.to_thread(self.session.close)
+
+
 def create_app(
     make_session: Callable[[], Session], hosts: Collection[str] | None = None
 ) -> Starlette:
@@ -119,53 +238,10 @@ def create_app(
             return
         key = id(session)
         sessions[key] = session
-        lock = asyncio.Lock()
-        wake = asyncio.Event()
-
-        async def send(replies: list[dict[str, Any]]) -> None:
-            for reply in replies:
-                await websocket.send_text(encode(reply))
-
-        async def play() -> None:
-            loop = asyncio.get_running_loop()
-            while True:
-                await wake.wait()
-                started = loop.time()
-                async with lock:
-                    if not session.playing:
-                        wake.clear()
-                        continue
-                    replies = await asyncio.to_thread(session.advance)
-                try:
-                    await send(replies)
-                except (WebSocketDisconnect, RuntimeError):
-                    return  # the page is gone; the receiving side frees the session
-                await asyncio.sleep(max(0.0, 1.0 / MAX_RATE - (loop.time() - started)))
-
-        player = asyncio.create_task(play())
         try:
-            while True:
-                try:
-                    text = await _incoming(websocket)
-                except ValueError as error:
-                    await send([{"type": "error", "message": str(error)}])
-                    continue
-                if text is None:
-                    break
-                async with lock:
-                    replies = await asyncio.to_thread(session.handle, text)
-                await send(replies)
-                if session.playing:
-                    wake.set()
-        except (WebSocketDisconnect, RuntimeError):
-            pass
+            await Connection(websocket, session).run()
         finally:
-            player.cancel()
-            with contextlib.suppress(asyncio.CancelledError, WebSocketDisconnect, RuntimeError):
-                await player
-            async with lock:
-                sessions.pop(key, None)
-                await asyncio.to_thread(session.close)
+            sessions.pop(key, None)
 
     routes = [
         Route("/", index), Route("/status", status), WebSocketRoute("/ws", socket),

@@ -9,9 +9,10 @@ session's folder, by plain file names.
 
 | message `type` | fields | does |
 |---|---|---|
-| `hello` | | replies `scene` and `frames` |
+| `hello` | | replies `scene` and `frames` (with the whole history: every row and the path) |
 | `step` | `count` (1..1000) | advances every lane `count` control periods |
 | `play` / `pause` | | starts / stops `advance` (the server calls it while playing) |
+| `undo` | | back to the layout, team, parameters, policies and world before the latest change |
 | `speed` | `value` (1..100) | control periods per update while playing |
 | `reset` | `seed` (optional) | restarts the episode |
 | `seek` | `index` | replies the frames at `index` with the paths up to it |
@@ -19,11 +20,12 @@ session's folder, by plain file names.
 | `param` | `key` (e.g. `N`, `mpc.w_state`), `value` (a number, list, text, or null for the default) | a new planner parameter |
 | `policies` | `specs` (one or two `--policy` names) | which policies run side by side |
 | `world` | `value` (`physics` or `kinematic`), optional `mode`, `reference` | which world runs |
-| `disturb` | `dx`, `dy` [m], `impulse` ([N s, N s]) | shifts / pushes the team now |
+| `disturb` | `dx`, `dy` [m], `impulse` ([N s, N s]) | shifts / pushes the team now (a push: physics world only) |
 | `fail` | `robot` (index), `mode` (`detach` or `unpowered`) | fails a robot now |
 | `save` | `name` (a file name ending .yaml, .yml or .json) | writes the layout as a scenario file |
 | `replay` | `name` (a `--json` result of `mrcap evaluate` or `mrcap simulate`), `episode` | re-runs that episode |
 | `files` | | lists the folder's scenario and result files |
+| `ack` | `seq` | the page drew the ``frames`` update `seq` (read by the server's pacing) |
 """  # noqa: E501
 
 from __future__ import annotations
@@ -64,7 +66,14 @@ MAX_ROBOTS = 256
 REPLAY_STEPS = 100_000
 """Bound on the control periods a replay runs (the episode's own time limit ends it first)."""
 PLOT_KEYS = ("t", "distance", "formation_error", "peak_force", "solve_ms")
-"""Frame keys of a ``frames`` update's `rows`: one row per frame since the last update."""
+"""Frame keys of the plots, the first columns of a ``frames`` update's `rows`."""
+ROW_KEYS = (*PLOT_KEYS, "x", "y", "iterations", "cost", "solver_status")
+"""Columns of a ``frames`` update's `rows`, one row per frame (since the last update, or
+from the first with `history`): the plots' keys, the payload's x, y [m] (the executed path)
+and a replan's solver record (null where no replan ran)."""
+UNDOABLE = ("edit", "param", "policies", "world", "reset", "replay")
+"""Messages whose change `undo` takes back."""
+MAX_UNDO = 50
 _FILE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,120}$")
 
 
@@ -152,6 +161,10 @@ class Session:
         self.episode = 0
         """Counts the episodes started (each rebuild of the lanes); the page restarts its
         plots when it changes."""
+        self.interrupted = False
+        """Set by `interrupt` (another thread) to end a running `advance` early."""
+        self.undo_stack: list[tuple[Any, ...]] = []
+        """The states before each undoable change, the newest last."""
         self.last_replay: dict[str, Any] | None = None
         """The ``replayed`` reply of the latest replay, repeated to a page's `hello`."""
         self.lanes: list[Any] = []
@@ -193,35 +206,46 @@ class Session:
         return all(lane.done for lane in self.lanes)
 
     def advance(self) -> list[dict[str, Any]]:
-        """One update while playing: every lane `speed` control periods; the `frames` reply.
+        """One update while playing: `advance_lanes`, then the ``frames`` reply."""
+        self.advance_lanes()
+        return [self.frames_message()]
 
-        Playing stops when every episode has ended.
-        """
+    def advance_lanes(self) -> None:
+        """Every lane `speed` control periods (fewer once `interrupt` was called from another
+        thread, or when every episode ended); playing stops when every episode has ended."""
         for _ in range(self.speed):
-            if self.done:
+            if self.done or self.interrupted:
                 break
             for lane in self.lanes:
                 lane.step()
         if self.done:
             self.playing = False
-        return [self.frames_message()]
 
-    def frames_message(self, index: int | None = None) -> dict[str, Any]:
-        """The ``frames`` reply: each lane's frame at `index` (default: its newest), its
-        frame count, and with an `index` the executed path up to it, without one the plot
-        rows (`PLOT_KEYS`) of every frame since the previous update."""
+    def interrupt(self) -> None:
+        """Stop playing now, from any thread: a running `advance` ends after its current
+        control period (the ``pause`` message that follows clears the flag)."""
+        self.playing = False
+        self.interrupted = True
+
+    def frames_message(self, index: int | None = None, *, history: bool = False
+                       ) -> dict[str, Any]:  # fmt: skip
+        """The ``frames`` reply: each lane's frame at `index` (default: its newest) and its
+        frame count; with an `index` the executed path up to it, without one the `rows`
+        (`ROW_KEYS`) of every frame since the previous update, or of every frame with
+        `history` (the page then replaces its plots and paths)."""
         out = []
         for lane in self.lanes:
             i = len(lane.frames) - 1 if index is None else min(index, len(lane.frames) - 1)
             entry = {"frame": lane.frames[i], "count": len(lane.frames), "policy": lane.spec}
             if index is not None:
                 entry["path"] = path_of(lane.frames, i)
-            else:  # the plots' rows of every frame since the last update
-                sent = getattr(lane, "sent", -1)
-                entry["rows"] = [[f[k] for k in PLOT_KEYS] for f in lane.frames[sent + 1 :]]
+            else:  # the rows of every frame since the last update
+                sent = -1 if history else getattr(lane, "sent", -1)
+                entry["rows"] = [row_of(f) for f in lane.frames[sent + 1 :]]
                 lane.sent = len(lane.frames) - 1
             out.append(entry)
-        return {"type": "frames", "lanes": out, "playing": self.playing, "seek": index is not None}
+        return {"type": "frames", "lanes": out, "playing": self.playing, "seek": index is not None,
+                "history": history and index is None}  # fmt: skip
 
     def scene_message(self) -> dict[str, Any]:
         """The ``scene`` reply: what the page draws and edits beside the frames."""
@@ -237,6 +261,8 @@ class Session:
             "formation": sc.formation if isinstance(sc.formation, str) else "custom",
             "formations": list(formations.NAMES), "payload": list(sc.payload_extent),
             "robot": [sc.robot.length, sc.robot.width],
+            "team_mass": sc.payload_mass + sc.n_robots * sc.robot.mass,
+            "max_wheel_speed": sc.robot.max_wheel_speed, "undo": len(self.undo_stack),
             "safety_radius": float(parameters.effective_params(sc, self.world).factor_radius),
             "goal_tolerance": sc.goal_tolerance, "control_period": sc.control_period,
             "params": parameters.schema(sc, self.world), "planner": sc.planner,
@@ -266,7 +292,14 @@ class Session:
             if handler is None:
                 raise MessageError(f"unknown message type {kind!r}"
                                    f"{did_you_mean(kind, self._handlers())}")  # fmt: skip
-            return handler(message)
+            before = self._state() if kind in UNDOABLE else None
+            replies = handler(message)
+            if before is not None:
+                self.undo_stack = [*self.undo_stack, before][-MAX_UNDO:]
+            for reply in replies:
+                if reply["type"] == "scene":
+                    reply["undo"] = len(self.undo_stack)
+            return replies
         except (ValueError, TypeError, KeyError, OSError) as error:
             text = " ".join(str(error).split()) or type(error).__name__
             return [{"type": "error", "request": kind if isinstance(kind, str) else None,
@@ -278,11 +311,32 @@ class Session:
             "speed": self._speed, "reset": self._reset, "seek": self._seek, "edit": self._edit,
             "param": self._param, "policies": self._policies, "world": self._world,
             "disturb": self._disturb, "fail": self._fail, "save": self._save,
-            "replay": self._replay, "files": self._files,
+            "replay": self._replay, "files": self._files, "undo": self._undo, "ack": self._ack,
         }  # fmt: skip
 
+    def _state(self) -> tuple[Any, ...]:
+        return (self.scenario, self.specs, self.world, self.mode, self.reference, self.seed)
+
+    def _undo(self, _: dict[str, Any]) -> list[dict[str, Any]]:
+        if not self.undo_stack:
+            raise MessageError("nothing to undo")
+        scenario, specs, world, mode, reference, seed = self.undo_stack[-1]
+        now = (self.mode, self.reference, self.seed)
+        self.mode, self.reference, self.seed = mode, reference, seed
+        try:
+            self._rebuild(scenario, specs, world)
+        except BaseException:
+            self.mode, self.reference, self.seed = now
+            raise
+        self.undo_stack = self.undo_stack[:-1]
+        return [*self._both(), {"type": "event", "message": "undone"}]
+
+    def _ack(self, m: dict[str, Any]) -> list[dict[str, Any]]:
+        _integer(m.get("seq"), "seq", 0, 2**53)
+        return []  # the server's pacing reads acks; a session alone has nothing to do
+
     def _both(self) -> list[dict[str, Any]]:
-        return [self.scene_message(), self.frames_message()]
+        return [self.scene_message(), self.frames_message(history=True)]
 
     def _hello(self, _: dict[str, Any]) -> list[dict[str, Any]]:
         return self._both() + ([self.last_replay] if self.last_replay else [])
@@ -296,10 +350,12 @@ class Session:
         return [self.frames_message()]
 
     def _play(self, _: dict[str, Any]) -> list[dict[str, Any]]:
+        self.interrupted = False
         self.playing = not self.done
         return [self.frames_message()]
 
     def _pause(self, _: dict[str, Any]) -> list[dict[str, Any]]:
+        self.interrupted = False
         self.playing = False
         return [self.frames_message()]
 
@@ -418,6 +474,9 @@ class Session:
         if not isinstance(impulse, list) or len(impulse) != 2:
             raise MessageError(f"impulse: expected [Jx, Jy] [N s], got {impulse!r}")
         jx, jy = (_number(v, "impulse") for v in impulse)
+        if self.world == "kinematic" and (jx or jy):
+            raise MessageError("the kinematic world has no forces to push with; shift the "
+                               "team (dx, dy) or switch to the physics world")  # fmt: skip
         if self.world == "kinematic":
             lane = self.lanes[0]
             step = min(max(len(lane.frames) - 1, 0), lane.run.params.N - 1)
@@ -618,14 +677,32 @@ def compare_record(session: Session, expected: dict[str, Any], name: str) -> dic
             "same": all(r["same"] for r in rows)}  # fmt: skip
 
 
+def row_of(frame: dict[str, Any]) -> list[Any]:
+    """A frame's row of a ``frames`` update (`ROW_KEYS`)."""
+    solver = frame.get("solver") or {}
+    return [*(frame[k] for k in PLOT_KEYS), *frame["payload"][:2], solver.get("iterations"),
+            solver.get("cost"), solver.get("status")]  # fmt: skip
+
+
 def _events(scenario: Scenario) -> list[str]:
     out = []
     for e in scenario.events:
         if isinstance(e, RobotFailure):
             out.append(f"t = {e.time:.1f} s: robot {e.robot} {e.mode}")
         else:
-            out.append(f"t = {e.time:.1f} s: shift ({e.dx:+.2f}, {e.dy:+.2f}) m")
+            impulse = getattr(e, "impulse", (0.0, 0.0))
+            push = f", push ({impulse[0]:+.1f}, {impulse[1]:+.1f}) N s" if any(impulse) else ""
+            out.append(f"t = {e.time:.1f} s: shift ({e.dx:+.2f}, {e.dy:+.2f}) m{push}")
     return out
 
 
-__all__ = ["MessageError", "Session", "compare_record", "rebase_spec", "replay_plan", "spec_path"]
+__all__ = [
+    "MessageError",
+    "ROW_KEYS",
+    "Session",
+    "row_of",
+    "compare_record",
+    "rebase_spec",
+    "replay_plan",
+    "spec_path",
+]

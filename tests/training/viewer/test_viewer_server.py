@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 
 import pytest
 
@@ -249,3 +250,37 @@ def test_view_refuses_a_bad_port_in_one_line(port, capsys) -> None:
     assert exit_.value.code == 2
     err = capsys.readouterr().err
     assert "--port" in err and "Error" not in err.replace("error:", "")
+
+
+# --------------------------------------------------------------------------- pacing
+
+
+def test_updates_wait_for_the_pages_acks_and_no_row_is_lost(client) -> None:
+    """At most MAX_IN_FLIGHT updates wait undrawn; the rows of dropped ones travel with the
+    next one sent, so the page still plots every control period once."""
+    from training.viewer.server import MAX_IN_FLIGHT
+
+    with client.websocket_connect("/ws") as ws:
+        ws.send_text(json.dumps({"type": "ack", "seq": 0}))  # this client is paced
+        ws.send_text(json.dumps({"type": "hello"}))
+        hello = _until(ws, "frames")
+        assert hello["history"] and len(hello["lanes"][0]["rows"]) == 1
+        ws.send_text(json.dumps({"type": "ack", "seq": hello["seq"]}))
+        ws.send_text(json.dumps({"type": "play"}))
+        updates = [_until(ws, "frames") for _ in range(MAX_IN_FLIGHT)]  # the reply, then the
+        time.sleep(0.5)  # updates the page may leave undrawn; the session plays on unsent
+        ws.send_text(json.dumps({"type": "pause"}))
+        paused = _until(ws, "frames")
+        assert not paused["playing"]
+        rows = [r for m in [hello, *updates, paused] for r in m["lanes"][0]["rows"]]
+        assert paused["seq"] == updates[-1]["seq"] + 1 == 2 + MAX_IN_FLIGHT
+        t = [row[0] for row in rows]
+        assert t == sorted(t) and len(t) == len(set(t)) == paused["lanes"][0]["count"]
+        assert len(t) > 3 + MAX_IN_FLIGHT  # it advanced while the page did not ack
+        ws.send_text(json.dumps({"type": "play"}))
+        first = _until(ws, "frames")
+        ws.send_text(json.dumps({"type": "ack", "seq": first["seq"] + 5}))  # beyond: clamped
+        more = [_until(ws, "frames") for _ in range(MAX_IN_FLIGHT)]
+        assert [m["seq"] for m in more] == list(range(first["seq"] + 1, first["seq"] + 3))
+        ws.send_text(json.dumps({"type": "ack", "seq": "x"}))
+        assert "seq" in _until(ws, "error")["message"]

@@ -16,7 +16,7 @@ from training.common.scenarios import read_scenario
 from training.experiments.rollout import run_episode
 from training.viewer.lanes import PhysicsLane
 from training.viewer.params import schema, unit_of
-from training.viewer.session import Session
+from training.viewer.session import ROW_KEYS, Session
 
 SMALL = {"planner": {"N": 6, "Ts": 4.0}, "time_limit": 300.0}
 """`exp2` with a short plan, so an episode takes a few hundred control periods."""
@@ -320,3 +320,53 @@ def test_a_replay_opens_nothing_outside_the_folder(session, tmp_path, outside) -
     assert "escape.json" not in _one(session.handle({"type": "files"}), "files")["names"]
     assert "outside" in _one(session.handle({"type": "replay", "name": "escape.json"}),
                              "error")["message"]  # fmt: skip
+
+
+# --------------------------------------------------------------------------- history and undo
+
+
+def test_a_replay_sends_its_whole_history_and_every_solver_record(tmp_path) -> None:
+    """After a replay (as `mrcap view out.json` makes it) the page's hello gets every row,
+    with the path and the replans' solver records, not only the final pose."""
+    s = Session(_small(), tmp_path)
+    s.handle({"type": "save", "name": "small.yaml"})
+    assert main(["simulate", str(tmp_path / "small.yaml"), "--world", "physics",
+                 "--json", str(tmp_path / "out.json")]) == 0  # fmt: skip
+    s.handle({"type": "replay", "name": "out.json"})  # its replies go nowhere, as in the CLI
+    frames = _one(s.handle({"type": "hello"}), "frames")
+    rows = frames["lanes"][0]["rows"]
+    assert frames["history"] and len(rows) == len(s.lanes[0].frames) > 100
+    t, x, y = (np.array([r[ROW_KEYS.index(k)] for r in rows]) for k in ("t", "x", "y"))
+    assert np.all(np.diff(t) > 0)
+    assert np.hypot(x[-1] - x[0], y[-1] - y[0]) > 4.0  # the executed path, start to goal
+    solved = [r for r in rows if r[ROW_KEYS.index("solve_ms")] is not None]
+    assert solved and all(isinstance(r[ROW_KEYS.index("iterations")], int) for r in solved)
+    assert {r[ROW_KEYS.index("solver_status")] for r in solved} <= {
+        "ok",
+        "early_exit",
+        "not_converged",
+    }
+    f = s.lanes[0].frames[-1]
+    assert len(f["joint_force"]) == 4 and len(f["wheels"]) == 8
+    s.close()
+
+
+def test_undo_takes_back_edits_parameters_and_policies(session) -> None:
+    start = session.scenario
+    session.handle({"type": "edit", "obstacles": [[2.0, 1.0, 0.1]]})
+    session.handle({"type": "param", "key": "N", "value": 8})
+    session.handle({"type": "param", "key": "N", "value": -1})  # refused: nothing to undo
+    scene = _one(session.handle({"type": "policies", "specs": ["fg", "mpc-c"]}), "scene")
+    assert scene["undo"] == 3
+    assert _one(session.handle({"type": "undo"}), "scene")["policies"] == ["fg"]
+    session.handle({"type": "undo"})
+    assert session.lanes[0].policy.params.N == 6 and session.scenario.obstacles
+    scene = _one(session.handle({"type": "undo"}), "scene")
+    assert session.scenario == start and scene["undo"] == 0
+    assert "nothing to undo" in _one(session.handle({"type": "undo"}), "error")["message"]
+
+
+def test_the_kinematic_world_refuses_a_push(tmp_path) -> None:
+    s = Session(_small(), tmp_path, world="kinematic")
+    reply = _one(s.handle({"type": "disturb", "impulse": [1.0, 0.0]}), "error")
+    assert "no forces to push with" in reply["message"] and s.scenario.events == ()
