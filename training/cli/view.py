@@ -34,9 +34,9 @@ def port(text: str) -> int:
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Add `view` to the `mrcap` parser."""
     p = sub.add_parser("view", help="interactive web viewer and planner workbench")
-    p.add_argument("source", nargs="?", default="exp2", metavar="PRESET|FILE|RESULT_JSON",
+    p.add_argument("source", nargs="?", default="exp1", metavar="PRESET|FILE|RESULT_JSON",
                    help="a preset, a scenario file, or a --json result of mrcap evaluate / "
-                   "simulate to replay [exp2]")  # fmt: skip
+                   "simulate to replay [exp1, the paper's slalom]")  # fmt: skip
     p.add_argument("--port", type=port, default=8765, help="port; 0 picks a free one [8765]")
     p.add_argument("--host", default="127.0.0.1",
                    help="address to bind; other than loopback it warns [127.0.0.1]")  # fmt: skip

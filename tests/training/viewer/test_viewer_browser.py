@@ -178,3 +178,267 @@ def test_pages_get_their_own_sessions_and_closing_one_frees_it(server) -> None:
                 break
             first.wait_for_timeout(100)
         assert _sessions(server) == 1
+
+
+# --------------------------------------------------------------------------- the workbench
+
+SMALL = {"planner": {"N": 6, "Ts": 4.0}, "time_limit": 300.0}
+"""`exp2` with a short plan: an episode of a few hundred control periods."""
+LANE = ([0x1F, 0x5F, 0xBF], [0xC2, 0x41, 0x0C])
+"""Each lane's colour (robots, path, plot line)."""
+
+
+def _pixels(locator) -> np.ndarray:
+    """The RGB pixels of an element's screenshot, (H, W, 3)."""
+    import io
+
+    from PIL import Image
+
+    return np.asarray(Image.open(io.BytesIO(locator.screenshot())).convert("RGB")).astype(int)
+
+
+def _near(pixels: np.ndarray, colour, tolerance: int = 40) -> np.ndarray:
+    return np.abs(pixels - np.asarray(colour)).sum(axis=-1) < tolerance
+
+
+def _path_pixels(page, lane: int = 0) -> int:
+    """Lane-coloured pixels around the middle of its executed path, away from the team."""
+    rows = page.evaluate(f"window.viewer.series[{lane}].map((r) => [r.x, r.y])")
+    x, y = rows[len(rows) // 2]
+    box = page.locator(f"#world{lane}").bounding_box()
+    px, py = page.evaluate(f"([x, y]) => window.viewer.screenPoint({lane}, x, y)", [x, y])
+    pixels = _pixels(page.locator(f"#world{lane}"))
+    i, j = round(py - box["y"]), round(px - box["x"])
+    return int(_near(pixels[max(0, i - 4) : i + 5, max(0, j - 4) : j + 5], LANE[lane]).sum())
+
+
+@pytest.fixture
+def small_page(tmp_path):
+    """A page on the short `exp2`, its server and its folder."""
+    from training.viewer.server import ViewerServer, create_app
+    from training.viewer.session import Session
+
+    srv = ViewerServer(create_app(lambda: Session(make_scenario("exp2", **SMALL), tmp_path)))
+    srv.start()
+    with browser_page(1400, 1000) as p:
+        errors: list[str] = []
+        p.on("pageerror", lambda e: errors.append(str(e)))
+        p.goto(srv.url)
+        p.wait_for_function("window.viewer.lanes.length > 0", timeout=WAIT_MS)
+        yield p
+        assert errors == []
+    srv.stop()
+
+
+def test_a_result_opened_from_the_command_line_shows_its_path_and_plots(tmp_path) -> None:
+    """`mrcap view out.json`: the page gets every row and draws the path; scrubbing works."""
+    from training.cli.main import main
+    from training.viewer.server import ViewerServer, create_app
+    from training.viewer.session import Session
+
+    scenario = make_scenario("exp2", **SMALL)
+    Session(scenario, tmp_path).handle({"type": "save", "name": "small.yaml"})
+    result = tmp_path / "out.json"
+    assert main(["simulate", str(tmp_path / "small.yaml"), "--world", "physics",
+                 "--json", str(result)]) == 0  # fmt: skip
+
+    def make_session() -> Session:  # as `mrcap view out.json` makes it
+        session = Session(scenario, tmp_path)
+        assert session.handle({"type": "replay", "name": "out.json"})[-1]["same"]
+        return session
+
+    srv = ViewerServer(create_app(make_session)).start()
+    try:
+        with browser_page() as page:
+            page.goto(srv.url)
+            page.wait_for_function("window.viewer.lanes.length > 0", timeout=WAIT_MS)
+            page.wait_for_timeout(300)
+            count = page.evaluate("window.viewer.lanes[0].count")
+            assert count > 100 and page.evaluate("window.viewer.series[0].length") == count
+            assert page.evaluate("window.viewer.replayed.same")
+            assert _path_pixels(page) > 5
+            page.evaluate("(() => { const t = document.querySelector('#timeline'); t.value = 50;"
+                          " t.dispatchEvent(new Event('input')); })()")  # fmt: skip
+            page.wait_for_function("window.viewer.lanes[0].frame.i === 50", timeout=WAIT_MS)
+            page.wait_for_timeout(200)
+            shown = _pixels(page.locator("#world0"))
+            assert _near(shown, LANE[0]).sum() > 50  # the team and the path so far
+    finally:
+        srv.stop()
+
+
+def test_paced_updates_pause_at_once_and_the_plots_tell_the_policies_apart(small_page) -> None:
+    page = small_page
+    page.fill("#policy1", "mpc-c")
+    episode = _episode(page)
+    page.click("#apply-policies")
+    _wait_new_episode(page, episode)
+    page.click("#play")
+    page.wait_for_function("window.viewer.lanes[0].frame.t > 5", timeout=WAIT_MS)
+    assert page.evaluate("window.viewer.acked") >= page.evaluate("window.viewer.seq") - 2
+    assert "real time" in page.text_content("#rtf")
+    latency = page.evaluate("""() => new Promise((done) => {
+        const started = performance.now();
+        document.querySelector('#play').click();
+        const check = () => document.querySelector('#play').textContent.includes('play')
+            ? done(performance.now() - started) : requestAnimationFrame(check);
+        check(); })""")
+    assert latency < 1000, latency  # ms; benchmarks/bench_viewer.py measures it under load
+    assert not page.evaluate("window.viewer.playing")
+    t = page.evaluate("window.viewer.series.map((rows) => rows.map((r) => r.t))")
+    assert t[0] == sorted(t[0]) and len(t[0]) == len(set(t[0]))  # every control period once
+    assert len(t[0]) == page.evaluate("window.viewer.lanes[0].count")
+    plot = _pixels(page.locator("#plot-distance"))
+    assert _near(plot, LANE[0]).sum() > 30 and _near(plot, LANE[1]).sum() > 30
+    assert page.evaluate("window.viewer.series[1].length") > 1
+    page.click("#solver-details summary")
+    assert page.locator("#solver-log tbody tr").count() >= 2
+    assert "mpc-c" in page.text_content("#solver-log")
+
+
+def test_zoom_pan_keys_and_help(small_page) -> None:
+    page = small_page
+    span = "(() => { const v = window.viewer.view; return v.x1 - v.x0; })()"
+    fitted = page.evaluate(span)
+    box = page.locator("#world0").bounding_box()
+    page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+    page.mouse.wheel(0, -400)
+    page.wait_for_function(f"{span} < {fitted * 0.9}", timeout=WAIT_MS)
+    x0 = page.evaluate("window.viewer.view.x0")
+    page.mouse.move(box["x"] + 20, box["y"] + 20)  # empty ground: a pan
+    page.mouse.down()
+    page.mouse.move(box["x"] + 120, box["y"] + 20, steps=4)
+    page.mouse.up()
+    assert page.evaluate("window.viewer.view.x0") < x0 - 0.1
+    page.keyboard.press("0")
+    assert page.evaluate(span) == pytest.approx(fitted)
+    page.keyboard.press("-")
+    assert page.evaluate(span) > fitted
+    page.keyboard.press("?")
+    assert page.is_visible("#help") and "play / pause" in page.text_content("#help")
+    page.keyboard.press("Escape")
+    assert not page.is_visible("#help")
+    frames = page.evaluate("window.viewer.frames")
+    page.keyboard.press(".")
+    page.keyboard.press("ArrowRight")
+    page.wait_for_function("window.viewer.lanes[0].frame.i === 2", timeout=WAIT_MS)
+    page.keyboard.press("ArrowLeft")
+    page.wait_for_function("window.viewer.lanes[0].frame.i === 1", timeout=WAIT_MS)
+    assert page.evaluate("window.viewer.frames") > frames
+    episode = _episode(page)
+    page.keyboard.press("r")
+    _wait_new_episode(page, episode)
+    assert page.evaluate("window.viewer.lanes[0].frame.i") == 0
+
+
+def test_typed_poles_undo_and_a_refused_value_reverts(small_page) -> None:
+    page = small_page
+    episode = _episode(page)
+    page.click("#add-pole")
+    _wait_new_episode(page, episode)
+    episode = _episode(page)
+    for field, value in (("#pole0-x", "2.2"), ("#pole0-y", "1.5"), ("#start-x", "0.5")):
+        done = _episode(page)
+        page.fill(field, value)
+        page.press(field, "Enter")
+        _wait_new_episode(page, done)
+    assert page.evaluate("window.viewer.scene.obstacles[0]")[:2] == [2.2, 1.5]
+    assert page.evaluate("window.viewer.scene.start[0]") == 0.5
+    page.keyboard.press("u")
+    page.wait_for_function("window.viewer.scene.start[0] === 0", timeout=WAIT_MS)
+    page.click("#undo")
+    page.wait_for_function("window.viewer.scene.obstacles[0][1] !== 1.5", timeout=WAIT_MS)
+    page.keyboard.press("Control+z")
+    page.wait_for_function("window.viewer.scene.obstacles[0][0] !== 2.2", timeout=WAIT_MS)
+    page.keyboard.press("Control+z")
+    page.wait_for_function("window.viewer.scene.obstacles.length === 0", timeout=WAIT_MS)
+    assert page.is_disabled("#undo")
+    page.fill("#param-Ts", "-1")
+    page.press("#param-Ts", "Enter")
+    page.wait_for_function("document.querySelector('#error').textContent !== ''", timeout=WAIT_MS)
+    assert "planner.Ts" in page.text_content("#error")
+    assert page.input_value("#param-Ts") == "4"  # the value in use
+    assert "bad" in page.get_attribute("#row-Ts", "class")
+    assert episode < _episode(page)
+
+
+def test_push_overlays_and_a_gif(small_page) -> None:
+    import base64
+    import io
+
+    from PIL import Image
+
+    page = small_page
+    page.keyboard.press("g")
+    page.click("#step")
+    page.select_option("#speed", "5")
+    page.click("#play")
+    page.wait_for_function("window.viewer.lanes[0].frame.t > 3", timeout=WAIT_MS)
+    page.click("#play")
+    page.wait_for_function("!window.viewer.playing", timeout=WAIT_MS)
+    page.keyboard.press("p")
+    payload = page.evaluate("window.viewer.lanes[0].frame.payload")
+    x0, y0 = page.evaluate("([x, y]) => window.viewer.screenPoint(0, x, y)", payload[:2])
+    page.mouse.move(x0, y0)
+    page.mouse.down()
+    page.mouse.move(x0, y0 - 60, steps=4)
+    page.mouse.up()
+    page.wait_for_function("window.viewer.scene.events.length === 1", timeout=WAIT_MS)
+    assert "push (+0.0, +" in page.evaluate("window.viewer.scene.events[0]")
+    y = page.evaluate("window.viewer.lanes[0].frame.payload[1]")
+    page.click("#step", click_count=1)
+    page.keyboard.press("p")
+    for _ in range(5):
+        page.click("#step")
+    page.wait_for_timeout(300)
+    assert page.evaluate("window.viewer.lanes[0].frame.payload[1]") > y + 0.01  # pushed up
+    page.keyboard.press("f")
+    page.keyboard.press("w")
+    moving = "Math.max(...window.viewer.lanes[0].frame.wheels.map(Math.abs)) > 2"  # rad/s
+    for _ in range(100):
+        if page.evaluate(moving):
+            break
+        page.click("#step")
+        page.wait_for_timeout(50)
+    assert page.evaluate(moving)
+    page.wait_for_timeout(200)
+    world = _pixels(page.locator("#world0"))
+    assert _near(world, [0xDB, 0x27, 0x77]).sum() > 20  # the joint-force rings
+    assert (_near(world, [0x15, 0x80, 0x3D]) | _near(world, [0xA1, 0x62, 0x07])).sum() > 5
+    page.wait_for_timeout(300)
+    with page.expect_download():
+        page.keyboard.press("g")
+    data = page.evaluate("""(() => { const b = window.viewer.gif; let s = "";
+        for (let i = 0; i < b.length; i += 8192) {
+            s += String.fromCharCode.apply(null, b.subarray(i, i + 8192)); }
+        return btoa(s); })()""")
+    gif = Image.open(io.BytesIO(base64.b64decode(data)))
+    assert gif.format == "GIF" and gif.n_frames >= 3
+    gif.seek(gif.n_frames - 1)
+    last = np.asarray(gif.convert("RGB")).astype(int)
+    assert _near(last, [51, 85, 204], 60).sum() > 20  # the lane's robots, in the palette
+
+
+def test_the_page_fits_1400_px_and_a_bad_frame_leaves_it_connected(small_page) -> None:
+    page = small_page
+    assert page.evaluate("document.documentElement.scrollWidth <= window.innerWidth")
+    right = page.evaluate("document.querySelector('aside').getBoundingClientRect().right")
+    units = page.evaluate("[...document.querySelectorAll('#params td:last-child')]"
+                          ".map((td) => td.getBoundingClientRect().right)")  # fmt: skip
+    assert units and max(units) <= right + 0.5
+    assert right <= page.evaluate("window.innerWidth")
+    page.evaluate("window.viewer.ws.send(new Uint8Array([1, 2, 3]))")
+    page.wait_for_function("window.viewer.errors.length === 1", timeout=WAIT_MS)
+    page.evaluate("window.viewer.ws.send('x'.repeat(300000))")
+    page.wait_for_function("window.viewer.errors.length === 2", timeout=WAIT_MS)
+    assert "binary" in page.evaluate("window.viewer.errors[0]")
+    assert "longer than" in page.evaluate("window.viewer.errors[1]")
+    page.click("#step")
+    page.wait_for_function("window.viewer.lanes[0].frame.i === 1", timeout=WAIT_MS)
+    assert page.text_content("#connection") == "connected"
+    s = page.evaluate("window.viewer.scene")
+    v = page.evaluate("window.viewer.view")
+    for x, y, r in s["obstacles"]:
+        reach = r + s["safety_radius"]
+        assert v["x0"] <= x - reach and x + reach <= v["x1"]
+        assert v["y0"] <= y - reach and y + reach <= v["y1"]
