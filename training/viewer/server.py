@@ -5,7 +5,7 @@ frees it when the page closes. The session's own code answers every message
 (`Session.handle`); this module only moves text: it bounds message sizes, runs the session's
 work in a worker thread (so one slow planner step does not stall other pages), and, while the
 session is playing, sends one ``frames`` update per `Session.advance`, at most `MAX_RATE` per
-second.
+second, paced by the page's acknowledgements (`Connection`).
 """
 
 from __future__ import annotations
@@ -16,24 +16,31 @@ import json
 import math
 import sys
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Collection, Iterable
 from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
 
 from starlette.applications import Starlette
+from starlette.middleware import Middleware
 from starlette.responses import FileResponse, JSONResponse
 from starlette.routing import Mount, Route, WebSocketRoute
 from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
+from training.viewer.guard import HostGuard, allowed_hosts
 from training.viewer.session import Session
 
 STATIC = Path(__file__).parent / "static"
 MAX_RATE = 60.0
-"""Most ``frames`` updates per second sent to one page while playing."""
+"""Most session updates per second while playing (each sent when the page keeps up)."""
+MAX_IN_FLIGHT = 2
+"""Most ``frames`` updates sent to a page and not yet acknowledged as drawn."""
 MAX_MESSAGE = 256 * 1024
-"""Longest message accepted from a page [characters]."""
+"""Longest message accepted from a page [characters]; a longer one gets an `error` reply."""
+MAX_FRAME = 16 * MAX_MESSAGE
+"""Longest WebSocket message the transport reads [bytes]; a longer one closes the socket
+(1009), as the transport cannot skip it unread."""
 LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
 
 
@@ -58,19 +65,157 @@ def encode(reply: dict[str, Any]) -> str:
 
 def _same_origin(websocket: WebSocket) -> bool:
     """True when the page that opened the socket was served by this server (or sent no
-    Origin, as a non-browser client)."""
+    Origin, as a non-browser client); the `Host` itself is checked by `HostGuard`."""
     origin = websocket.headers.get("origin")
     if origin is None:
         return True
-    return urlsplit(origin).netloc == websocket.headers.get("host")
+    return urlsplit(origin).netloc.lower() == websocket.headers.get("host", "").lower()
 
 
-def create_app(make_session: Callable[[], Session]) -> Starlette:
+async def _incoming(websocket: WebSocket) -> str | None:
+    """The next text message of the socket (None once it closed).
+
+    Raises:
+        ValueError: A binary message or one longer than `MAX_MESSAGE`, with the reply's text.
+    """
+    message = await websocket.receive()
+    if message["type"] == "websocket.disconnect":
+        return None
+    if message.get("text") is None:
+        raise ValueError("binary messages are not read: send JSON text")
+    text = message["text"]
+    if len(text) > MAX_MESSAGE:
+        raise ValueError(f"message longer than {MAX_MESSAGE} characters")
+    return text
+
+
+class Connection:
+    """One page's socket: its messages to the session, and the play loop paced by the page.
+
+    Every ``frames`` update gets a sequence number `seq`; the page acknowledges each one it
+    has drawn (``{"type": "ack", "seq": N}``). While playing, the session advances at up to
+    `MAX_RATE` updates per second whatever the page does, but an update is sent only while
+    fewer than `MAX_IN_FLIGHT` are unacknowledged: the others are dropped (their plot rows
+    travel with the next one sent), so a slow page sees fewer, newer frames and never a
+    backlog. Pacing starts with the first ``ack`` (the page sends ``seq`` 0 on opening); a
+    client that never acknowledges gets every update. Replies to the page's own messages
+    are sent at once. A ``pause`` stops a running advance after its current control period.
+    """
+
+    def __init__(self, websocket: WebSocket, session: Session) -> None:
+        self.websocket = websocket
+        self.session = session
+        self.lock = asyncio.Lock()
+        """Held while the session works or a reply is sent: one at a time, in order."""
+        self.wake = asyncio.Event()
+        self.seq = 0
+        """Number of the latest ``frames`` update sent."""
+        self.acked = 0
+        """Number of the latest ``frames`` update the page drew."""
+        self.pending = False
+        """True when the session has advanced past the latest update sent."""
+        self.paced = False
+        """True once the page has acknowledged (sent an ``ack``)."""
+
+    @property
+    def in_flight(self) -> int:
+        """``frames`` updates sent and not yet drawn by the page."""
+        return self.seq - self.acked
+
+    async def send(self, replies: list[dict[str, Any]]) -> None:
+        """Send replies in order, numbering ``frames`` updates (hold `lock`)."""
+        for reply in replies:
+            if reply.get("type") == "frames":
+                self.seq += 1
+                reply["seq"] = self.seq
+                if not reply["seek"]:
+                    self.pending = False
+            await self.websocket.send_text(encode(reply))
+
+    async def send_newest(self) -> None:
+        """Send the session's newest state if it is newer than the page's (hold `lock`)."""
+        if self.pending and (not self.paced or self.in_flight < MAX_IN_FLIGHT):
+            await self.send([self.session.frames_message()])
+
+    async def play(self) -> None:
+        """While the session plays: advance, send when the page keeps up, at most
+        `MAX_RATE` times a second."""
+        loop = asyncio.get_running_loop()
+        while True:
+            await self.wake.wait()
+            started = loop.time()
+            async with self.lock:
+                if not self.session.playing:
+                    self.wake.clear()
+                    continue
+                await asyncio.to_thread(self.session.advance_lanes)
+                self.pending = True
+                await self.send_newest()
+            await asyncio.sleep(max(0.0, 1.0 / MAX_RATE - (loop.time() - started)))
+
+    def _ack(self, message: Any) -> bool:
+        """Read an ``ack`` (True), or leave a message that is none to the session."""
+        if not isinstance(message, dict) or message.get("type") != "ack":
+            return False
+        seq = message.get("seq")
+        if isinstance(seq, bool) or not isinstance(seq, int):
+            return False  # the session answers with the error
+        self.acked = max(self.acked, min(seq, self.seq))
+        self.paced = True
+        return True
+
+    async def receive(self) -> None:
+        """Answer the page's messages until it closes."""
+        while True:
+            try:
+                text = await _incoming(self.websocket)
+            except ValueError as error:
+                async with self.lock:
+                    await self.send([{"type": "error", "message": str(error)}])
+                continue
+            if text is None:
+                return
+            try:
+                message: Any = json.loads(text)
+            except ValueError:
+                message = text  # the session replies with the error
+            if self._ack(message):
+                async with self.lock:
+                    await self.send_newest()
+                continue
+            if isinstance(message, dict) and message.get("type") == "pause":
+                self.session.interrupt()
+            async with self.lock:
+                replies = await asyncio.to_thread(self.session.handle, message)
+                await self.send(replies)
+            if self.session.playing:
+                self.wake.set()
+
+    async def run(self) -> None:
+        """Serve the page until it closes, then free the session."""
+        player = asyncio.create_task(self.play())
+        try:
+            await self.receive()
+        except (WebSocketDisconnect, RuntimeError):
+            pass
+        finally:
+            player.cancel()
+            with contextlib.suppress(asyncio.CancelledError, WebSocketDisconnect, RuntimeError):
+                await player
+            async with self.lock:
+                await asyncio.to_thread(self.session.close)
+
+
+def create_app(
+    make_session: Callable[[], Session], hosts: Collection[str] | None = None
+) -> Starlette:
     """The viewer app: ``/`` the page, ``/static`` its files, ``/ws`` a session per socket,
     ``/status`` the number of open sessions.
 
     Args:
         make_session: Builds a new page's session (called in a worker thread).
+        hosts: The `Host` values answered (`guard.allowed_hosts`); None leaves them to
+            `ViewerServer`, which sets them once it knows its port (until then, none).
     """
     sessions: dict[int, Session] = {}
 
@@ -93,57 +238,19 @@ def create_app(make_session: Callable[[], Session]) -> Starlette:
             return
         key = id(session)
         sessions[key] = session
-        lock = asyncio.Lock()
-        wake = asyncio.Event()
-
-        async def send(replies: list[dict[str, Any]]) -> None:
-            for reply in replies:
-                await websocket.send_text(encode(reply))
-
-        async def play() -> None:
-            loop = asyncio.get_running_loop()
-            while True:
-                await wake.wait()
-                started = loop.time()
-                async with lock:
-                    if not session.playing:
-                        wake.clear()
-                        continue
-                    replies = await asyncio.to_thread(session.advance)
-                try:
-                    await send(replies)
-                except (WebSocketDisconnect, RuntimeError):
-                    return  # the page is gone; the receiving side frees the session
-                await asyncio.sleep(max(0.0, 1.0 / MAX_RATE - (loop.time() - started)))
-
-        player = asyncio.create_task(play())
         try:
-            while True:
-                text = await websocket.receive_text()
-                if len(text) > MAX_MESSAGE:
-                    replies = [{"type": "error", "message": f"message longer than "
-                                f"{MAX_MESSAGE} characters"}]  # fmt: skip
-                else:
-                    async with lock:
-                        replies = await asyncio.to_thread(session.handle, text)
-                await send(replies)
-                if session.playing:
-                    wake.set()
-        except (WebSocketDisconnect, RuntimeError):
-            pass
+            await Connection(websocket, session).run()
         finally:
-            player.cancel()
-            with contextlib.suppress(asyncio.CancelledError, WebSocketDisconnect, RuntimeError):
-                await player
-            async with lock:
-                sessions.pop(key, None)
-                await asyncio.to_thread(session.close)
+            sessions.pop(key, None)
 
-    app = Starlette(routes=[
+    routes = [
         Route("/", index), Route("/status", status), WebSocketRoute("/ws", socket),
         Mount("/static", StaticFiles(directory=STATIC), name="static"),
-    ])  # fmt: skip
+    ]  # fmt: skip
+    app = Starlette(routes=routes,
+                    middleware=[Middleware(HostGuard, hosts=lambda: app.state.hosts)])  # fmt: skip
     app.state.sessions = sessions
+    app.state.hosts = None if hosts is None else frozenset(h.lower() for h in hosts)
     return app
 
 
@@ -161,15 +268,20 @@ class ViewerServer:
         app: The app of `create_app`.
         host: Address to bind; loopback unless told otherwise.
         port: Port; 0 picks a free one.
+        allow: More `Host` names the app answers beside the bound address and ``localhost``
+            (`guard.allowed_hosts`), when `create_app` was given none.
     """
 
-    def __init__(self, app: Starlette, host: str = "127.0.0.1", port: int = 0) -> None:
+    def __init__(self, app: Starlette, host: str = "127.0.0.1", port: int = 0,
+                 allow: Iterable[str] = ()) -> None:  # fmt: skip
         import uvicorn
 
-        config = uvicorn.Config(
-            app, host=host, port=port, log_level="warning", ws="websockets-sansio", lifespan="off"
-        )
+        config = uvicorn.Config(app, host=host, port=port, log_level="warning",
+                                ws="websockets-sansio", ws_max_size=MAX_FRAME,
+                                lifespan="off")  # fmt: skip
         self.server = uvicorn.Server(config)
+        self.app = app
+        self.allow = tuple(allow)
         self.host = host
         self.thread = threading.Thread(target=self.server.run, daemon=True)
 
@@ -186,6 +298,8 @@ class ViewerServer:
             ready.wait(0.05)
         if not ready.is_set():
             raise OSError(f"the viewer server did not start on {self.host}")
+        if self.app.state.hosts is None:
+            self.app.state.hosts = allowed_hosts(self.host, self.port, self.allow)
         return self
 
     @property
@@ -205,4 +319,13 @@ class ViewerServer:
         self.thread.join(timeout=10.0)
 
 
-__all__ = ["MAX_RATE", "STATIC", "ViewerServer", "create_app", "encode", "warn_if_public"]
+__all__ = [
+    "MAX_FRAME",
+    "MAX_MESSAGE",
+    "MAX_RATE",
+    "STATIC",
+    "ViewerServer",
+    "create_app",
+    "encode",
+    "warn_if_public",
+]
