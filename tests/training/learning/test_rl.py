@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 
 import numpy as np
@@ -52,7 +53,8 @@ def test_every_algorithm_trains_end_to_end(algo, tiny, train_args, tmp_path) -> 
     config = run_config(out)
     assert config["hyperparams"]["checkpoint_freq"] == 128 and config["seed"] == 0
     assert "commit" in config["git"] and config["versions"]["stable_baselines3"]
-    assert config["tensorboard"] is False  # not installed: no TensorBoard logs
+    logs = importlib.util.find_spec("tensorboard") is not None  # the ecosystem extra has it
+    assert config["tensorboard"] is logs and (out / "tb").is_dir() is logs
     result = json.loads((out / "result.json").read_text())
     assert result["timesteps"] >= 256 and result["train_steps_per_s"] > 0
     assert result["env_only_steps_per_s"] > result["train_steps_per_s"]
