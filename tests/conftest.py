@@ -27,6 +27,7 @@ SLOW_MODULES = {
     "ecosystem": "third-party RL tools",
     "training/viewer/test_viewer_server.py": "a served viewer",
     "training/viewer/test_viewer_browser.py": "a browser",
+    "training/viewer/test_viewer_fuzz.py": "the fuzzing tier over viewer messages",
     "training/experiments/test_sweep_concurrency.py": "Ray and concurrent processes",
     "training/experiments/test_bench.py": "the paper's full experiments",
     "training/test_imports.py": "a subprocess per command",
