@@ -14,9 +14,10 @@ from typing import Any
 import numpy as np
 
 from mrcap_env.scenario.config import Scenario
+from mrcap_env.scenario.geodesic import GeodesicField, GeodesicFields
 from mrcap_env.state import BatchState
 
-REWARD_TERMS = ("progress", "collision", "joint_stress", "effort", "success")
+REWARD_TERMS = ("progress", "collision", "joint_stress", "effort", "success", "geodesic")
 
 _SCALAR: dict[str, Callable[[Any], Any]] = {
     "is_success": bool,
@@ -43,6 +44,8 @@ class Outcome:
     """Not terminated, and the time limit is reached."""
     distance: np.ndarray
     """Distance of the centroid to the goal [m]."""
+    geodesic: np.ndarray
+    """Geodesic distance of the centroid to the goal [m] (0 for a team without the term)."""
 
 
 class TeamRules:
@@ -64,6 +67,28 @@ class TeamRules:
         """(B,) time limits [s]."""
         self.tolerance = column([s.goal_tolerance for s in scenarios])
         self.settle = column([s.settle_speed for s in scenarios])
+        self.radius = column([s.team_radius for s in scenarios])
+        self.shaped = self.weights[:, REWARD_TERMS.index("geodesic")] != 0
+        """(B,) teams whose reward has the geodesic term (only they build a distance field)."""
+        self.fields = GeodesicFields(len(scenarios)) if self.shaped.any() else None
+
+    def new_layout(
+        self, b: int, start: np.ndarray, goal: np.ndarray, obstacles: np.ndarray
+    ) -> None:
+        """Team b's episode layout (at its reset): its geodesic distance field, if it has the
+        term (a few ms)."""
+        if self.shaped[b]:
+            field = GeodesicField(start[:2], goal[:2], obstacles, float(self.radius[b]))
+            self.fields.set(b, field)
+
+    def geodesic(self, state: BatchState) -> np.ndarray:
+        """(B,) geodesic distance of each centroid to its goal [m]; 0 for teams without the
+        term."""
+        if self.fields is None:
+            return np.zeros(len(self.shaped))
+        if not self.fields.ready[self.shaped].all():
+            raise RuntimeError("a team with the geodesic term has no distance field: reset it")
+        return np.where(self.shaped, self.fields(state.payload_pose[:, :2]), 0.0)
 
     @staticmethod
     def distances(state: BatchState, goal: np.ndarray) -> np.ndarray:
@@ -72,7 +97,12 @@ class TeamRules:
         return np.hypot(goal[:, 0] - pose[:, 0], goal[:, 1] - pose[:, 1])
 
     def outcome(
-        self, state: BatchState, goal: np.ndarray, previous: np.ndarray, wheels: np.ndarray
+        self,
+        state: BatchState,
+        goal: np.ndarray,
+        previous: np.ndarray,
+        wheels: np.ndarray,
+        previous_geodesic: np.ndarray,
     ) -> Outcome:
         """Score the step that led to `state`.
 
@@ -81,8 +111,10 @@ class TeamRules:
             goal: (B, 3) goal poses [m, m, rad].
             previous: (B,) distances to the goal before the step [m].
             wheels: (B, I, 2) wheel speeds commanded for the step [rad/s].
+            previous_geodesic: (B,) geodesic distances before the step (`geodesic`) [m].
         """
         distance = self.distances(state, goal)
+        geodesic = self.geodesic(state)
         twist = state.payload_twist
         speed = np.hypot(twist[:, 0], twist[:, 1])
         success = (distance <= self.tolerance) & (speed <= self.settle)
@@ -94,12 +126,15 @@ class TeamRules:
             "joint_stress": state.joint_force.max(axis=1, initial=0.0),
             "effort": ((driven / self.wheel_limit[:, None, None]) ** 2).sum(axis=(1, 2)),
             "success": success.astype(float),
+            # Potential-based (Phi = -geodesic distance, undiscounted): the terms of an
+            # episode sum to the geodesic distance of its start minus that of its end.
+            "geodesic": previous_geodesic - geodesic,
         }
         # Summed in REWARD_TERMS order, as a sum of the weighted terms one by one would.
         reward = (self.weights * np.stack(list(terms.values()), axis=1)).sum(axis=1)
         terminated = success | ~alive.any(axis=1)
         truncated = ~terminated & (state.time >= self.time_limit - 1e-9)
-        return Outcome(terms, reward, success, terminated, truncated, distance)
+        return Outcome(terms, reward, success, terminated, truncated, distance, geodesic)
 
     @staticmethod
     def info(

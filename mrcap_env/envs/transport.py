@@ -81,9 +81,9 @@ class TransportEnv(gym.Env):
 
     ## Info
     `reward_terms` (a dict), the same flat as `reward_progress`, `reward_collision`,
-    `reward_joint_stress`, `reward_effort`, `reward_success`, `is_success`, `time` [s],
-    `distance_to_goal` [m], `clearance` (smallest body-obstacle distance [m], inf without
-    obstacles), `contact` (clearance <= 1 mm),
+    `reward_joint_stress`, `reward_effort`, `reward_success`, `reward_geodesic`, `is_success`,
+    `time` [s], `distance_to_goal` [m], `clearance` (smallest body-obstacle distance [m], inf
+    without obstacles), `contact` (clearance <= 1 mm),
     `max_joint_force` [N], `max_lateral_slip` [m/s], `alive` ((I,) bool), `clipped` (number
     of action entries clipped to [-1, 1]). `env.unwrapped.state` is the full `WorldState`.
 
@@ -156,6 +156,7 @@ class TransportEnv(gym.Env):
         sc = self.scenario
         start, goal, obstacles = episode_layout(sc, self.np_random)
         self.start, self.goal, self.obstacles = start, goal, obstacles
+        self._rules.new_layout(0, start, goal, obstacles)
         sensing, actuation = noise_generators(sc, self.np_random)
         self._actuation_start = copy.deepcopy(actuation)
         self.world = World(sc, start, obstacles, actuation)
@@ -165,6 +166,7 @@ class TransportEnv(gym.Env):
         self._state = self.world.state()
         batch = self._state.batch()
         self._distance = self._rules.distances(batch, goal[None])
+        self._geodesic = self._rules.geodesic(batch)
         self._steps = 0
         obs = self._observe()
         zero = np.zeros(1)
@@ -190,8 +192,10 @@ class TransportEnv(gym.Env):
         state = self.world.state()
         self._state = state
         batch = state.batch()
-        out = self._rules.outcome(batch, self.goal[None], self._distance, wheels[None])
-        self._distance = out.distance
+        out = self._rules.outcome(
+            batch, self.goal[None], self._distance, wheels[None], self._geodesic
+        )
+        self._distance, self._geodesic = out.distance, out.geodesic
         if self.render_mode == "human":
             self.render()
         info = self._info(batch, out.terms, clipped, out.success, out.distance)

@@ -139,6 +139,7 @@ class TransportVectorEnv(VectorEnv):
         self._seen: BatchState | None = None
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
         self._distance = np.zeros(self.num_envs)
+        self._geodesic = np.zeros(self.num_envs)
         self._state: BatchState | None = None
         self._renderer = None
 
@@ -168,6 +169,7 @@ class TransportVectorEnv(VectorEnv):
         self._needs_reset[mask] = False
         self._state = state = self.world.state()
         self._distance[mask] = self._rules.distances(state, self.goal)[mask]
+        self._geodesic[mask] = self._rules.geodesic(state)[mask]
         zeros = np.zeros(self.num_envs)
         terms = dict.fromkeys(REWARD_TERMS, zeros)
         info = self._info(state, terms, np.zeros(self.num_envs, int), np.zeros(self.num_envs, bool))
@@ -190,7 +192,7 @@ class TransportVectorEnv(VectorEnv):
             for b in np.flatnonzero(resetting):
                 self._reset_team(int(b))
         state = self.world.state()
-        out = self._rules.outcome(state, self.goal, self._distance, wheels)
+        out = self._rules.outcome(state, self.goal, self._distance, wheels, self._geodesic)
         terms, success = out.terms, out.success
         terminated, truncated = out.terminated, out.truncated
         rewards = out.reward
@@ -199,7 +201,7 @@ class TransportVectorEnv(VectorEnv):
                 value[resetting] = False
             for value in (*terms.values(), rewards):
                 value[resetting] = 0.0
-        self._distance = out.distance
+        self._distance, self._geodesic = out.distance, out.geodesic
         obs = self._observe(state)
         self._state = state
         info = self._info(state, terms, clipped, success)
@@ -248,6 +250,7 @@ class TransportVectorEnv(VectorEnv):
             if sc.start_jitter > 0:
                 start[:2] += rng.uniform(-sc.start_jitter, sc.start_jitter, 2)
         self.start[b], self.goal[b] = start, goal
+        self._rules.new_layout(b, start, goal, obstacles)
         sensing, actuation = noise_generators(sc, rng)
         self._sensors[b] = (
             None if sensing is None else PoseSensor(sc.noise, sc.control_period, sensing)
@@ -342,6 +345,7 @@ class TransportVectorEnv(VectorEnv):
             self._reset_team(int(b))
         self._state = state = self.world.state()
         self._distance[done] = self._rules.distances(state, self.goal)[done]
+        self._geodesic[done] = self._rules.geodesic(state)[done]
         obs = obs.copy()
         obs[done] = self._observe(state, np.flatnonzero(done))[done]
         info = dict(info)

@@ -188,6 +188,9 @@ METRICS: tuple[MetricSpec, ...] = (
           "Sum of the unweighted `effort` reward term over the episode.", **_RETURN),
     _spec("return_success", "success return", "", "{:.3f}",
           "Sum of the unweighted `success` reward term over the episode.", **_RETURN),
+    _spec("return_geodesic", "geodesic return", "m", "{:.3f}",
+          "Sum of the unweighted `geodesic` reward term over the episode: the decrease of the "
+          "geodesic distance to the goal (0 unless `reward.geodesic` is set).", **_RETURN),
     # bench: a paper-table run (`mrcap bench`), times as the median over repeats
     _spec("time_ms", "optimisation time", "ms", "{:.2f}",
           "Wall-clock time of the whole plan loop (plan, robot commands, motion) in the "

@@ -335,6 +335,10 @@ class RewardWeights:
     """Per (normalised wheel command)^2 summed over wheels, per env step."""
     success: float = 10.0
     """Once, when the goal is reached."""
+    geodesic: float = 0.0
+    """Per metre of decrease of the geodesic distance to the goal, the way around the obstacles
+    for the team's disc (`mrcap_env.scenario.geodesic`) [1/m]: potential-based shaping that
+    does not punish a detour around a pole; 0 (the default) skips the distance field."""
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
