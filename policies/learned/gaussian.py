@@ -2,9 +2,11 @@
 network, separate actor and critic MLPs, a Gaussian policy with a state-independent log-std.
 
 A checkpoint folder holds the network as `model.safetensors` (tensors only: loading executes
-nothing) and its shape as `network.json` (`NetworkConfig`); `load_network` rebuilds it from those
-two files, read through the checkpoint's SHA-256 manifest. Imported only when such a policy is built
-or trained (it imports torch)."""
+nothing) and its shape and input view as `network.json` (`NetworkConfig`); `load_network` rebuilds
+it from those two files, read through the checkpoint's SHA-256 manifest. The view
+(`policies.learned.view.LearnerView`: the path frame, appended features) turns the env's
+observations into the network's inputs and a path-frame twist back into world axes. Imported only
+when such a policy is built or trained (it imports torch)."""
 
 from __future__ import annotations
 
@@ -24,6 +26,7 @@ from torch import nn
 from mrcap_env.errors import UsageError
 from mrcap_env.observation.layout import ObservationLayout
 from mrcap_env.scenario.config import Scenario
+from policies.learned.view import LearnerView, twist_from_path_frame
 
 if TYPE_CHECKING:
     from policies.learned.checkpoint import Checkpoint
@@ -33,6 +36,14 @@ NETWORK_FILE = "network.json"
 OBS_CLIP = 10.0
 """Normalised observations are clipped to +-this (as `VecNormalize` does)."""
 ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU}
+VIEW_DEFAULTS: dict[str, Any] = {
+    "frame": "world",
+    "inputs": "all",
+    "goal_scales": [],
+    "obstacle_features": False,
+}
+"""`NetworkConfig.view` of a network that reads the observation as the env gives it (and of a
+`network.json` written before views were recorded)."""
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -45,6 +56,9 @@ class NetworkConfig:
         hidden: Hidden layer widths of the actor and of the critic MLP.
         activation: "tanh" or "relu".
         log_std_init: Initial log standard deviation of every action component.
+        view: What the network reads: `LearnerView`'s `frame`, `inputs`, `goal_scales` and
+            `obstacle_features` (`VIEW_DEFAULTS`: the raw observation); `obs_size` is the
+            view's size.
     """
 
     obs_size: int
@@ -52,6 +66,7 @@ class NetworkConfig:
     hidden: tuple[int, ...] = (64, 64)
     activation: str = "tanh"
     log_std_init: float = 0.0
+    view: dict[str, Any] = dataclasses.field(default_factory=lambda: dict(VIEW_DEFAULTS))
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
@@ -63,9 +78,28 @@ class NetworkConfig:
             raise ValueError(f"activation={self.activation!r}: must be one of {list(ACTIVATIONS)}")
         if not math.isfinite(self.log_std_init):
             raise ValueError(f"log_std_init={self.log_std_init}: must be finite")
+        if not isinstance(self.view, dict) or set(self.view) - set(VIEW_DEFAULTS):
+            raise ValueError(f"view={self.view!r}: a dict of {list(VIEW_DEFAULTS)}")
+        view = {**VIEW_DEFAULTS, **self.view}
+        view["goal_scales"] = [float(v) for v in view["goal_scales"]]
+        if view["inputs"] != "all" and not isinstance(view["inputs"], str):
+            view["inputs"] = list(view["inputs"])
+        object.__setattr__(self, "view", view)
 
     def to_json(self) -> dict[str, Any]:
         return {**dataclasses.asdict(self), "hidden": list(self.hidden)}
+
+    def learner_view(self, layout: ObservationLayout, action_mode: str) -> LearnerView:
+        """The `LearnerView` of `view` on the env's observation layout."""
+        view = self.view
+        return LearnerView(
+            layout,
+            action_mode,
+            view["frame"],
+            view["inputs"],
+            tuple(view["goal_scales"]),
+            bool(view["obstacle_features"]),
+        )
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> NetworkConfig:
@@ -176,29 +210,38 @@ def load_network(read: Callable[[str], bytes], where: Path) -> GaussianActorCrit
 
 
 def load_run_policy(
-    checkpoint: Checkpoint, algo: str, run: str | Path, scenario: Scenario
+    checkpoint: Checkpoint, algo: str, run: str | Path, scenario: Scenario, action_mode: str
 ) -> GaussianActor:
-    """The policy of a run's checkpoint, checked against the scenario's observation."""
+    """The policy of a run's checkpoint (with its recorded view), checked against the
+    scenario's observation."""
     network = load_network(checkpoint.read, checkpoint.folder)
-    expected = ObservationLayout(scenario.n_robots, scenario.n_obstacle_obs).size
+    layout = ObservationLayout(scenario.n_robots, scenario.n_obstacle_obs)
+    try:
+        view = network.config.learner_view(layout, action_mode)
+    except ValueError as error:
+        raise UsageError(f"{checkpoint.folder / NETWORK_FILE}: view: {error}") from None
+    expected = view.size
     if network.config.obs_size != expected:
         raise ValueError(
             f"{algo}:{run} takes observations of size {network.config.obs_size}, this scenario "
             f"gives {expected} (n_robots={scenario.n_robots}, "
             f"n_obstacle_obs={scenario.n_obstacle_obs})"
         )
-    return GaussianActor(network)
+    return GaussianActor(network, view)
 
 
 class GaussianActor:
     """A `GaussianActorCritic` as a deterministic `Policy`: the mean action, clipped to [-1, 1].
 
     Args:
-        network: The trained network (reads the env's raw observations).
+        network: The trained network.
+        view: What it reads (`LearnerView`: observations into its inputs, its path-frame twist
+            back into world axes); None: the env's raw observations.
     """
 
-    def __init__(self, network: GaussianActorCritic) -> None:
+    def __init__(self, network: GaussianActorCritic, view: LearnerView | None = None) -> None:
         self.network = network
+        self.view = None if view is None or view.identity else view
         self.last_info: dict[str, Any] = {}
 
     def reset(self, seed: int | None = None) -> None:
@@ -207,8 +250,20 @@ class GaussianActor:
     @torch.no_grad()
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Actions (B, A) for observations (B, D)."""
-        inputs = torch.as_tensor(np.asarray(obs, dtype=np.float32))
-        return self.network(inputs).clamp(-1.0, 1.0).numpy()
+        obs = np.asarray(obs, dtype=np.float32)
+        inputs = obs if self.view is None else self.view.observe(obs)
+        action = self.network(torch.as_tensor(inputs)).clamp(-1.0, 1.0).numpy()
+        if self.view is None:
+            return action
+        return np.clip(env_action(self.view, action, obs), -1.0, 1.0)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         return self.act(np.asarray(obs)[None])[0]
+
+
+def env_action(view: LearnerView, output: np.ndarray, obs: np.ndarray) -> np.ndarray:
+    """Network outputs (B, A) for observations (B, D) as env actions (B, A), unclipped: a
+    path-frame twist turned into world axes, anything else as it is."""
+    if view.frame == "path" and view.action_mode == "twist":
+        return twist_from_path_frame(output, obs, view.layout)
+    return np.asarray(output, dtype=np.float32)

@@ -249,7 +249,7 @@ def load_policy(algo: str, run: str | Path, scenario: Scenario, action_mode: str
     if algo in TORCH_ALGOS:
         from policies.learned.gaussian import load_run_policy
 
-        return load_run_policy(checkpoint, algo, run, scenario)
+        return load_run_policy(checkpoint, algo, run, scenario, action_mode)
     policy = checkpoint.policy()
     normalizer = checkpoint.normalizer()
     policy.set_training_mode(False)

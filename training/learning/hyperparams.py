@@ -23,7 +23,9 @@ Keys (RL: `ppo`, `sac`, `ppo-shared`):
 | `init` | PPO only: `run` a BC or DAgger run folder whose actor (weights, input view, normalisation) PPO starts from, `log_std` its initial log standard deviation, `critic` the fresh critic's MLP, `actor_warmup_steps` env steps during which only the critic learns (`training.learning.finetune`) |
 
 Keys (`ppo-vec`): the fields of `training.learning.vector_ppo_args.Args` (`n_envs`, `n_steps`,
-`learning_rate`, ...), and `env_kwargs`, `eval`, `checkpoint_freq` as above.
+`learning_rate`, ...), `env_kwargs`, `eval`, `checkpoint_freq` as above, and the input view
+`frame`, `inputs`, `goal_scales`, `obstacle_features` as for imitation below (default: the raw
+observation; recorded in each checkpoint's `network.json`).
 
 Keys (imitation: `bc`, `dagger`):
 
@@ -157,6 +159,10 @@ DEFAULTS: dict[str, dict[str, Any]] = {
     },
     "ppo-vec": {
         **default_hyperparams(),
+        "frame": "world",
+        "inputs": "all",
+        "goal_scales": [],
+        "obstacle_features": False,
         "env_kwargs": {},
         "eval": dict(_EVAL),
         "checkpoint_freq": 50_000,

@@ -3,8 +3,11 @@
 CleanRL's `ppo_continuous_action.py` layout on `TransportVectorEnv` (B teams in one Pymunk
 space): hyperparameters in one frozen `Args` (`training.learning.vector_ppo_args`), then
 
-1. the env and the network (`policies.learned.gaussian`: observation normalisation as running
-   mean/var buffers inside the network, a Gaussian policy with a state-independent log-std);
+1. the env, the input view and the network (`policies.learned.gaussian`: observation
+   normalisation as running mean/var buffers inside the network, a Gaussian policy with a
+   state-independent log-std; with `--hp frame=path` the network reads the observation in the
+   frame of the start-to-goal line and its twist is turned back into world axes,
+   `policies.learned.view.LearnerView`, recorded in each checkpoint's `network.json`);
 2. `VectorPPO.collect`: T steps of all B teams into a preallocated (T, B, ...) `Rollout`, one
    batched forward pass per step and no Python per team;
 3. `VectorPPO.update`: GAE over the rollout (vectorised over B, `ppo_rollout.gae`), then
@@ -36,7 +39,14 @@ from tqdm import tqdm
 from mrcap_env.envs.vector import TransportVectorEnv
 from mrcap_env.errors import UsageError
 from mrcap_env.protocol import RL_SEED, run_seeds
-from policies.learned.gaussian import GaussianActor, GaussianActorCritic, NetworkConfig
+from policies.learned.gaussian import (
+    VIEW_DEFAULTS,
+    GaussianActor,
+    GaussianActorCritic,
+    NetworkConfig,
+    env_action,
+)
+from policies.learned.view import LearnerView
 from training.learning.evaluation import evaluate_on_seeds
 from training.learning.ppo_rollout import RewardScaler, Rollout, gae
 from training.learning.runs import RunFolder, run_scenario
@@ -61,16 +71,24 @@ def make_env(config: dict[str, Any], args: Args) -> TransportVectorEnv:
     )
 
 
-def build_network(env: TransportVectorEnv, args: Args) -> GaussianActorCritic:
-    return GaussianActorCritic(
-        NetworkConfig(
-            obs_size=env.single_observation_space.shape[0],
-            action_size=env.single_action_space.shape[0],
-            hidden=args.hidden,
-            activation=args.activation,
-            log_std_init=args.log_std_init,
-        )
+def view_record(config: dict[str, Any]) -> dict[str, Any]:
+    """The run's input view (`NetworkConfig.view`) from its config (`frame`, ...)."""
+    return {key: config.get(key, default) for key, default in VIEW_DEFAULTS.items()}
+
+
+def build_network(
+    env: TransportVectorEnv, args: Args, view: dict[str, Any] | None = None
+) -> GaussianActorCritic:
+    config = NetworkConfig(
+        obs_size=env.single_observation_space.shape[0],
+        action_size=env.single_action_space.shape[0],
+        hidden=args.hidden,
+        activation=args.activation,
+        log_std_init=args.log_std_init,
+        view=dict(view or VIEW_DEFAULTS),
     )
+    size = config.learner_view(env.layout, env.action_mode).size
+    return GaussianActorCritic(dataclasses.replace(config, obs_size=size))
 
 
 def ppo_loss(
@@ -129,14 +147,21 @@ class VectorPPO:
         args: Hyperparameters.
         total_timesteps: The env-step budget the learning rate anneals over.
         seed: Seeds the network's initialisation, the generator and the first reset.
+        view: What the network reads (`NetworkConfig.view`; None: the raw observation).
     """
 
     def __init__(
-        self, env: TransportVectorEnv, args: Args, total_timesteps: int, seed: int
+        self,
+        env: TransportVectorEnv,
+        args: Args,
+        total_timesteps: int,
+        seed: int,
+        view: dict[str, Any] | None = None,
     ) -> None:
         self.env, self.args, self.total_timesteps = env, args, total_timesteps
         torch.manual_seed(seed)
-        self.network = build_network(env, args)
+        self.network = build_network(env, args, view)
+        self.view: LearnerView = self.network.config.learner_view(env.layout, env.action_mode)
         self.optimizer = torch.optim.Adam(
             self.network.parameters(), lr=args.learning_rate, eps=args.adam_eps, fused=True
         )
@@ -156,7 +181,8 @@ class VectorPPO:
         """Start every team's episode (team b from seed `seed + b`, in the RL training range of
         `mrcap_env.protocol`, which no test layout uses)."""
         obs, _ = self.env.reset(seed=seed)
-        self.obs = torch.from_numpy(obs)
+        self.raw_obs = obs
+        self.obs = torch.from_numpy(self.view.observe(obs))
         self.needs_reset = torch.zeros(self.args.n_envs, dtype=torch.bool)
         self.rewards.returns.zero_()
         self.returns[:] = 0.0
@@ -171,7 +197,8 @@ class VectorPPO:
 
     @torch.no_grad()
     def _value(self, raw_obs: np.ndarray) -> torch.Tensor:
-        return self.network.value_normalized(self.network.normalizer(torch.from_numpy(raw_obs)))
+        inputs = torch.from_numpy(self.view.observe(raw_obs))
+        return self.network.value_normalized(self.network.normalizer(inputs))
 
     def collect(self) -> torch.Tensor:
         """Fill the rollout with T steps of every team; the (B,) value after its last step."""
@@ -185,7 +212,10 @@ class VectorPPO:
             r.obs[t], r.actions[t], r.logprobs[t], r.values[t] = obs, action, logprob, value
             r.valid[t] = ~self.needs_reset
             env_started = time.perf_counter()
-            next_obs, reward, terminated, truncated, info = self.env.step(action.numpy())
+            actions = action.numpy()
+            if not self.view.identity:
+                actions = env_action(self.view, actions, self.raw_obs)
+            next_obs, reward, terminated, truncated, info = self.env.step(actions)
             self.timing.env_s += time.perf_counter() - env_started
             done = terminated | truncated
             self._count_episodes(reward, done, info)
@@ -203,11 +233,12 @@ class VectorPPO:
                 r.has_final[t] = rows
             if self.next_step:
                 self.needs_reset = done_t
-            self.obs = torch.from_numpy(next_obs)
+            self.raw_obs = next_obs
+            self.obs = torch.from_numpy(self.view.observe(next_obs))
         steps = self.args.rollout_size
         self.global_step += steps
         self.timing.env_steps += steps
-        last_value = self._value(self.obs.numpy())
+        last_value = self._value(self.raw_obs)
         self.timing.rollout_s += time.perf_counter() - started
         return last_value
 
@@ -312,7 +343,7 @@ def train_vector_ppo(
     args = Args.from_hyperparams(hp)
     total, seed = int(config["timesteps"]), int(config["seed"])
     env = make_env(config, args)
-    learner = VectorPPO(env, args, total, seed)
+    learner = VectorPPO(env, args, total, seed, view_record(config))
     latest = run.latest_checkpoint() if resume else None
     if latest is not None:
         learner.restore(latest[0], seed)
@@ -338,7 +369,10 @@ def train_vector_ppo(
 
     def evaluate() -> dict[str, Any]:
         return evaluate_on_seeds(
-            config, GaussianActor(learner.network), hp["eval"]["seed"], hp["eval"]["episodes"]
+            config,
+            GaussianActor(learner.network, learner.view),
+            hp["eval"]["seed"],
+            hp["eval"]["episodes"],
         )
 
     bar = tqdm(

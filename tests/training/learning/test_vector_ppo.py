@@ -218,3 +218,47 @@ def test_a_damaged_weights_file_is_a_one_line_error(train_args, tmp_path, tiny, 
     path.write_bytes(path.read_bytes()[:-7])
     with pytest.raises(ValueError, match="model.safetensors: its SHA-256 differs"):
         make_policy(f"ppo-vec:{out}", tiny, action_mode="twist")
+
+
+def test_a_path_frame_run_records_its_view_and_evaluates_through_it(
+    train_args, tmp_path, tiny
+) -> None:
+    """`--hp frame=path`: the config and `network.json` hold the view, the network reads the
+    view's inputs, and `ppo-vec:RUN` turns its path-frame twist back into world axes."""
+    from policies.learned.gaussian import GaussianActor
+    from policies.learned.view import twist_from_path_frame
+
+    out = tmp_path / "path"
+    hp = ["frame=path", "goal_scales=[0.5]", "eval.freq=1000000"]
+    assert train(out, train_args, 128, hp=hp) == 0
+    config = run_config(out)
+    assert config["frame"] == "path" and config["goal_scales"] == [0.5]
+    folder = checkpoint_folder(out)
+    recorded = json.loads((folder / "network.json").read_text())["view"]
+    assert recorded == {"frame": "path", "inputs": "all", "goal_scales": [0.5],
+                        "obstacle_features": False}  # fmt: skip
+    env = TransportEnv(tiny, action_mode="twist")
+    network = load_network(Checkpoint(folder).read, folder)
+    assert network.config.obs_size == env.observation_space.shape[0] + 2
+    policy = make_policy(f"ppo-vec:{out}", tiny, action_mode="twist")
+    assert isinstance(policy, GaussianActor) and policy.view.frame == "path"
+    obs, _ = env.reset(seed=4)
+    start, goal = np.array([0.0, 0.0, 2.0]), np.array([1.0, 1.0, 0.0])
+    obs = env.layout.build(
+        env.state, start, goal, np.zeros((0, 3)), tiny.robot.max_wheel_speed, tiny.time_limit
+    )
+    with torch.no_grad():
+        output = network(torch.as_tensor(policy.view.observe(obs[None]))).clamp(-1, 1).numpy()
+    expected = np.clip(twist_from_path_frame(output, obs[None], env.layout), -1, 1)[0]
+    np.testing.assert_allclose(policy(obs), expected, atol=1e-6)
+    assert not np.allclose(expected[:2], output[0, :2], atol=1e-3)  # the path is at 45 degrees
+    assert run_episode(env, policy, 3).metrics["steps"] > 0
+
+
+def test_a_network_json_without_a_view_reads_the_raw_observation() -> None:
+    from policies.learned.gaussian import VIEW_DEFAULTS, NetworkConfig
+
+    config = NetworkConfig.from_json({"obs_size": 5, "action_size": 3, "hidden": [8]})
+    assert config.view == VIEW_DEFAULTS
+    with pytest.raises(ValueError, match="view="):
+        NetworkConfig(obs_size=5, action_size=3, view={"frames": "path"})
