@@ -1,13 +1,15 @@
 """Geodesic distance to the goal for the team's disc: the length of the shortest way around the
 obstacles, on the free-cell grid of the corridor search (`mrcap_env.scenario.corridor`).
 
-`GeodesicField` is Dijkstra from the goal over the 8-connected free cells, read back anywhere
-by bilinear interpolation. Cells in sight of the goal are seeded with their straight-line
-distance, so the field is the Euclidean distance wherever no obstacle is in the way and grows
-by the detour behind obstacles (8-connected there: a few per cent long). Cells the disc cannot
-occupy (too near an obstacle, or cut off) take the distance of the nearest free cell plus the
-straight way to it, and points outside the grid the distance at its border plus the way to
-that: the field is finite and continuous everywhere the payload can be. `GeodesicFields` holds
+`GeodesicField` is Dijkstra from the goal over the 8-connected free cells. Cells in sight of
+the goal are seeded with their straight-line distance; the search gives the cells behind
+obstacles (8-connected there: a few per cent long). Cells the disc cannot occupy (too near an
+obstacle, or cut off) take the distance of the nearest free cell plus the straight way to it.
+The field keeps the excess over the straight-line distance per cell and reads it back by
+bilinear interpolation (at the nearest border point off the grid), added to the exact
+straight-line distance: so it is the Euclidean distance to the goal to the last millimetre
+wherever no obstacle is in the way, grows by the detour behind obstacles, and is finite and
+continuous everywhere the payload can be. `GeodesicFields` holds
 one field per team of a batch and reads all of them in one NumPy pass.
 """
 
@@ -58,15 +60,18 @@ class GeodesicField:
         free = _free_grid(obstacles, radius, area, cell)
         self.origin = np.array([x0, y0])
         self.cell = cell
-        self.values = _distances(free, goal, obstacles, radius, self.origin, cell)
-        """(nx, ny) distance [m] at each cell centre."""
+        self.goal = goal
+        distance, straight = _distances(free, goal, obstacles, radius, self.origin, cell)
+        self.excess = np.maximum(distance - straight, 0.0)
+        """(nx, ny) geodesic minus straight-line distance [m] at each cell centre."""
 
     def __call__(self, xy: np.ndarray) -> np.ndarray:
         """Distances [m] at points (..., 2)."""
         points = np.asarray(xy, dtype=float)
-        shape = np.array([self.values.shape])
-        grid = (self.values[None], self.origin[None], np.array([self.cell]), shape)
-        return _interpolate(*grid, points.reshape(1, -1, 2)).reshape(points.shape[:-1])
+        shape = np.array([self.excess.shape])
+        grid = (self.excess[None], self.origin[None], np.array([self.cell]), shape)
+        excess = _interpolate(*grid, points.reshape(1, -1, 2)).reshape(points.shape[:-1])
+        return np.hypot(points[..., 0] - self.goal[0], points[..., 1] - self.goal[1]) + excess
 
 
 def _distances(
@@ -76,11 +81,12 @@ def _distances(
     radius: float,
     origin: np.ndarray,
     cell: float,
-) -> np.ndarray:
-    """Cell-centre distances [m]. Free cells in sight of the goal (the straight segment clears
-    every obstacle by the disc's radius) get the straight-line distance; Dijkstra through free
-    cells from those gives the cells behind obstacles, and Dijkstra through every cell from the
-    free cells' values the cells the disc cannot occupy."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """Cell-centre geodesic and straight-line distances [m]. Free cells in sight of the goal
+    (the straight segment clears every obstacle by the disc's radius) get the straight-line
+    distance; Dijkstra through free cells from those gives the cells behind obstacles; a cell
+    the disc cannot occupy (or cannot reach) takes the value of the nearest free cell plus the
+    way to it (`_fill`)."""
     nx, ny = free.shape
     xs = origin[0] + cell * np.arange(nx)
     ys = origin[1] + cell * np.arange(ny)
@@ -89,7 +95,7 @@ def _distances(
     if not seeds.any():  # the goal itself lies in blocked cells: seed its neighbourhood
         seeds = straight <= max(SEED_RADIUS / cell, 1.5)
     inside = _reach(free, seeds, straight)
-    return cell * _fill(inside, np.isfinite(inside))
+    return cell * _fill(inside, np.isfinite(inside)), cell * straight
 
 
 def _in_sight(
@@ -147,13 +153,11 @@ def _fill(values: np.ndarray, known: np.ndarray) -> np.ndarray:
 def _interpolate(
     values: np.ndarray, origin: np.ndarray, cell: np.ndarray, shape: np.ndarray, xy: np.ndarray
 ) -> np.ndarray:
-    """Bilinear reads of B grids (B, NX, NY) at points (B, P, 2) -> (B, P) [m]; a point off a
-    grid reads its nearest border point and adds the straight way to it."""
+    """Bilinear reads of B grids (B, NX, NY) at points (B, P, 2) -> (B, P); a point off a
+    grid reads its nearest border point."""
     rows = np.arange(values.shape[0])[:, None]
     upper = (shape - 1) * cell[:, None]
-    local = xy - origin[:, None, :]
-    clipped = np.clip(local, 0.0, upper[:, None, :])
-    outside = np.hypot(*(local - clipped).transpose(2, 0, 1))
+    clipped = np.clip(xy - origin[:, None, :], 0.0, upper[:, None, :])
     scaled = clipped / cell[:, None, None]
     low = np.minimum(np.floor(scaled).astype(int), np.maximum(shape[:, None, :] - 2, 0))
     frac = scaled - low
@@ -164,12 +168,12 @@ def _interpolate(
     v00, v10 = values[rows, i, j], values[rows, i1, j]
     v01, v11 = values[rows, i, j1], values[rows, i1, j1]
     inner = (v00 * (1 - fx) + v10 * fx) * (1 - fy) + (v01 * (1 - fx) + v11 * fx) * fy
-    return inner + outside
+    return inner
 
 
 class GeodesicFields:
     """One `GeodesicField` per team of a batch, read together from one padded (B, NX, NY)
-    array that grows to the largest grid so far.
+    array of their excess fields that grows to the largest grid so far.
 
     Args:
         n_teams: Teams B.
@@ -178,24 +182,27 @@ class GeodesicFields:
     def __init__(self, n_teams: int) -> None:
         self.ready = np.zeros(n_teams, dtype=bool)
         self.values = np.zeros((n_teams, 1, 1))
+        self.goal = np.zeros((n_teams, 2))
         self.origin = np.zeros((n_teams, 2))
         self.cell = np.ones(n_teams)
         self.shape = np.ones((n_teams, 2), dtype=int)
 
     def set(self, b: int, field: GeodesicField) -> None:
         """Team b's field (its new layout)."""
-        nx, ny = field.values.shape
+        nx, ny = field.excess.shape
         if nx > self.values.shape[1] or ny > self.values.shape[2]:
             grown = np.zeros((len(self.ready), max(nx, self.values.shape[1]),
                               max(ny, self.values.shape[2])))  # fmt: skip
             grown[:, : self.values.shape[1], : self.values.shape[2]] = self.values
             self.values = grown
-        self.values[b, :nx, :ny] = field.values
+        self.values[b, :nx, :ny] = field.excess
         self.origin[b], self.cell[b], self.shape[b] = field.origin, field.cell, (nx, ny)
+        self.goal[b] = field.goal
         self.ready[b] = True
 
     def __call__(self, xy: np.ndarray) -> np.ndarray:
         """(B,) distances [m] of each team's point (B, 2) on its own field (meaningless for a
         team without one, `ready` False)."""
-        xy = np.asarray(xy, dtype=float)[:, None, :]
-        return _interpolate(self.values, self.origin, self.cell, self.shape, xy)[:, 0]
+        xy = np.asarray(xy, dtype=float)
+        excess = _interpolate(self.values, self.origin, self.cell, self.shape, xy[:, None, :])
+        return np.hypot(xy[:, 0] - self.goal[:, 0], xy[:, 1] - self.goal[:, 1]) + excess[:, 0]

@@ -15,12 +15,16 @@ RADIUS = make_scenario("random").team_radius
 GOAL = np.array([5.0, 0.0])
 
 
-def test_without_obstacles_it_is_the_straight_distance_at_cell_centres() -> None:
+def test_in_sight_of_the_goal_it_is_the_straight_distance() -> None:
+    """Everywhere without obstacles (off the grid too), and in front of a pole; also within
+    millimetres of the goal, where the final approach needs it."""
+    rng = np.random.default_rng(0)
+    points = np.vstack([rng.uniform(-20, 20, (200, 2)), GOAL + rng.normal(0, 0.003, (20, 2))])
     field = GeodesicField(np.zeros(2), GOAL, np.zeros((0, 3)), RADIUS)
-    i, j = np.meshgrid(np.arange(5, 60, 7), np.arange(3, 50, 5), indexing="ij")
-    centres = field.origin + field.cell * np.stack([i.ravel(), j.ravel()], axis=1)
-    expected = np.hypot(*(centres - GOAL).T)
-    np.testing.assert_allclose(field(centres), expected, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(field(points), np.hypot(*(points - GOAL).T), rtol=0, atol=1e-12)
+    poled = GeodesicField(np.zeros(2), GOAL, np.array([[1.0, 0.0, 0.2]]), RADIUS)
+    ahead = np.column_stack([np.linspace(3.0, 4.999, 50), np.linspace(-0.5, 0.0, 50)])
+    np.testing.assert_allclose(poled(ahead), np.hypot(*(ahead - GOAL).T), rtol=0, atol=1e-12)
 
 
 def test_a_pole_on_the_line_adds_the_way_around_it() -> None:
@@ -53,7 +57,7 @@ def test_batched_reads_match_each_team_s_field() -> None:
     rng = np.random.default_rng(1)
     layouts = [sample_layout(scenario, rng) for _ in range(4)]
     fields = [GeodesicField(s[:2], g[:2], o, RADIUS) for s, g, o in layouts]
-    assert len({f.values.shape for f in fields}) > 1
+    assert len({f.excess.shape for f in fields}) > 1
     bank = GeodesicFields(4)
     for b, f in enumerate(fields):
         bank.set(b, f)
