@@ -184,6 +184,16 @@ PRESETS: dict[tuple[str, str], dict[str, Any]] = {
         "noise_std": [0.1, 0.5],
         "noise_correlation": [0.9, 0.98],
     },
+    ("ppo-vec", "random"): {  # PPO from scratch on random (docs/learned.md)
+        "frame": "path",
+        "goal_scales": [0.05, 0.5],
+        "env_kwargs": {
+            "reward": {"progress": 0.0, "geodesic": 10.0},
+            "goal_tolerance": 0.05,
+            "settle_speed": 0.1,
+        },
+        "eval": {"freq": 1_000_000, "episodes": 20},
+    },
 }
 """Per (algorithm, scenario) changes to `DEFAULTS`."""
 
