@@ -129,6 +129,9 @@ def spec_action_mode(spec: str) -> str | None:
     if name not in ALGOS or not arg:
         return None
     try:
+        if name in TORCH_ALGOS:  # no policy.json: the run's config names the mode
+            open_checkpoint(arg)
+            return str(run_config(arg)["action_mode"])
         return str(open_checkpoint(arg).view()["action_mode"])
     except FileNotFoundError as error:
         raise UsageError(f"{spec}: {error}") from None

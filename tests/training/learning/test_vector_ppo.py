@@ -13,7 +13,7 @@ from mrcap_env.envs.transport import TransportEnv
 from policies.catalog import make_policy
 from policies.learned.checkpoint import Checkpoint
 from policies.learned.gaussian import RunningNormalizer, load_network
-from policies.learned.loaders import checkpoint_folder, run_config
+from policies.learned.loaders import checkpoint_folder, run_config, spec_action_mode
 from training.cli.main import main
 from training.experiments.rollout import run_episode
 from training.learning import vector_ppo
@@ -242,6 +242,7 @@ def test_a_path_frame_run_records_its_view_and_evaluates_through_it(
     assert network.config.obs_size == env.observation_space.shape[0] + 2
     policy = make_policy(f"ppo-vec:{out}", tiny, action_mode="twist")
     assert isinstance(policy, GaussianActor) and policy.view.frame == "path"
+    assert spec_action_mode(f"ppo-vec:{out}") == "twist"  # what the scoreboard checks first
     obs, _ = env.reset(seed=4)
     start, goal = np.array([0.0, 0.0, 2.0]), np.array([1.0, 1.0, 0.0])
     obs = env.layout.build(
