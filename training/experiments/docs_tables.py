@@ -300,6 +300,7 @@ SCOREBOARDS = (
     "scoreboard-random-dagger",
     "scoreboard-random-slip",
     "scoreboard-random-slip-ppo",
+    "scoreboard-random-ppo-vec",
 )
 """The `random` scoreboards of docs/learned.md: each folder's table has the folder's name."""
 
