@@ -151,6 +151,7 @@ class TransportVectorEnv(VectorEnv):
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
         self._distance = np.zeros(self.num_envs)
+        self._geodesic = np.zeros(self.num_envs)
         self._state: BatchState | None = None
         self._renderer = None
 
@@ -185,6 +186,7 @@ class TransportVectorEnv(VectorEnv):
         self._steps[mask] = 0
         self._state = state = self.world.state()
         self._distance[mask] = self._rules.distances(state, self.goal)[mask]
+        self._geodesic[mask] = self._rules.geodesic(state)[mask]
         zeros = np.zeros(self.num_envs)
         terms = dict.fromkeys(REWARD_TERMS, zeros)
         info = self._info(state, terms, np.zeros(self.num_envs, int), np.zeros(self.num_envs, bool))
@@ -207,7 +209,7 @@ class TransportVectorEnv(VectorEnv):
             for b in np.flatnonzero(resetting):
                 self._reset_team(int(b))
         state = self.world.state()
-        out = self._rules.outcome(state, self.goal, self._distance, wheels)
+        out = self._rules.outcome(state, self.goal, self._distance, wheels, self._geodesic)
         terms, success = out.terms, out.success
         terminated, truncated = out.terminated, out.truncated
         rewards = out.reward
@@ -220,7 +222,7 @@ class TransportVectorEnv(VectorEnv):
                 value[resetting] = False
             for value in (*terms.values(), rewards):
                 value[resetting] = 0.0
-        self._distance = out.distance
+        self._distance, self._geodesic = out.distance, out.geodesic
         obs = self._observe(state)
         self._state = state
         info = self._info(state, terms, clipped, success)
@@ -269,6 +271,7 @@ class TransportVectorEnv(VectorEnv):
             if sc.start_jitter > 0:
                 start[:2] += rng.uniform(-sc.start_jitter, sc.start_jitter, 2)
         self.start[b], self.goal[b] = start, goal
+        self._rules.new_layout(b, start, goal, obstacles)
         sensing, actuation = noise_generators(sc, rng)
         self._sensors[b] = (
             None if sensing is None else PoseSensor(sc.noise, sc.control_period, sensing)
@@ -364,6 +367,7 @@ class TransportVectorEnv(VectorEnv):
         self._steps[done] = 0
         self._state = state = self.world.state()
         self._distance[done] = self._rules.distances(state, self.goal)[done]
+        self._geodesic[done] = self._rules.geodesic(state)[done]
         obs = obs.copy()
         obs[done] = self._observe(state, np.flatnonzero(done))[done]
         info = dict(info)

@@ -136,6 +136,9 @@ def spec_action_mode(spec: str) -> str | None:
     if name not in ALGOS or not arg:
         return None
     try:
+        if name in TORCH_ALGOS:  # no policy.json: the run's config names the mode
+            open_checkpoint(arg)
+            return str(run_config(arg)["action_mode"])
         return str(open_checkpoint(arg).view()["action_mode"])
     except FileNotFoundError as error:
         raise UsageError(f"{spec}: {error}") from None
@@ -269,7 +272,7 @@ def load_policy(algo: str, run: str | Path, scenario: Scenario, action_mode: str
     if algo in TORCH_ALGOS:
         from policies.learned.gaussian import load_run_policy
 
-        return load_run_policy(checkpoint, algo, run, scenario)
+        return load_run_policy(checkpoint, algo, run, scenario, action_mode)
     policy = checkpoint.policy()
     normalizer = checkpoint.normalizer()
     policy.set_training_mode(False)
