@@ -566,7 +566,7 @@ def seed_aggregates(results: Path, folder: str) -> str:
     return markdown_table(_load(results, f"{folder}/scoreboard.json")["aggregates"]).rstrip("\n")
 
 
-AGGREGATED = ("scoreboard-random-bc-seeds",)
+AGGREGATED = ("scoreboard-random-bc-seeds", "scoreboard-random-ppo-vec")
 """Scoreboards of several training seeds per learner, rendered as `aggregates-FOLDER`."""
 
 
