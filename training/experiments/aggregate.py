@@ -88,17 +88,9 @@ def expand_groups(specs: Sequence[str]) -> dict[str, list[str]]:
     return groups
 
 
-AGGREGATES: dict[str, str] = {
-    "success": "success",
-    "contact_free": "contact_free",
-    "time_to_goal_s": "time_to_goal_s",
-    "peak_joint_force_n": "peak_joint_force_n",
-}
-"""Aggregate field -> episode score: success, success without any contact, the time to the
-goal and the peak joint force (the last two over the episodes that reached the goal)."""
-
-
 def _episode_scores(records: list[dict[str, Any]], key: str) -> np.ndarray:
+    """Per-episode scores: `success`, `contact_free` (success without any contact), or a metric
+    over the episodes that reached the goal (NaN for the others)."""
     if key == "success":
         return np.array([float(r["success"]) for r in records])
     if key == "contact_free":
@@ -114,7 +106,7 @@ def aggregate(
     resamples: int = 2000,
     seed: int = 0,
 ) -> list[dict[str, Any]]:
-    """One row per group: its runs, and each field of `AGGREGATES` as IQM and interval.
+    """One row per group: its runs, success and contact-free success as IQM and interval.
 
     Success rates are IQMs over runs with intervals (`iqm_interval`); time and force are
     means over the reached episodes of all runs, with the per-run spread (min, max).
@@ -126,7 +118,7 @@ def aggregate(
         row: dict[str, Any] = {"group": name, "runs": len(runs), "members": members,
                                "episodes": len(runs[0])}  # fmt: skip
         for field in ("success", "contact_free"):
-            matrix = np.stack([_episode_scores(r, AGGREGATES[field]) for r in runs])
+            matrix = np.stack([_episode_scores(r, field) for r in runs])
             estimate, low, high = iqm_interval(matrix, rng, resamples)
             row[f"{field}_iqm"], row[f"{field}_ci95"] = estimate, [low, high]
             row[f"{field}_per_run"] = matrix.mean(axis=1).tolist()

@@ -26,9 +26,6 @@ from mrcap_env.protocol import TEST_SEEDS, TIERS, VARIANTS
 from training.common.jsonio import write_json
 from training.experiments.aggregate import aggregate
 
-PRESET_HORIZON = None
-"""The preset's own time limit (900 s for every tier)."""
-
 
 def tier_presets() -> list[tuple[str, str]]:
     """(tier, preset) of every tier and variant, tier by tier."""
