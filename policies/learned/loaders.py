@@ -48,7 +48,7 @@ CONFIG_FILE = "config.json"
 OLD_FORMAT = (
     " (a run folder of an older mrcap, whose model files are pickles, which can run code and "
     "are never loaded); train it again with `mrcap train`, or convert a run you trust with "
-    "`python -m training.learning.convert RUN`"
+    "`python -m training.learning.convert RUN --trust`"
 )
 """The end of the message for a checkpoint folder without a manifest."""
 

@@ -1,7 +1,7 @@
 """Convert a run folder of an older `mrcap train` to the safe format, for a run you trust.
 
 ```
-python -m training.learning.convert runs/NAME
+python -m training.learning.convert runs/NAME --trust
 ```
 
 Older run folders hold pickles: `model.pt` (BC, DAgger), `model.zip` with
@@ -76,7 +76,14 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m training.learning.convert",
                                      description=__doc__.splitlines()[0])  # fmt: skip
     parser.add_argument("run", help="the run folder (trusted: its pickles are loaded)")
+    parser.add_argument("--trust", action="store_true",
+                        help="required: you made this folder or trust who did, since loading its "
+                        "pickles runs whatever code they name")  # fmt: skip
     args = parser.parse_args(argv)
+    if not args.trust:
+        print(f"convert: error: {args.run}: converting unpickles its files, which can run any "
+              "code; pass --trust for a folder you made or trust", file=sys.stderr)  # fmt: skip
+        return 2
     try:
         done = convert(args.run)
     except UsageError as error:

@@ -272,10 +272,14 @@ def test_convert_makes_an_older_run_folder_loadable(algo, request, tiny, tmp_pat
     _old_format(run)
     with pytest.raises(ValueError, match="older mrcap"):
         make_policy(f"{algo}:{run}", tiny)
-    assert convert([str(run)]) == 0
+    assert convert([str(run)]) == 2  # not without --trust: nothing read
+    assert "pass --trust" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="older mrcap"):  # still the older format
+        make_policy(f"{algo}:{run}", tiny)
+    assert convert([str(run), "--trust"]) == 0
     assert not list(run.rglob("model.pt")) and not list(run.rglob("vecnormalize.pkl"))
     after = run_episode(env, make_policy(f"{algo}:{run}", tiny), seed=2).metrics
     untimed = [{k: v for k, v in m.items() if "time" not in k} for m in (before, after)]
     assert untimed[0] == untimed[1]
-    assert convert([str(run)]) == 2  # nothing left to convert
+    assert convert([str(run), "--trust"]) == 2  # nothing left to convert
     assert "nothing to convert" in capsys.readouterr().err
