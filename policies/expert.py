@@ -22,11 +22,12 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import numpy as np
 
 from mrcap_env import kinematics
+from mrcap_env.errors import did_you_mean
 from mrcap_env.metrics.episode import ROTATION_THRESHOLD_DEG
 from mrcap_env.observation.layout import ObservationLayout
 from mrcap_env.scenario.config import Scenario
@@ -36,9 +37,11 @@ from policies.planning.factor_graph import PlanResult, straight_reference
 from policies.planning.factory import make_planner
 from policies.planning.params import FactorGraphParams, factor_graph_overrides
 from policies.planning.protocol import Planner
+from policies.planning.references import SHAPES, shaped_reference
 
 Mode = Literal["paper", "continuous"]
-Reference = Literal["straight", "corridor"]
+Reference = Literal["straight", "corridor", "sine", "circle"]
+REFERENCES: tuple[str, ...] = get_args(Reference)
 ROTATION_THRESHOLD = np.deg2rad(ROTATION_THRESHOLD_DEG)
 """Payload heading error above which the formation is rotated first [rad]."""
 
@@ -112,7 +115,8 @@ class PlannerExpert:
         reference: ``"corridor"`` (default, beyond the paper: a grid search for a corridor
             that fits the team's system radius seeds the reference, so the local optimiser is
             not caught between obstacles; it is the straight line when that is free, and the
-            fallback when there is no corridor) or ``"straight"`` (the paper's initial path).
+            fallback when there is no corridor) or ``"straight"`` (the paper's initial path),
+            ``"sine"`` or ``"circle"`` (the authors' GUI shapes, `policies.planning.references`).
         action_mode: The env's action mode, ``"wheels"`` or ``"twist"`` (continuous only).
         params: Planner parameters; default `planner_params(scenario)`.
         gains: Feedback gains.
@@ -145,8 +149,10 @@ class PlannerExpert:
             raise ValueError(
                 "mode='paper' pivots robots in place, which needs action_mode='wheels'"
             )
-        if reference not in ("straight", "corridor"):
-            raise ValueError(f"reference={reference!r}: must be 'straight' or 'corridor'")
+        if reference not in REFERENCES:
+            raise ValueError(
+                f"reference={reference!r} unknown{did_you_mean(reference, REFERENCES)}"
+            )
         self.mode = mode
         self.reference = reference
         self.action_mode = action_mode
@@ -242,6 +248,8 @@ class PlannerExpert:
             if path is not None:
                 reference = resample(path, N + 1)
                 u_ref = np.diff(reference, axis=0) / T
+        elif self.reference in SHAPES:
+            reference, u_ref = shaped_reference(self.reference, view["start"], np.zeros(2), N, T)
         self._episode = _Episode(
             reference=reference, u_ref=u_ref, plan=reference.copy(), start_heading=view["heading"]
         )

@@ -6,7 +6,7 @@ text where it differs; an option name means the same thing in every command:
 | option | meaning | commands |
 |---|---|---|
 | `--mode` | the expert's robot controller: `paper` or `continuous` | evaluate, demo, simulate, bench table3/hardware, collect, scoreboard |
-| `--reference` | the expert's reference path: `corridor` or `straight` | evaluate, simulate, bench table3/hardware |
+| `--reference` | the expert's reference path: `corridor`, `straight`, `sine` or `circle` | evaluate, simulate, bench table3/hardware |
 | `--action-mode` | the env's action mode: `wheels` or `twist` | evaluate, collect, train, scoreboard |
 | `--scenario` | a preset name or a scenario file | evaluate, simulate (FILE), collect, train, scoreboard |
 | `--set FIELD=VALUE` | a scenario override, checked against the field | evaluate, collect, train, scoreboard |
@@ -318,7 +318,10 @@ def add_reference(
     parser: argparse.ArgumentParser,
     *,
     default: str | None = "corridor",
-    help: str = "expert reference path: grid corridor or the paper's straight line [corridor]",
+    help: str = (
+        "expert reference path: grid corridor, the paper's straight line, or the authors' "
+        "sine / circle shapes [corridor]"
+    ),
 ) -> None:
     parser.add_argument("--reference", choices=REFERENCES, default=default, help=help)
 
