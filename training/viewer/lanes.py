@@ -87,7 +87,7 @@ class PhysicsLane:
         spec: A `--policy` name (`fg`, `mpc-c:gf`, `bc:runs/NAME`, ...).
         seed: Seed of `reset` (a random layout, the start jitter, a stochastic policy).
         mode: The expert's controller, `paper` or `continuous`.
-        reference: The expert's reference path, `corridor` or `straight`.
+        reference: The expert's reference path, `corridor`, `straight`, `sine` or `circle`.
 
     Raises:
         ValueError: The policy cannot be built for the scenario (a bad planner value, an

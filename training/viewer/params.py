@@ -21,6 +21,22 @@ from policies.kinematic.run import kinematic_params
 from policies.planning.mpc_params import MPCParams
 from policies.planning.params import MPC_SECTION, FactorGraphParams
 
+SLIDER_RANGES: dict[str, tuple[float, float]] = {
+    "N": (2, 100), "Ts": (0.5, 20.0), "sigma_obstacle": (1e-3, 10.0),
+    "system_radius": (0.05, 5.0), "safety_radius": (0.0, 3.0), "max_iterations": (1, 10_000),
+    "relative_error_tol": (1e-6, 1.0), "absolute_error_tol": (1e-6, 1.0),
+    "error_tol": (1e-6, 1.0), "lambda_initial": (1e-10, 1.0), "lambda_factor": (1.5, 100.0),
+    "lambda_upper_bound": (1.0, 1e12),
+    "mpc.horizon": (1, 50), "mpc.w_state": (1e-3, 1e3), "mpc.w_terminal": (0.1, 1e5),
+    "mpc.w_control": (1e-6, 1.0), "mpc.w_motion": (1e-3, 1e3), "mpc.w_obstacle": (1e-3, 1e3),
+    "mpc.max_evaluations": (10, 100_000), "mpc.relative_tol": (1e-8, 0.1),
+    "mpc.absolute_tol": (1e-8, 0.1), "mpc.error_tol": (1e-8, 0.1),
+}  # fmt: skip
+"""The page's slider range (low, high) of each numeric parameter, in its unit; a slider only,
+the typed field takes any value the planner accepts (the slider then rests at its end)."""
+LOG_RATIO = 100.0
+"""A range whose high / low reaches this (low > 0) gets a logarithmic slider."""
+
 _GROUP = re.compile(r"\(([^()]*)\)")
 _UNIT_PART = re.compile(r"^(m|s|rad|kg|N|N s|m/s|rad/s|m⁻²|m⁻² s²|dimensionless|steps)$")
 
@@ -69,6 +85,14 @@ def _kind(hint: Any, default: Any) -> tuple[str, list[str]]:
     return "text", []
 
 
+def slider(key: str) -> dict[str, Any]:
+    """The slider of parameter `key`: ``min``, ``max`` and ``log`` (None without a range)."""
+    if key not in SLIDER_RANGES:
+        return {"min": None, "max": None, "log": None}
+    low, high = SLIDER_RANGES[key]
+    return {"min": low, "max": high, "log": low > 0 and high / low >= LOG_RATIO}
+
+
 def _rows(cls: type, values: Any, section: str) -> list[dict[str, Any]]:
     hints = typing.get_type_hints(cls)
     docs = field_docs(cls)
@@ -77,8 +101,9 @@ def _rows(cls: type, values: Any, section: str) -> list[dict[str, Any]]:
         value = getattr(values, f.name)
         kind, choices = _kind(hints[f.name], value)
         doc = docs.get(f.name, "")
+        key = f"{section}.{f.name}" if section else f.name
         rows.append({
-            "key": f"{section}.{f.name}" if section else f.name,
+            "key": key, **(slider(key) if kind in ("int", "float") else slider("")),
             "name": f.name, "section": section, "kind": kind, "choices": choices,
             "value": list(value) if isinstance(value, tuple) else value,
             "unit": unit_of(doc), "doc": doc,
@@ -120,4 +145,14 @@ def parameter_keys() -> list[str]:
     return fg + mpc
 
 
-__all__ = ["effective_params", "field_docs", "mpc_params", "parameter_keys", "schema", "unit_of"]
+__all__ = [
+    "LOG_RATIO",
+    "SLIDER_RANGES",
+    "effective_params",
+    "field_docs",
+    "mpc_params",
+    "parameter_keys",
+    "schema",
+    "slider",
+    "unit_of",
+]

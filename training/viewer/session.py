@@ -51,6 +51,7 @@ from mrcap_env.scenario.files import (
 )
 from mrcap_env.scenario.presets import PRESETS, make_scenario
 from policies.catalog import names as policy_names
+from policies.expert import REFERENCES
 from policies.planning.factory import PLANNERS
 from policies.planning.params import MPC_SECTION
 from training.common.atomic import atomic_write
@@ -139,7 +140,8 @@ class Session:
         seed: Seed of the episode.
         world: ``physics`` or ``kinematic``.
         mode: The expert's controller (`paper` or `continuous`), physics world.
-        reference: The expert's reference path (`corridor` or `straight`), physics world.
+        reference: The expert's reference path (`corridor`, `straight`, `sine` or `circle`),
+            physics world.
 
     Raises:
         ValueError: The first lanes cannot be built (a bad policy or planner value).
@@ -254,7 +256,8 @@ class Session:
         return {
             "type": "scene", "episode": self.episode, "name": sc.name, "world": self.world,
             "seed": self.seed,
-            "mode": self.mode, "reference": self.reference, "policies": list(self.specs),
+            "mode": self.mode, "reference": self.reference, "references": list(REFERENCES),
+            "policies": list(self.specs),
             "start": [float(v) for v in lane.start], "goal": [float(v) for v in lane.goal],
             "obstacles": [[float(v) for v in o] for o in lane.obstacles],
             "n_robots": sc.n_robots,
@@ -456,8 +459,9 @@ class Session:
         reference = m.get("reference", self.reference)
         if mode not in ("paper", "continuous"):
             raise MessageError(f"mode: {mode!r}; choose paper or continuous")
-        if reference not in ("corridor", "straight"):
-            raise MessageError(f"reference: {reference!r}; choose corridor or straight")
+        if reference not in REFERENCES:
+            hint = did_you_mean(reference, REFERENCES, list_known=True)
+            raise MessageError(f"reference: {reference!r} unknown{hint}")
         old = (self.mode, self.reference)
         self.mode, self.reference = mode, reference
         try:

@@ -445,3 +445,45 @@ def test_the_page_fits_1400_px_and_a_bad_frame_leaves_it_connected(small_page) -
         reach = r + s["safety_radius"]
         assert v["x0"] <= x - reach and x + reach <= v["x1"]
         assert v["y0"] <= y - reach and y + reach <= v["y1"]
+
+
+def test_a_slider_sets_a_parameter_and_the_typed_field_follows(small_page) -> None:
+    page = small_page
+    assert page.get_attribute("#slider-sigma_obstacle", "title").endswith("(log scale)")
+    assert page.locator("#slider-sigma_state").count() == 0  # no range: typed field only
+    episode = _episode(page)
+    page.focus("#slider-Ts")  # keyboard reachable
+    page.keyboard.press("End")
+    assert page.input_value("#param-Ts") == "20"  # the typed field follows at once
+    _wait_new_episode(page, episode)
+    page.wait_for_function(
+        "window.viewer.scene.params.find((r) => r.key === 'Ts').value === 20", timeout=WAIT_MS
+    )
+    episode = _episode(page)
+    page.focus("#slider-sigma_obstacle")
+    page.keyboard.press("Home")
+    for _ in range(3):
+        page.keyboard.press("ArrowRight")  # three steps of a log slider: 1e-3 · 1e4^(3/1000)
+    assert page.input_value("#param-sigma_obstacle") == "0.00103"
+    page.wait_for_function(
+        "window.viewer.scene.params.find((r) => r.key === 'sigma_obstacle').value === 0.00103",
+        timeout=WAIT_MS,
+    )
+    assert page.evaluate("window.viewer.lanes[0].frame.i") == 0  # the arrows did not step
+    assert _episode(page) > episode
+    page.fill("#param-Ts", "5")  # the typed field moves the slider
+    page.press("#param-Ts", "Enter")
+    assert page.input_value("#slider-Ts") == str(round((5 - 0.5) / 19.5 * 1000))
+
+
+def test_a_reference_shape_is_chosen_from_the_page(small_page) -> None:
+    page = small_page
+    options = page.evaluate(
+        "[...document.querySelectorAll('#reference option')].map((o) => o.value)"
+    )
+    assert {"corridor", "straight", "sine", "circle"} <= set(options)
+    episode = _episode(page)
+    page.select_option("#reference", "circle")
+    page.click("#apply-policies")
+    _wait_new_episode(page, episode)
+    page.wait_for_function("window.viewer.scene.reference === 'circle'", timeout=WAIT_MS)

@@ -15,7 +15,7 @@ from training.cli.main import main
 from training.common.scenarios import read_scenario
 from training.experiments.rollout import run_episode
 from training.viewer.lanes import PhysicsLane
-from training.viewer.params import schema, unit_of
+from training.viewer.params import SLIDER_RANGES, parameter_keys, schema, unit_of
 from training.viewer.session import ROW_KEYS, Session
 
 SMALL = {"planner": {"N": 6, "Ts": 4.0}, "time_limit": 300.0}
@@ -78,6 +78,27 @@ def test_parameter_rows_carry_units_and_the_scenarios_values(session) -> None:
     assert rows["obstacle_gating"]["choices"] == ["reference", "symmetric"]
     assert unit_of("σ of the motion residual p_j + T u_j - p_{j+1} (m, m).") == "m, m"
     assert unit_of("LM maximum number of (successful) iterations.") == ""
+
+
+def test_numeric_rows_carry_a_slider_range_log_where_it_spans_decades(session) -> None:
+    rows = {row["key"]: row for row in schema(session.scenario, "physics")}
+    assert (rows["Ts"]["min"], rows["Ts"]["max"], rows["Ts"]["log"]) == (0.5, 20.0, False)
+    assert rows["sigma_obstacle"]["log"] and rows["lambda_initial"]["log"]
+    assert rows["sigma_state"]["min"] is None and rows["linear_solver"]["min"] is None
+    assert set(SLIDER_RANGES) <= set(parameter_keys())
+    for key, (low, high) in SLIDER_RANGES.items():
+        assert low < high, key
+        assert rows[key]["min"] <= rows[key]["value"] <= rows[key]["max"], key
+
+
+def test_the_reference_shapes_are_offered_and_an_unknown_one_is_refused(session) -> None:
+    scene = _one(session.handle({"type": "hello"}), "scene")
+    assert {"corridor", "straight", "sine", "circle"} <= set(scene["references"])
+    scene = _one(session.handle({"type": "world", "value": "physics", "reference": "sine"}),
+                 "scene")  # fmt: skip
+    assert scene["reference"] == "sine" and session.lanes[0].policy.reference == "sine"
+    error = _one(session.handle({"type": "world", "reference": "sinus"}), "error")
+    assert "did you mean 'sine'" in error["message"] and session.reference == "sine"
 
 
 def test_steps_advance_every_lane_and_play_until_done(session) -> None:

@@ -66,6 +66,10 @@ function showError(m) {
     const current = viewer.scene.params.find((r) => r.key === key);
     const input = $(`param-${key}`);
     if (current && input) input.value = showValue(current.value);  // the value in use
+    const slider = $(`slider-${key}`);
+    if (current && slider && typeof current.value === "number") {
+      slider.value = String(sliderPosition(current, current.value));
+    }
     viewer.pendingParam = null;
   }
 }
@@ -92,7 +96,8 @@ function setScene(s) {
   $("robots").value = s.n_robots;
   $("world").value = s.world;
   $("mode").value = s.mode;
-  $("reference").value = s.reference;
+  if (s.references) fillSelect($("reference"), s.references, s.reference);
+  else $("reference").value = s.reference;
   $("policy0").value = s.policies[0];
   $("policy1").value = s.policies[1] || "";
   $("speed").value = String(s.speed);
@@ -151,10 +156,16 @@ function showValue(v) {
 
 function buildParams(rows) {
   const body = $("params").querySelector("tbody");
-  body.innerHTML = "";
   const shown = viewer.scene.policies.some((p) => p.startsWith("mpc"));
-  for (const r of rows) {
-    if (r.section === "mpc" && !shown) continue;
+  const visible = rows.filter((r) => r.section !== "mpc" || shown);
+  const keys = visible.map((r) => r.key).join();
+  if (body.dataset.keys === keys) {  // same rows: update in place, a dragged slider keeps focus
+    for (const r of visible) showParam(r);
+    return;
+  }
+  body.dataset.keys = keys;
+  body.innerHTML = "";
+  for (const r of visible) {
     const tr = document.createElement("tr");
     tr.id = `row-${r.key}`;
     const name = document.createElement("td");
@@ -172,13 +183,85 @@ function buildParams(rows) {
     }
     input.id = `param-${r.key}`;
     input.title = r.doc;
-    input.addEventListener("change", () => sendParam(r, input.value));
+    input.addEventListener("change", () => {
+      sendParam(r, input.value);
+      const slider = $(`slider-${r.key}`);
+      const typed = Number(input.value);
+      if (slider && input.value.trim() !== "" && Number.isFinite(typed)) {
+        slider.value = String(sliderPosition(r, typed));
+      }
+    });
     cell.appendChild(input);
+    if (r.min !== null && r.min !== undefined) cell.appendChild(makeSlider(r, input));
     const unit = document.createElement("td");
     unit.textContent = r.unit || (r.kind === "int" ? "count" : "—");
     unit.className = "muted";
     tr.append(name, cell, unit);
     body.appendChild(tr);
+  }
+}
+
+// ---------------------------------------------------------------- parameter sliders
+
+const SLIDER_STEPS = 1000;
+const SLIDER_DELAY_MS = 250;
+
+// A slider position (0..SLIDER_STEPS) to a value of row r: linear, or logarithmic.
+function sliderValue(r, position) {
+  const t = position / SLIDER_STEPS;
+  const v = r.log ? r.min * Math.pow(r.max / r.min, t) : r.min + t * (r.max - r.min);
+  return r.kind === "int" ? Math.round(v) : Number(v.toPrecision(3));
+}
+
+function sliderPosition(r, value) {
+  const v = Math.min(Math.max(value, r.min), r.max);
+  const t = r.log ? Math.log(v / r.min) / Math.log(r.max / r.min) : (v - r.min) / (r.max - r.min);
+  return Math.round(t * SLIDER_STEPS);
+}
+
+function makeSlider(r, input) {
+  const slider = document.createElement("input");
+  slider.type = "range";
+  slider.className = "param-slider";
+  slider.id = `slider-${r.key}`;
+  slider.min = "0";
+  slider.max = String(SLIDER_STEPS);
+  slider.step = "1";
+  slider.value = String(sliderPosition(r, r.value));
+  slider.title = `${r.key}: ${r.min} to ${r.max}${r.log ? " (log scale)" : ""}`;
+  slider.setAttribute("aria-label", `${r.key} slider`);
+  let timer = null;
+  const commit = () => {
+    clearTimeout(timer);
+    timer = null;
+    const value = sliderValue(r, Number(slider.value));
+    if (value === viewer.scene.params.find((p) => p.key === r.key)?.value) return;
+    sendParam(r, String(value));
+  };
+  slider.addEventListener("input", () => {
+    input.value = showValue(sliderValue(r, Number(slider.value)));  // the typed field follows
+    clearTimeout(timer);
+    timer = setTimeout(commit, SLIDER_DELAY_MS);
+  });
+  slider.addEventListener("change", commit);
+  return slider;
+}
+
+// The value in use of row r into its typed field and slider (not the one being edited).
+function showParam(r) {
+  const row = $(`row-${r.key}`);
+  if (row && viewer.pendingParam !== r.key) {
+    row.classList.remove("bad");
+    row.title = "";
+  }
+  const input = $(`param-${r.key}`);
+  const slider = $(`slider-${r.key}`);
+  const editing = document.activeElement;
+  if (input && input !== editing && slider !== editing) {
+    input.value = r.kind === "bool" || r.kind === "choice" ? String(r.value) : showValue(r.value);
+  }
+  if (slider && slider !== editing && typeof r.value === "number") {
+    slider.value = String(sliderPosition(r, r.value));
   }
 }
 
@@ -428,7 +511,8 @@ const KEYS = {
 
 function onKey(event) {
   const typing = ["INPUT", "SELECT", "TEXTAREA"].includes(event.target.tagName) &&
-    event.target.type !== "range" && event.target.type !== "checkbox";
+    (event.target.type !== "range" || event.target.classList.contains("param-slider")) &&
+    event.target.type !== "checkbox";
   if (typing && event.key !== "Escape") return;
   if ((event.ctrlKey || event.metaKey) && event.key.toLowerCase() === "z") {
     event.preventDefault();
