@@ -447,6 +447,12 @@ function setReplayed(m) {
 
 // ------------------------------------------------------------------------------ controls
 
+// The frame shown now: the state's, which a key press may see before the timeline is redrawn.
+function shownFrame() {
+  const lane = viewer.lanes[0];
+  return lane && lane.frame ? lane.frame.i : Number($("timeline").value);
+}
+
 function seek(index) {
   const timeline = $("timeline");
   const i = Math.max(0, Math.min(Number(timeline.max), index));
@@ -493,8 +499,8 @@ const KEYS = {
   " ": () => $("play").click(),
   ArrowRight: () => $("step").click(),
   ".": () => $("step").click(),
-  ArrowLeft: (e) => seek(Number($("timeline").value) - (e.shiftKey ? 10 : 1)),
-  ",": () => seek(Number($("timeline").value) - 1),
+  ArrowLeft: (e) => seek(shownFrame() - (e.shiftKey ? 10 : 1)),
+  ",": () => seek(shownFrame() - 1),
   r: () => $("reset").click(),
   u: () => send({ type: "undo" }),
   "+": () => zoomView(1.25),
