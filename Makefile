@@ -23,8 +23,13 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
+# The browser tests run in a process of their own: after the rest of the suite in one process,
+# the keyboard test of the page timed out in 2 of 2 fresh-clone runs, and never alone.
+BROWSER := tests/training/viewer/test_viewer_browser.py
+
 test-all: $(STAMP)
-	$(BIN)/python -m pytest -q -m "" --durations=15
+	$(BIN)/python -m pytest -q -m "" --durations=15 --ignore=$(BROWSER)
+	$(BIN)/python -m pytest -q -m "" $(BROWSER)
 
 lint: $(STAMP)
 	$(BIN)/ruff check mrcap_env policies training tests benchmarks
