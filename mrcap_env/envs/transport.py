@@ -10,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from mrcap_env import kinematics
+from mrcap_env.envs.actions import ACTION_MODES, WheelCommands
 from mrcap_env.envs.rules import REWARD_TERMS, TeamRules
 from mrcap_env.noise import PoseSensor, noise_generators
 from mrcap_env.observation.layout import ObservationLayout
@@ -21,8 +21,6 @@ from mrcap_env.scenario.layout import episode_layout
 from mrcap_env.scenario.presets import make_scenario
 from mrcap_env.state import BatchState, WorldState
 from mrcap_env.world.physics import World
-
-ACTION_MODES = ("wheels", "twist")
 
 
 def check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
@@ -142,7 +140,7 @@ class TransportEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (size,), np.float32)
         self.twist_scale = self.scenario.twist_limits
         self._rules = TeamRules([self.scenario])
-        self._offsets = self.scenario.formation_offsets
+        self._wheels = WheelCommands([self.scenario], action_mode)
         self.world: World | None = None
         self._wheel_log: list[np.ndarray] | None = []
         self.planned_path: np.ndarray | None = None
@@ -157,6 +155,8 @@ class TransportEnv(gym.Env):
         sc = self.scenario
         start, goal, obstacles = episode_layout(sc, self.np_random)
         self.start, self.goal, self.obstacles = start, goal, obstacles
+        self._layout_batch = (start[None], goal[None], np.asarray(obstacles).reshape(1, -1, 3))
+        """Start, goal and obstacles as a batch of one, as the observation takes them."""
         self._rules.new_layout(0, start, goal, obstacles)
         sensing, actuation = noise_generators(sc, self.np_random)
         self._actuation_start = copy.deepcopy(actuation)
@@ -164,8 +164,7 @@ class TransportEnv(gym.Env):
         self._sensor = None if sensing is None else PoseSensor(sc.noise, sc.control_period, sensing)
         self._wheel_log: list[np.ndarray] | None = []
         self.planned_path = None
-        self._state = self.world.state()
-        batch = self._state.batch()
+        batch = self._new_state()
         self._distance = self._rules.distances(batch, goal[None])
         self._geodesic = self._rules.geodesic(batch)
         self._steps = 0
@@ -190,9 +189,7 @@ class TransportEnv(gym.Env):
             if len(self._wheel_log) * wheels.size > REPLAY_LIMIT:
                 self._wheel_log = None
         self._steps += 1
-        state = self.world.state()
-        self._state = state
-        batch = state.batch()
+        batch = self._new_state()
         out = self._rules.outcome(
             batch, self.goal[None], self._distance, wheels[None], self._geodesic
         )
@@ -214,7 +211,7 @@ class TransportEnv(gym.Env):
                 self.scenario, mode=self.render_mode, fps=self.metadata["render_fps"]
             )
         frame = self._renderer.draw(
-            self._state, self.obstacles, self.start, self.goal, planned_path=self.planned_path
+            self.state, self.obstacles, self.start, self.goal, planned_path=self.planned_path
         )
         return frame if self.render_mode == "rgb_array" else None
 
@@ -256,37 +253,39 @@ class TransportEnv(gym.Env):
     @property
     def state(self) -> WorldState:
         """The last true world state (what the metrics use)."""
+        if self._state is None:
+            self._state = self._batch.team(0)
         return self._state
 
     @property
     def measured_state(self) -> WorldState:
         """The state the last observation showed: `state` with the scenario's sensor noise."""
-        return self._measured
+        return self.state if self._measured is None else self._measured
+
+    def _new_state(self) -> BatchState:
+        """Measure the world (a batch of one); `state` is made from it when asked for."""
+        self._batch = self.world.batch_state()
+        self._state = None
+        return self._batch
 
     def wheel_commands(self, action: np.ndarray) -> np.ndarray:
-        """Wheel speeds (I, 2) [rad/s] for a normalised action of the current action mode."""
-        robot = self.scenario.robot
-        if self.action_mode == "wheels":
-            return action.reshape(-1, 2) * robot.max_wheel_speed
-        twist = action * self.twist_scale
-        pose = self._measured.payload_pose
-        velocities = kinematics.attachment_velocities(pose[2], twist, self._offsets)
-        headings = np.nan_to_num(self._measured.robot_poses[:, 2])
-        return kinematics.track_point_velocity(
-            headings, velocities, twist[2], robot.wheel_radius, robot.track, robot.max_wheel_speed
-        )
+        """Wheel speeds (I, 2) [rad/s] for a normalised action of the current action mode
+        (`WheelCommands`, as the vector env converts each team's)."""
+        return self._wheels(action[None], self._seen)[0]
 
     def _observe(self) -> np.ndarray:
-        """The observation of the current state, through the sensor if there is noise."""
-        self._measured = self._state if self._sensor is None else self._sensor.measure(self._state)
-        return self.layout.build(
-            self._measured,
-            self.start,
-            self.goal,
-            self.obstacles,
-            self.scenario.robot.max_wheel_speed,
-            self.scenario.time_limit,
-        )
+        """The observation of the current state, through the sensor if there is noise
+        (`ObservationLayout.build_batch` of this batch of one, as the vector env's)."""
+        if self._sensor is None:
+            self._measured, self._seen = None, self._batch
+        else:
+            self._measured = self._sensor.measure(self.state)
+            self._seen = self._measured.batch()
+        rules = self._rules
+        start, goal, obstacles = self._layout_batch
+        return self.layout.build_batch(
+            self._seen, start, goal, obstacles, rules.wheel_limit, rules.time_limit
+        )[0]
 
     def _info(
         self,

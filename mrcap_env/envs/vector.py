@@ -13,9 +13,8 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from mrcap_env import kinematics
+from mrcap_env.envs.actions import ACTION_MODES, WheelCommands
 from mrcap_env.envs.rules import REWARD_TERMS, TeamRules
-from mrcap_env.envs.transport import ACTION_MODES
 from mrcap_env.noise import PoseSensor, noise_generators
 from mrcap_env.observation.agent import AgentObservationLayout
 from mrcap_env.observation.layout import ObservationLayout
@@ -132,16 +131,10 @@ class TransportVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
 
-        def column(values: list) -> np.ndarray:
-            return np.asarray(values, dtype=float)
-
         scs = self.scenarios
         self._rules = rules = TeamRules(scs)
         self._wheel_limit, self._time_limit = rules.wheel_limit, rules.time_limit
-        self._twist_scale = np.stack([s.twist_limits for s in scs])
-        self._slot_radius = np.repeat(column([s.robot.wheel_radius for s in scs]), n)
-        self._slot_track = np.repeat(column([s.robot.track for s in scs]), n)
-        self._slot_limit = np.repeat(self._wheel_limit, n)[:, None]
+        self._wheels = WheelCommands(scs, action_mode)
         self.world = BatchWorld(scs)
         self.start = np.zeros((self.num_envs, 3))
         self.goal = np.zeros((self.num_envs, 3))
@@ -279,32 +272,9 @@ class TransportVectorEnv(VectorEnv):
         self.world.reset_team(b, start, obstacles, actuation)
 
     def wheel_commands(self, actions: np.ndarray) -> np.ndarray:
-        """Wheel speeds (B, I, 2) [rad/s] for normalised actions (B, A) of the action mode."""
-        n = self.scenario.n_robots
-        if self.action_mode == "wheels":
-            return actions.reshape(-1, n, 2) * self._wheel_limit[:, None, None]
-
-        twist = actions * self._twist_scale
-        seen = self._seen if self._seen is not None else self._state
-        heading = seen.payload_pose[:, 2]
-        c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
-        offsets = self.world.offsets
-        arm_x = offsets[..., 0] * c - offsets[..., 1] * s
-        arm_y = offsets[..., 0] * s + offsets[..., 1] * c
-        velocities = np.stack(
-            [twist[:, :1] - twist[:, 2:3] * arm_y, twist[:, 1:2] + twist[:, 2:3] * arm_x], axis=-1
-        )
-        headings = np.nan_to_num(seen.robot_poses[..., 2]).reshape(-1)
-        # Every robot of every team in one call: the conversion is elementwise per robot.
-        wheels = kinematics.track_point_velocity(
-            headings,
-            velocities.reshape(-1, 2),
-            np.repeat(twist[:, 2], n),
-            self._slot_radius,
-            self._slot_track,
-            self._slot_limit,
-        )
-        return wheels.reshape(self.num_envs, n, 2)
+        """Wheel speeds (B, I, 2) [rad/s] for normalised actions (B, A) of the action mode
+        (`WheelCommands`, from the poses the last observations showed)."""
+        return self._wheels(actions, self._seen if self._seen is not None else self._state)
 
     def _measure(self, state: BatchState, teams: np.ndarray | None) -> BatchState:
         """`state` through each team's pose sensor (the teams given, default all), as

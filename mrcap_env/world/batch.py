@@ -1,10 +1,14 @@
-"""Many teams in a few Pymunk spaces: the batched counterpart of `mrcap_env.world.physics.World`.
+"""Many teams in a few Pymunk spaces: the one world core, of which the single-team
+`mrcap_env.world.physics.World` is the case B = 1.
+
+Top view, no gravity, SI units. Ground contact is the scenario's tyre model
+(`mrcap_env.world.traction`), driven at every physics step.
 
 Each team (payload, robots, control bodies, joints, obstacle field) sits in its own square
 cell of the plane, far enough from every other cell that no team can reach a neighbour within
 its time limit, so the broad phase never pairs shapes of two teams. All measurements are
-returned in each team's own frame (its cell origin subtracted), so team b behaves as the
-single-team `World` does, up to the rounding of its cell offset (about 1e-12 m).
+returned in each team's own frame (its cell origin subtracted), so team b behaves as a batch
+of one does, up to the rounding of its cell offset (about 1e-12 m; team 0's origin is 0).
 
 The teams are dealt to spaces of at most `ROBOTS_PER_SPACE` robots each (whole teams, in
 order: team b in space b // teams_per_space), each stepped in turn. Chipmunk's solver sweeps
@@ -16,12 +20,14 @@ batch is split.
 
 Per physics step the robots' headings are one NumPy gather and the control bodies' velocities
 one scatter (`mrcap_env.world.bodies`), the payload pins' impulses one gather
-(`mrcap_env.world.pins`); the drive, the event checks, the joint-force peaks and the
-measurements are NumPy over the batch.
+(`mrcap_env.world.pins`); the wheel-command ramp, the drive, the event checks, the joint-force
+peaks and the measurements are NumPy over the batch. Wheel speeds are converted to (v, omega)
+only when the commands change (the ramp, a failure, a reset) or a team's actuators are noisy.
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 
@@ -32,16 +38,18 @@ from mrcap_env.noise import Actuators, unicycle
 from mrcap_env.scenario.config import Disturbance, RobotFailure, Scenario
 from mrcap_env.state import BatchState
 from mrcap_env.world.bodies import BodyMemory
-from mrcap_env.world.physics import (
-    _LEFT_RIGHT,
-    _TEAM_GROUP,
-    COLLISION_SLOP,
-    CONTACT_DISTANCE,
-    grip_limit,
-    robot_parts,
-)
 from mrcap_env.world.pins import PinImpulses
-from mrcap_env.world.traction import traction_model
+from mrcap_env.world.traction import grip_limit, traction_model
+
+COLLISION_SLOP = 1e-3
+"""Overlap Pymunk tolerates between touching shapes [m] (its default, 0.1, is in pixels)."""
+
+CONTACT_DISTANCE = 1e-3
+"""Clearance at or below which a body counts as touching an obstacle [m]."""
+
+_TEAM_GROUP = 1
+_LEFT_RIGHT = np.array([-1.0, 1.0])
+"""Signs of the yaw term in the left and right wheel speeds."""
 
 MAX_TEAMS = 4096
 """Most teams of one batch (`num_envs`): resetting a team takes about 5 ms here, so a batch
@@ -99,8 +107,38 @@ def check_teams_per_space(teams_per_space: object) -> int:
     return int(teams_per_space)
 
 
+def robot_parts(
+    scenario: Scenario,
+    payload: pymunk.Body,
+    offset: np.ndarray,
+    position: tuple[float, float],
+    heading: float,
+    load: float,
+    team: pymunk.ShapeFilter,
+) -> tuple:
+    """One robot's Pymunk objects, not yet in a space: (body, shape, pin, control, *traction),
+    the traction joints those of the scenario's tyre model (none for `slip`).
+
+    The body sits at `position` [m] facing `heading` [rad], pinned to the payload at `offset`
+    (payload frame, m); `load` [N] is the traction force limit of its tyres.
+    """
+    robot = scenario.robot
+    body = pymunk.Body(robot.mass, pymunk.moment_for_box(robot.mass, (robot.length, robot.width)))
+    body.angle = heading
+    body.position = position
+    shape = pymunk.Poly.create_box(body, (robot.length, robot.width))
+    shape.filter = team
+    pin = pymunk.PivotJoint(payload, body, tuple(offset), (0.0, 0.0))
+    pin.max_force = scenario.joint_max_force
+    pin.collide_bodies = False
+    control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+    control.position = body.position
+    traction = traction_model(scenario.traction).joints(scenario, control, body, load)
+    return body, shape, pin, control, *traction
+
+
 def new_space() -> pymunk.Space:
-    """An empty Pymunk space with the batched world's (and the single world's) settings."""
+    """An empty Pymunk space with the world's settings (20 solver iterations, 1 mm slop)."""
     space = pymunk.Space()
     space.gravity = (0.0, 0.0)
     space.iterations = 20
@@ -186,7 +224,7 @@ class _ConstraintOrder:
         self.add(real)
 
 
-class _Team:
+class Team:
     """The Pymunk objects of one team's episode (rebuilt at every reset)."""
 
     def __init__(
@@ -314,6 +352,8 @@ class BatchWorld:
         self.origins = self.cell * np.column_stack([index % columns, index // columns]).astype(
             float
         )
+        self._shifted = bool(self.origins.any())
+        """Whether any team's cell origin is not 0 (a batch of one's is)."""
 
         if teams_per_space is None:
             teams_per_space = max(1, ROBOTS_PER_SPACE // n)
@@ -356,12 +396,14 @@ class BatchWorld:
         """Realised wheel speeds [rad/s] while some team's actuators are noisy."""
         self._radii = np.repeat(self._radius[:, :, None], n, axis=1) * np.ones((B, n, 2))
         """Wheel radii (B, I, 2) [m]: nominal, or a noisy team's drawn ones."""
-        self._teams: list[_Team | None] = [None] * B
+        self._teams: list[Team | None] = [None] * B
         self._obstacles: list[np.ndarray] = [np.zeros((0, 3))] * B
         self._dirty = True
         """Whether the accessors must be rebuilt for every team (at first, after a detach)."""
         self._stale: set[int] = set()
         """Teams reset in place since the accessors were last brought up to date."""
+        self._speeds_stale = True
+        """Whether the commands changed since the nominal (v, omega) were last computed."""
 
     # Episodes ---------------------------------------------------------------------------------
 
@@ -386,7 +428,7 @@ class BatchWorld:
         obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
         if self.scenarios[b].checks != "physical":
             self.scenarios[b].check_physical(start, obstacles)
-        self._teams[b] = _Team(keeper, self.scenarios[b], start, obstacles, self.origins[b])
+        self._teams[b] = Team(keeper, self.scenarios[b], start, obstacles, self.origins[b])
         self._obstacles[b] = obstacles
         self.time[b] = 0.0
         self.alive[b] = True
@@ -404,10 +446,15 @@ class BatchWorld:
             self._actuators[b], self._radii[b] = actuators, actuators.radii
         self._noisy = [b for b, a in enumerate(self._actuators) if a is not None]
         self._update_next_event(b)
+        self._speeds_stale = True
         if in_place:
             self._stale.add(b)
         else:
             self._dirty = True
+
+    def team_objects(self, b: int) -> Team:
+        """Team b's Pymunk objects of its current episode (payload, robots, pins, ...)."""
+        return self._teams[b]
 
     def space_of(self, b: int) -> pymunk.Space:
         """The Pymunk space team b is in."""
@@ -432,6 +479,13 @@ class BatchWorld:
         zeros to the largest count, and (B, M) True where a row is a real obstacle."""
         self._refresh()
         return self._obstacle_pad, self._obstacle_valid
+
+    def schedule(self, b: int, event: Disturbance | RobotFailure) -> None:
+        """Add an event to team b's episode; one due now applies at its next physics step."""
+        pending = self._teams[b].pending
+        times = [e.time for e in pending]
+        pending.insert(bisect.bisect_left(times, event.time), event)
+        self._update_next_event(b)
 
     def _update_next_event(self, b: int) -> None:
         pending = self._teams[b].pending
@@ -505,10 +559,12 @@ class BatchWorld:
             self._obstacle_pad[t] = 0.0
             self._obstacle_pad[t, : len(o)] = o
             self._obstacle_valid[t] = np.arange(self._obstacle_pad.shape[1]) < len(o)
+        self._all_obstacles_valid = bool(self._obstacle_valid.all())
 
     def _update_drive_status(self) -> None:
         self._unpowered = ~self.alive.ravel()[self._live_slots]
         self._any_unpowered = bool(self._unpowered.any())
+        self._speeds_stale = True
 
     # Stepping ---------------------------------------------------------------------------------
 
@@ -526,7 +582,8 @@ class BatchWorld:
         self._refresh()
         limit = self._limit
         target = np.minimum(np.maximum(wheel_commands, -limit), limit)
-        target[~self.alive] = 0.0
+        if not self.alive.all():
+            target[~self.alive] = 0.0
         self._target = target
         commands, max_change, dt = self.commands, self._max_change, self.dt
         peak = np.zeros(self.n_teams * self.n_robots)
@@ -536,11 +593,17 @@ class BatchWorld:
             self._actuators[b].new_period()
         # When no event can fall due in this period, the per-step check is skipped.
         events_due = bool((next_event - self.time).min() <= self.substeps * dt + 1e-6)
+        # Once every command has reached its target, the ramp would add zeros: it is skipped.
+        ramping = not (commands == target).all()
         for _ in range(self.substeps):
             if events_due and (next_event <= self.time + 1e-9).any():
                 self._apply_events()
                 self._refresh()
-            commands += np.minimum(np.maximum(target - commands, -max_change), max_change)
+                ramping = True
+            if ramping:
+                commands += np.minimum(np.maximum(target - commands, -max_change), max_change)
+                ramping = not (commands == target).all()
+                self._speeds_stale = True
             for b in noisy:
                 self._wheels[b] = self._actuators[b].wheel_speeds(commands[b])
             self._drive()
@@ -557,20 +620,15 @@ class BatchWorld:
     def _drive(self) -> None:
         """Drive the tyres (the scenario's `TractionModel`) from the robots' headings and
         wheel commands: set every control body's velocity or add every robot's force."""
-        wheels = self.commands.reshape(-1, 2)
-        if not self._all_attached:
-            wheels = wheels[self._live_slots]
-        r, track = self._live_radius, self._live_track
+        if self._speeds_stale:
+            self._set_speeds()
+        v, omega = self._v, self._omega
         if self._noisy:
-            slots = self._live_slots
-            wheels = np.where(self._is_noisy[:, None], self._wheels.reshape(-1, 2)[slots], wheels)
-            v, omega = unicycle(wheels, self._radii.reshape(-1, 2)[slots], track)
-            nominal = ~self._is_noisy
-            v = np.where(nominal, r * (wheels[:, 0] + wheels[:, 1]) / 2.0, v)
-            omega = np.where(nominal, r * (wheels[:, 1] - wheels[:, 0]) / track, omega)
-        else:
-            v = r * (wheels[:, 0] + wheels[:, 1]) / 2.0
-            omega = r * (wheels[:, 1] - wheels[:, 0]) / track
+            slots, track = self._live_slots, self._live_track
+            wheels = self._wheels.reshape(-1, 2)[slots]
+            noisy_v, noisy_omega = unicycle(wheels, self._radii.reshape(-1, 2)[slots], track)
+            v = np.where(self._is_noisy, noisy_v, v)
+            omega = np.where(self._is_noisy, noisy_omega, omega)
         model = self._traction
         if model.reads_twist(self._any_unpowered):
             robot = self._robots.read()
@@ -582,6 +640,17 @@ class BatchWorld:
             self._robots.add_force(out)
         else:
             self._controls.write_velocity(out)
+
+    def _set_speeds(self) -> None:
+        """Nominal forward speed v [m/s] and yaw rate omega [rad/s] of every attached robot's
+        commanded wheels."""
+        wheels = self.commands.reshape(-1, 2)
+        if not self._all_attached:
+            wheels = wheels[self._live_slots]
+        r = self._live_radius
+        self._v = r * (wheels[:, 0] + wheels[:, 1]) / 2.0
+        self._omega = r * (wheels[:, 1] - wheels[:, 0]) / self._live_track
+        self._speeds_stale = False
 
     def _apply_events(self) -> None:
         for b in np.flatnonzero(self._next_event <= self.time + 1e-9):
@@ -610,6 +679,7 @@ class BatchWorld:
         self.alive[b, index] = False
         self.commands[b, index] = 0.0
         self._target[b, index] = 0.0
+        self._speeds_stale = True
         if mode == "detach":
             self.attached[b, index] = False
             self._teams[b].detach(self._keeper_of(b), index)
@@ -624,11 +694,12 @@ class BatchWorld:
         self._refresh()
         B, n = self.n_teams, self.n_robots
         p = self._payloads.read()
-        p[:, :2] -= self.origins
+        r = self._robots.read()
+        if self._shifted:
+            p[:, :2] -= self.origins
+            r[:, :2] -= self.origins[self._live_teams]
         payload_pose, payload_twist = p[:, :3], p[:, 3:6]
         slots = self._live_slots
-        r = self._robots.read()
-        r[:, :2] -= self.origins[self._live_teams]
         cos, sin = np.cos(r[:, 2]), np.sin(r[:, 2])
         vx, vy, omega = r[:, 3], r[:, 4], r[:, 5]
         forward = vx * cos + vy * sin
@@ -671,13 +742,15 @@ class BatchWorld:
         if obstacles.shape[1] == 0:
             return np.full(self.n_teams, np.inf)
         poses = np.concatenate([payload_pose[:, None, :], robot_poses], axis=1)
-        delta = obstacles[:, None, :, :2] - poses[:, :, None, :2]
-        c, s = np.cos(poses[:, :, 2])[..., None], np.sin(poses[:, :, 2])[..., None]
-        local = np.stack(
-            [c * delta[..., 0] + s * delta[..., 1], -s * delta[..., 0] + c * delta[..., 1]], axis=-1
-        )
-        outside = np.maximum(np.abs(local) - self._box_halves, 0.0)
-        gap = np.sqrt(np.add.reduce(outside * outside, axis=-1)) - obstacles[:, None, :, 2]
+        dx = obstacles[:, None, :, 0] - poses[:, :, 0, None]
+        dy = obstacles[:, None, :, 1] - poses[:, :, 1, None]
+        c, s = np.cos(poses[:, :, 2, None]), np.sin(poses[:, :, 2, None])
+        half_x, half_y = self._box_halves[..., 0], self._box_halves[..., 1]
+        out_x = np.maximum(np.abs(c * dx + s * dy) - half_x, 0.0)
+        out_y = np.maximum(np.abs(-s * dx + c * dy) - half_y, 0.0)
+        gap = np.sqrt(out_x * out_x + out_y * out_y) - obstacles[:, None, :, 2]
+        if self._all_attached and self._all_obstacles_valid:
+            return gap.min(axis=(1, 2))
         valid = self._obstacle_valid[:, None, :] & ~np.isnan(gap)
         return np.where(valid, gap, np.inf).min(axis=(1, 2))
 
@@ -686,6 +759,28 @@ class BatchWorld:
             "a BatchWorld cannot be pickled or copied: its accessors point into this process's "
             "memory; build a new one from its scenarios instead"
         )
+
+    _ACCESSORS = ("_payloads", "_robots", "_controls", "_pins")
+
+    def portable_state(self) -> dict:
+        """Everything but the accessors (C memory), for `from_portable_state` in another
+        process: what a one-team `World` pickles. The solver's warm start is not kept."""
+        state = self.__dict__.copy()
+        for key in self._ACCESSORS:
+            state.pop(key, None)
+        return state
+
+    @classmethod
+    def from_portable_state(cls, state: dict) -> BatchWorld:
+        """The world `portable_state` describes, its accessors rebuilt at the next step."""
+        world = cls.__new__(cls)
+        world.__dict__.update(state)
+        world._dirty = True
+        world._stale = set()
+        for keeper in world._keepers:  # Chipmunk's constraint array in the mirror's order
+            keeper.space.remove(*keeper.slots)
+            keeper.space.add(*keeper.slots)
+        return world
 
     # Diagnostics ------------------------------------------------------------------------------
 

@@ -166,8 +166,7 @@ class PhysicsLane:
         """Shift the team by (dx, dy) [m] and push the payload with `impulse` [N s] now."""
         event = Disturbance(time=round(float(self.env.state.time), 9), dx=dx, dy=dy,
                             impulse=impulse)  # fmt: skip
-        # The world applies the events it holds at the start of its next physics step.
-        self.env.world._pending.insert(0, event)
+        self.env.world.schedule(event)  # applied at the start of the next physics step
         return event
 
     def fail(self, robot: int, mode: str) -> float:
