@@ -8,8 +8,9 @@ import pytest
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 import mrcap_env
-from mrcap_env.envs.transport import ACTION_MODES, REWARD_TERMS
+from mrcap_env.envs.transport import ACTION_MODES, REWARD_TERMS, TransportEnv
 from mrcap_env.envs.vector import TransportVectorEnv
+from mrcap_env.scenario.config import Disturbance, RobotFailure
 from mrcap_env.scenario.presets import make_scenario
 
 ATOL = 1e-5
@@ -239,7 +240,7 @@ def test_twist_wheels_match_the_single_env_conversion() -> None:
     for b in range(3):
         single = gym.make(mrcap_env.ENV_ID, scenario="random", action_mode="twist").unwrapped
         single.reset(seed=2 + b)
-        np.testing.assert_allclose(batch[b], single.wheel_commands(actions[b]), atol=1e-9)
+        np.testing.assert_array_equal(batch[b], single.wheel_commands(actions[b]))
 
 
 def test_gymnasium_episode_statistics_wrapper_counts_each_team() -> None:
@@ -293,6 +294,51 @@ def test_a_batch_of_one_is_the_single_env_byte_for_byte(name: str, traction: str
     assert truncated and single.state.time >= 6.0 - 1e-9
     if name == "hw-failure":
         assert not info["alive"].all()
+
+
+EPISODE_EVENTS = (
+    Disturbance(time=4.0, dx=0.1, dy=-0.05, impulse=(2.0, -1.0)),
+    RobotFailure(time=8.0, robot=1, mode="detach"),
+    RobotFailure(time=12.0, robot=0, mode="unpowered"),
+)
+"""A shift with an impulse, a middle robot detached and one unpowered, within 20 s."""
+
+
+@pytest.mark.parametrize(
+    ("name", "mode", "overrides"),
+    [("random-failure", mode, {}) for mode in ACTION_MODES]
+    + [("hw-disturbance", mode, {"traction": "slip", "noise": "gazebo"}) for mode in ACTION_MODES],
+)
+def test_a_batch_of_one_is_the_single_env_bit_for_bit_through_events(
+    name: str, mode: str, overrides: dict
+) -> None:
+    """A whole 20 s episode (200 steps) with a disturbance, a detach and an unpowered robot,
+    in both action modes (with slip tyres, sensor and actuator noise in the second pair):
+    every observation, reward, termination, truncation and info value equal to the last bit,
+    since both envs run the same world, action, observation and rule code."""
+    sc = make_scenario(name, time_limit=20.0, events=EPISODE_EVENTS, **overrides)
+    single = TransportEnv(sc, action_mode=mode)
+    batch = TransportVectorEnv(1, sc, action_mode=mode, autoreset_mode="disabled")
+    obs, info = single.reset(seed=11)
+    v_obs, v_info = batch.reset(seed=11)
+    rng = np.random.default_rng(5)
+    steps, done = 0, False
+    while True:
+        assert np.array_equal(v_obs[0], obs), f"obs, step {steps}"
+        assert set(v_info) == set(info) | {f"_{key}" for key in info}
+        for key, value in info.items():
+            assert _same_bytes(value, v_info[key][0]), (key, steps)
+        if done:
+            break
+        action = rng.uniform(-1.2, 1.2, single.action_space.shape).astype(np.float32)
+        obs, reward, terminated, truncated, info = single.step(action)
+        v_obs, v_reward, v_term, v_trunc, v_info = batch.step(action[None])
+        assert _same_bytes(reward, v_reward[0]), steps
+        assert (bool(v_term[0]), bool(v_trunc[0])) == (terminated, truncated), steps
+        steps, done = steps + 1, terminated or truncated
+    assert truncated and steps == 200
+    assert info["alive"].tolist() == [False, False, True, True]
+    assert np.isnan(single.state.robot_poses[1]).all()
 
 
 def _assert_same_tree(a, b, where: str) -> None:
