@@ -62,7 +62,9 @@ class WheelCommands:
         velocities = np.stack(
             [twist[:, :1] - twist[:, 2:3] * arm_y, twist[:, 1:2] + twist[:, 2:3] * arm_x], axis=-1
         )
-        headings = np.nan_to_num(seen.robot_poses[..., 2]).reshape(-1)
+        headings = seen.robot_poses[..., 2].reshape(-1)
+        if not np.isfinite(headings).all():  # a detached robot's heading is NaN
+            headings = np.nan_to_num(headings)
         # Every robot of every team in one call: the conversion is elementwise per robot.
         wheels = kinematics.track_point_velocity(
             headings,

@@ -243,7 +243,7 @@ class Team:
             sc.payload_mass, pymunk.moment_for_box(sc.payload_mass, (length, width))
         )
         payload.angle = float(start[2])
-        # Attachment points as the single world computes them, then moved into the cell.
+        # Attachment points at the origin (as team 0 has them), then moved into the cell.
         payload.position = (float(start[0]), float(start[1]))
         anchors = [payload.local_to_world(tuple(offset)) for offset in sc.formation_offsets]
         payload.position = (float(start[0]) + ox, float(start[1]) + oy)
@@ -416,8 +416,8 @@ class BatchWorld:
     ) -> None:
         """Start team b's episode afresh: payload at `start` (3,), obstacles (M, 3), at rest.
 
-        `rng` is team b's actuator generator, needed when its noise acts on the wheels (as
-        `World`'s: the same draws in the same order).
+        `rng` is team b's actuator generator (`mrcap_env.noise.noise_generators`), needed
+        when its noise acts on the wheels.
         """
         old = self._teams[b]
         # A team whose robots were all attached keeps its slots: only its rows are re-pointed.
@@ -571,8 +571,11 @@ class BatchWorld:
     def step(self, wheel_commands: np.ndarray) -> None:
         """Hold wheel commands (B, I, 2) [rad/s] for one control period in every team.
 
-        The same drive as `World.step`, per team: clipping, rate limits at each physics step,
-        zero commands for failed robots, joint-force peaks over the period, events on time.
+        Commands are clipped to each team's wheel speed limit and rate-limited by its wheel
+        acceleration limit at every physics step; a failed robot's commands are zero; events
+        apply at the first physics step at or after their time. The joint forces of the state
+        that follows are the peaks over the period's physics steps. The commands must be
+        finite (the envs validate their actions; this loop does not).
         """
         if np.shape(wheel_commands) != self.commands.shape:
             raise ValueError(
@@ -750,7 +753,9 @@ class BatchWorld:
         out_y = np.maximum(np.abs(-s * dx + c * dy) - half_y, 0.0)
         gap = np.sqrt(out_x * out_x + out_y * out_y) - obstacles[:, None, :, 2]
         if self._all_attached and self._all_obstacles_valid:
-            return gap.min(axis=(1, 2))
+            nearest = gap.min(axis=(1, 2))
+            if not np.isnan(nearest).any():
+                return nearest
         valid = self._obstacle_valid[:, None, :] & ~np.isnan(gap)
         return np.where(valid, gap, np.inf).min(axis=(1, 2))
 

@@ -27,6 +27,7 @@ from collections.abc import Sequence
 import numpy as np
 import pymunk
 from pymunk._chipmunk_cffi import ffi
+from pymunk._chipmunk_cffi import lib as _chipmunk
 
 from mrcap_env.world.memory import StructWindow, address
 
@@ -86,6 +87,13 @@ def _get(body: pymunk.Body) -> tuple[float, ...]:
 
 def _get_force(body: pymunk.Body) -> tuple[float, ...]:
     return (*body.force, body.torque)
+
+
+def _get_velocity(body: pymunk.Body) -> tuple[float, float, float]:
+    """vx, vy, omega through Chipmunk's getters (what `body.velocity` and
+    `body.angular_velocity` return, without making a `Vec2d`)."""
+    velocity = _chipmunk.cpBodyGetVelocity(body._body)
+    return velocity.x, velocity.y, _chipmunk.cpBodyGetAngularVelocity(body._body)
 
 
 class BodyMemory:
@@ -159,8 +167,7 @@ class BodyMemory:
         self._window.memory[self._window.index[:, 3:6]] = velocity
         if self.bodies:
             self._turn = (self._turn + 1) % len(self.bodies)
-            body = self.bodies[self._turn]
-            if (*body.velocity, body.angular_velocity) != tuple(velocity[self._turn]):
+            if _get_velocity(self.bodies[self._turn]) != tuple(velocity[self._turn].tolist()):
                 self._fall_back()
                 self.write_velocity(velocity)
 

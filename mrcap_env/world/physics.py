@@ -93,13 +93,8 @@ class World:
     # Stepping and events ----------------------------------------------------------------------
 
     def step(self, wheel_commands: np.ndarray) -> None:
-        """Hold wheel commands (I, 2) [rad/s] for one control period (`BatchWorld.step`).
-
-        Commands are clipped to the wheel speed limit and rate-limited by the wheel
-        acceleration limit at every physics step; a failed robot's commands are zero. The
-        joint forces of the state that follows are the peaks over the period's physics steps.
-        The commands must be finite (the env validates its actions; this loop does not).
-        """
+        """Hold wheel commands (I, 2) [rad/s] for one control period: `BatchWorld.step` (its
+        clipping, acceleration ramp, events and joint-force peaks) for this one team."""
         shape = self.batch.commands.shape[1:]
         if np.shape(wheel_commands) != shape:
             raise ValueError(

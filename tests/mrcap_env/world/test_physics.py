@@ -185,6 +185,22 @@ def test_disturbance_shifts_the_team_at_its_time() -> None:
         assert s.joint_error.max() < 1e-9
 
 
+def test_scheduled_events_apply_in_time_order_from_the_next_physics_step() -> None:
+    """Events added to a running episode (as the viewer's buttons add them): one due now
+    shifts the team in the next control period, a later one at its own time."""
+    scenario = PRESETS["open"]
+    world = make_world(scenario)
+    rest = np.zeros((scenario.n_robots, 2))
+    start = run(world, rest, 1.0)[-1].payload_pose[:2]
+    now = world.time
+    world.schedule(Disturbance(time=now + 0.5, dy=0.2))
+    world.schedule(Disturbance(time=now, dx=0.1))
+    states = run(world, rest, 1.0)
+    for s in states:
+        shift = [0.1, 0.2 if s.time > now + 0.5 + 1e-9 else 0.0]
+        np.testing.assert_allclose(s.payload_pose[:2], start + shift, atol=1e-9)
+
+
 def test_detach_failure_removes_the_robot_at_its_time() -> None:
     """hw-failure: robot `event.robot` is detached and removed at the event's time."""
     scenario = PRESETS["hw-failure"]
