@@ -129,7 +129,7 @@ class RunningNormalizer(nn.Module):
         total = self.count + n
         delta = mean - self.mean
         m2 = self.var * self.count + var * n + delta.square() * self.count * n / total
-        self.mean += delta * n / total
+        self.mean.add_(delta * n / total)  # in place: no Module.__setattr__
         self.var.copy_(m2 / total)
         self.count.copy_(total)
 
@@ -139,6 +139,29 @@ class RunningNormalizer(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         scaled = (x - self.mean.to(x.dtype)) / self.std().to(x.dtype)
         return scaled.clamp(-self.clip, self.clip)
+
+
+def gaussian_log_prob(
+    mean: torch.Tensor, log_std: torch.Tensor, value: torch.Tensor
+) -> torch.Tensor:
+    """Log-density of `value` under independent Gaussians N(mean, exp(log_std)^2), summed over
+    the last axis: (N, A) -> (N,); `log_std` (A,) or (N, A).
+
+    `Normal(mean, log_std.exp()).log_prob(value).sum(-1)` written out with the log-std itself
+    (-z^2 / 2 - log_std - log sqrt(2 pi), z = (value - mean) exp(-log_std)): fewer ops forward
+    and backward than building the distribution, equal to it to float rounding.
+    """
+    z = (value - mean) * torch.exp(-log_std)
+    return -0.5 * z.square().sum(-1) - (log_std.sum(-1) + mean.shape[-1] * _LOG_SQRT_2PI)
+
+
+def gaussian_entropy(log_std: torch.Tensor) -> torch.Tensor:
+    """Entropy of independent Gaussians with log standard deviations `log_std` (..., A), summed
+    over the last axis: sum(log_std) + A (1/2 + log sqrt(2 pi))."""
+    return log_std.sum(-1) + log_std.shape[-1] * (0.5 + _LOG_SQRT_2PI)
+
+
+_LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
 
 
 def _mlp(sizes: list[int], activation: type[nn.Module], head_gain: float) -> nn.Sequential:

@@ -13,6 +13,7 @@ wheel actions are frame-free, twist actions turn their (vx, vy).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numpy as np
@@ -34,29 +35,34 @@ def _rotate(xy: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
     return np.stack([c * x - s * y, s * x + c * y], axis=-1)
 
 
+@functools.cache
+def world_vector_columns(layout: ObservationLayout) -> tuple[np.ndarray, np.ndarray]:
+    """Columns (x, y) of every world-axes 2-vector of the layout's observation: the point
+    slices, the payload's (vx, vy), each robot's heading and each obstacle's offset."""
+    sl = layout.slices
+    starts = [sl[name].start for name in _POINT_SLICES]
+    starts.append(sl["payload_twist"].start)
+    starts += range(sl["robot_heading"].start, sl["robot_heading"].stop, 2)
+    if layout.n_obstacles:
+        block = sl["obstacles"]
+        starts += range(block.start + OBSTACLE_XY.start, block.stop, 4)
+    x = np.array(starts, dtype=np.intp)
+    return x, x + 1
+
+
 def observation_to_path_frame(obs: np.ndarray, layout: ObservationLayout) -> np.ndarray:
-    """Observations (B, D) or (D,) with every world-axes vector in the path frame."""
+    """Observations (B, D) or (D,) with every world-axes vector in the path frame (turned in
+    float64, all vectors in one batched rotation)."""
     obs = np.asarray(obs, dtype=np.float32)
     single = obs.ndim == 1
     batch = obs[None] if single else obs
     theta = path_angle(batch, layout).astype(np.float64)
     c, s = np.cos(-theta)[:, None], np.sin(-theta)[:, None]
-    out = batch.astype(np.float64, copy=True)
-    sl = layout.slices
-    for name in _POINT_SLICES:
-        out[:, sl[name]] = _rotate(out[:, sl[name]][:, None, :], c, s)[:, 0]
-    twist = sl["payload_twist"]
-    out[:, twist.start : twist.start + 2] = _rotate(
-        out[:, twist.start : twist.start + 2][:, None, :], c, s
-    )[:, 0]
-    n, k = layout.n_robots, layout.n_obstacles
-    heading = out[:, sl["robot_heading"]].reshape(-1, n, 2)
-    out[:, sl["robot_heading"]] = _rotate(heading, c, s).reshape(-1, 2 * n)
-    if k:
-        block = out[:, sl["obstacles"]].reshape(-1, k, 4)
-        block[..., OBSTACLE_XY] = _rotate(block[..., OBSTACLE_XY], c, s)
-        out[:, sl["obstacles"]] = block.reshape(-1, 4 * k)
-    out = out.astype(np.float32)
+    xs, ys = world_vector_columns(layout)
+    x, y = batch[:, xs].astype(np.float64), batch[:, ys].astype(np.float64)
+    out = batch.copy()
+    out[:, xs] = c * x - s * y
+    out[:, ys] = s * x + c * y
     return out[0] if single else out
 
 
@@ -170,7 +176,7 @@ class LearnerView:
         if self.frame == "path":
             obs = observation_to_path_frame(obs, self.layout)
         obs = np.asarray(obs, dtype=np.float32)
-        out = obs[..., self.indices]
+        out = obs if self.inputs == "all" else obs[..., self.indices]
         extra = []
         if self.goal_scales:
             offset = self.layout.get(obs, "payload_to_goal")
@@ -185,7 +191,7 @@ class LearnerView:
             features = np.concatenate([gap, unit], axis=-1) * present
             extra.append(features.reshape(*features.shape[:-2], -1))
         if extra:
-            out = np.concatenate([out, *extra], axis=-1).astype(np.float32)
+            out = np.concatenate([out, *extra], axis=-1).astype(np.float32, copy=False)
         return out
 
     def target(self, actions: np.ndarray, obs: np.ndarray) -> np.ndarray:

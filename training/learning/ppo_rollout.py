@@ -142,7 +142,7 @@ class RewardScaler:
         self.returns = self.returns * self.gamma + rewards
         self.stats.update(self.returns[:, None])
         scaled = (rewards / self.stats.std()).clamp(-self.clip, self.clip)
-        self.returns[dones] = 0.0
+        self.returns.masked_fill_(dones, 0.0)
         return scaled.to(torch.float32)
 
     def state_dict(self) -> dict[str, torch.Tensor]:

@@ -45,6 +45,8 @@ from policies.learned.gaussian import (
     GaussianActorCritic,
     NetworkConfig,
     env_action,
+    gaussian_entropy,
+    gaussian_log_prob,
 )
 from policies.learned.view import LearnerView
 from training.learning.evaluation import evaluate_on_seeds
@@ -161,6 +163,7 @@ class VectorPPO:
         self.env, self.args, self.total_timesteps = env, args, total_timesteps
         torch.manual_seed(seed)
         self.network = build_network(env, args, view)
+        self.parameters = list(self.network.parameters())
         self.view: LearnerView = self.network.config.learner_view(env.layout, env.action_mode)
         self.optimizer = torch.optim.Adam(
             self.network.parameters(), lr=args.learning_rate, eps=args.adam_eps, fused=True
@@ -187,19 +190,19 @@ class VectorPPO:
         self.rewards.returns.zero_()
         self.returns[:] = 0.0
 
-    @torch.no_grad()
     def _act(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """(action, log-probability, value) for normalised observations (B, D)."""
-        distribution = self.network.distribution_normalized(obs)
-        noise = torch.randn(distribution.loc.shape, generator=self.generator)
-        action = distribution.loc + distribution.scale * noise
-        return action, distribution.log_prob(action).sum(-1), self.network.value_normalized(obs)
+        """(action, log-probability, value) for normalised observations (B, D), under no_grad."""
+        mean, log_std = self.network.actor(obs), self.network.log_std
+        noise = torch.randn(mean.shape, generator=self.generator)
+        action = mean + log_std.exp() * noise
+        return action, gaussian_log_prob(mean, log_std, action), self.network.value_normalized(obs)
 
     @torch.no_grad()
     def _value(self, raw_obs: np.ndarray) -> torch.Tensor:
         inputs = torch.from_numpy(self.view.observe(raw_obs))
         return self.network.value_normalized(self.network.normalizer(inputs))
 
+    @torch.no_grad()
     def collect(self) -> torch.Tensor:
         """Fill the rollout with T steps of every team; the (B,) value after its last step."""
         started = time.perf_counter()
@@ -210,27 +213,23 @@ class VectorPPO:
             obs = normalizer(self.obs)
             action, logprob, value = self._act(obs)
             r.obs[t], r.actions[t], r.logprobs[t], r.values[t] = obs, action, logprob, value
-            r.valid[t] = ~self.needs_reset
-            env_started = time.perf_counter()
+            torch.logical_not(self.needs_reset, out=r.valid[t])
             actions = action.numpy()
             if not self.view.identity:
                 actions = env_action(self.view, actions, self.raw_obs)
+            env_started = time.perf_counter()
             next_obs, reward, terminated, truncated, info = self.env.step(actions)
             self.timing.env_s += time.perf_counter() - env_started
             done = terminated | truncated
             self._count_episodes(reward, done, info)
-            done_t = torch.from_numpy(done)
-            r.rewards[t] = (
-                self.rewards(torch.from_numpy(reward), done_t)
-                if self.args.norm_reward
-                else torch.from_numpy(reward).float()
-            )
-            r.terminated[t] = torch.from_numpy(terminated).float()
-            r.dones[t] = done_t.float()
+            done_t, reward_t = torch.from_numpy(done), torch.from_numpy(reward)
+            r.rewards[t] = self.rewards(reward_t, done_t) if self.args.norm_reward else reward_t
+            r.terminated[t] = torch.from_numpy(terminated)
+            r.dones[t] = done_t
             if not self.next_step and truncated.any():
-                rows = torch.from_numpy(truncated & ~terminated)
-                r.final_values[t][rows] = self._value(info["final_obs"][rows.numpy()])
-                r.has_final[t] = rows
+                rows = truncated & ~terminated
+                r.final_values[t][torch.from_numpy(rows)] = self._value(info["final_obs"][rows])
+                r.has_final[t] = torch.from_numpy(rows)
             if self.next_step:
                 self.needs_reset = done_t
             self.raw_obs = next_obs
@@ -268,24 +267,28 @@ class VectorPPO:
         minibatches = 0
         for _ in range(args.n_epochs):
             order = torch.randperm(n, generator=self.generator)
+            shuffled = {key: value[order] for key, value in batch.items()}  # one gather an epoch
             for start in range(0, n, args.minibatch_size):
-                idx = order[start : start + args.minibatch_size]
-                distribution = self.network.distribution_normalized(batch["obs"][idx])
+                mb = {
+                    key: value[start : start + args.minibatch_size]
+                    for key, value in shuffled.items()
+                }
+                log_std = self.network.log_std
                 loss, stats = ppo_loss(
-                    distribution.log_prob(batch["actions"][idx]).sum(-1),
-                    batch["logprobs"][idx],
-                    distribution.entropy().sum(-1),
-                    self.network.value_normalized(batch["obs"][idx]),
-                    batch["values"][idx],
-                    batch["advantages"][idx],
-                    batch["returns"][idx],
+                    gaussian_log_prob(self.network.actor(mb["obs"]), log_std, mb["actions"]),
+                    mb["logprobs"],
+                    gaussian_entropy(log_std),  # state-independent: one value for the batch
+                    self.network.value_normalized(mb["obs"]),
+                    mb["values"],
+                    mb["advantages"],
+                    mb["returns"],
                     args,
                 )
                 if not torch.isfinite(loss):
                     raise NonFiniteLoss(f"the loss became {loss.item()}")
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
-                norm = torch.nn.utils.clip_grad_norm_(self.network.parameters(), args.max_grad_norm)
+                norm = torch.nn.utils.clip_grad_norm_(self.parameters, args.max_grad_norm)
                 if not torch.isfinite(norm):
                     raise NonFiniteLoss(f"the gradient norm became {norm.item()}")
                 self.optimizer.step()
@@ -294,7 +297,7 @@ class VectorPPO:
                     sums[key] += float(value)
             if args.target_kl is not None and float(stats["approx_kl"]) > args.target_kl:
                 break
-        if not all(torch.isfinite(p).all() for p in self.network.parameters()):
+        if not all(torch.isfinite(p).all() for p in self.parameters):
             raise NonFiniteLoss("the weights became non-finite")
         self.iteration += 1
         self.timing.update_s += time.perf_counter() - started
