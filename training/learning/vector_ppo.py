@@ -267,7 +267,7 @@ class VectorPPO:
         minibatches = 0
         for _ in range(args.n_epochs):
             order = torch.randperm(n, generator=self.generator)
-            shuffled = {key: value[order] for key, value in batch.items()}  # one gather an epoch
+            shuffled = {key: value.index_select(0, order) for key, value in batch.items()}
             for start in range(0, n, args.minibatch_size):
                 mb = {
                     key: value[start : start + args.minibatch_size]
