@@ -145,20 +145,26 @@ def gaussian_log_prob(
     mean: torch.Tensor, log_std: torch.Tensor, value: torch.Tensor
 ) -> torch.Tensor:
     """Log-density of `value` under independent Gaussians N(mean, exp(log_std)^2), summed over
-    the last axis: (N, A) -> (N,); `log_std` (A,) or (N, A).
+    the last axis: (N, A) -> (N,); `log_std` (A,) or (N, A). See `gaussian_terms`."""
+    return gaussian_terms(mean, log_std, value)[0]
 
-    `Normal(mean, log_std.exp()).log_prob(value).sum(-1)` written out with the log-std itself
-    (-z^2 / 2 - log_std - log sqrt(2 pi), z = (value - mean) exp(-log_std)): fewer ops forward
-    and backward than building the distribution, equal to it to float rounding.
+
+def gaussian_terms(
+    mean: torch.Tensor, log_std: torch.Tensor, value: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """(log-density of `value`, entropy), each summed over the last axis, (N,) for (N, A).
+
+    `Normal(mean, log_std.exp())`'s `log_prob(value).sum(-1)` and `entropy().sum(-1)` op for
+    op, from one scale tensor as the distribution holds it, without building the distribution
+    (its argument checks and broadcasting): the same bits forward and backward, so runs
+    trained with `Normal` repeat exactly.
     """
-    z = (value - mean) * torch.exp(-log_std)
-    return -0.5 * z.square().sum(-1) - (log_std.sum(-1) + mean.shape[-1] * _LOG_SQRT_2PI)
-
-
-def gaussian_entropy(log_std: torch.Tensor) -> torch.Tensor:
-    """Entropy of independent Gaussians with log standard deviations `log_std` (..., A), summed
-    over the last axis: sum(log_std) + A (1/2 + log sqrt(2 pi))."""
-    return log_std.sum(-1) + log_std.shape[-1] * (0.5 + _LOG_SQRT_2PI)
+    scale = log_std.exp().expand_as(mean)
+    var = scale**2  # Normal's order of ops, which fixes the order gradients are summed in
+    log_scale = scale.log()
+    log_prob = -((value - mean) ** 2) / (2 * var) - log_scale - _LOG_SQRT_2PI
+    entropy = 0.5 + 0.5 * math.log(2 * math.pi) + torch.log(scale)
+    return log_prob.sum(-1), entropy.sum(-1)
 
 
 _LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))

@@ -45,8 +45,8 @@ from policies.learned.gaussian import (
     GaussianActorCritic,
     NetworkConfig,
     env_action,
-    gaussian_entropy,
     gaussian_log_prob,
+    gaussian_terms,
 )
 from policies.learned.view import LearnerView
 from training.learning.evaluation import evaluate_on_seeds
@@ -273,11 +273,13 @@ class VectorPPO:
                     key: value[start : start + args.minibatch_size]
                     for key, value in shuffled.items()
                 }
-                log_std = self.network.log_std
+                log_prob, entropy = gaussian_terms(
+                    self.network.actor(mb["obs"]), self.network.log_std, mb["actions"]
+                )
                 loss, stats = ppo_loss(
-                    gaussian_log_prob(self.network.actor(mb["obs"]), log_std, mb["actions"]),
+                    log_prob,
                     mb["logprobs"],
-                    gaussian_entropy(log_std),  # state-independent: one value for the batch
+                    entropy,
                     self.network.value_normalized(mb["obs"]),
                     mb["values"],
                     mb["advantages"],
