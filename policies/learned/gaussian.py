@@ -129,7 +129,7 @@ class RunningNormalizer(nn.Module):
         total = self.count + n
         delta = mean - self.mean
         m2 = self.var * self.count + var * n + delta.square() * self.count * n / total
-        self.mean += delta * n / total
+        self.mean.add_(delta * n / total)  # in place: no Module.__setattr__
         self.var.copy_(m2 / total)
         self.count.copy_(total)
 
@@ -139,6 +139,35 @@ class RunningNormalizer(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         scaled = (x - self.mean.to(x.dtype)) / self.std().to(x.dtype)
         return scaled.clamp(-self.clip, self.clip)
+
+
+def gaussian_log_prob(
+    mean: torch.Tensor, log_std: torch.Tensor, value: torch.Tensor
+) -> torch.Tensor:
+    """Log-density of `value` under independent Gaussians N(mean, exp(log_std)^2), summed over
+    the last axis: (N, A) -> (N,); `log_std` (A,) or (N, A). See `gaussian_terms`."""
+    return gaussian_terms(mean, log_std, value)[0]
+
+
+def gaussian_terms(
+    mean: torch.Tensor, log_std: torch.Tensor, value: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """(log-density of `value`, entropy), each summed over the last axis, (N,) for (N, A).
+
+    `Normal(mean, log_std.exp())`'s `log_prob(value).sum(-1)` and `entropy().sum(-1)` op for
+    op, from one scale tensor as the distribution holds it, without building the distribution
+    (its argument checks and broadcasting): the same bits forward and backward, so runs
+    trained with `Normal` repeat exactly.
+    """
+    scale = log_std.exp().expand_as(mean)
+    var = scale**2  # Normal's order of ops, which fixes the order gradients are summed in
+    log_scale = scale.log()
+    log_prob = -((value - mean) ** 2) / (2 * var) - log_scale - _LOG_SQRT_2PI
+    entropy = 0.5 + 0.5 * math.log(2 * math.pi) + torch.log(scale)
+    return log_prob.sum(-1), entropy.sum(-1)
+
+
+_LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
 
 
 def _mlp(sizes: list[int], activation: type[nn.Module], head_gain: float) -> nn.Sequential:
