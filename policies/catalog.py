@@ -7,7 +7,7 @@ when a learned policy is built):
 |---|---|
 | `policies.catalog` (here) | every centroid planner of `policies.planning.factory.PLANNERS` (``fg``, ``mpc-c``, ``mpc-p``), driven by the closed-loop expert |
 | `policies.baselines` | ``random``, ``zero`` |
-| `policies.learned.loaders` | ``bc:RUN``, ``dagger:RUN``, ``ppo:RUN``, ``sac:RUN``, ``ppo-shared:RUN``, ``ppo-vec:RUN`` |
+| `policies.learned.loaders` | ``bc:RUN``, ``dagger:RUN``, ``ppo:RUN``, ``sac:RUN``, ``ppo-shared:RUN``, ``ppo-vec:RUN``, ``mappo:RUN``, ``ippo:RUN`` |
 
 A new kind of policy: a ``POLICIES`` table in its module and the module's name in
 :data:`PROVIDERS`; a new planner: an entry in `PLANNERS`.

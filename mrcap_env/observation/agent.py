@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from types import SimpleNamespace
 from typing import ClassVar
 
 import numpy as np
@@ -15,6 +16,7 @@ from mrcap_env.observation.layout import (
     OBSTACLE_PRESENT,
     OBSTACLE_RADIUS,
     OBSTACLE_XY,
+    ObservationLayout,
     SliceDecoding,
     consecutive_slices,
     nearest_obstacles,
@@ -188,6 +190,49 @@ class AgentObservationLayout(SliceDecoding):
         left = np.maximum(0.0, 1.0 - state.time / per_team(time_limit))
         obs[..., s["time_left"]] = left[:, None, None]
         return obs.astype(np.float32)
+
+    def from_global(
+        self,
+        obs: np.ndarray,
+        max_wheel_speed: float | np.ndarray,
+        time_limit: float | np.ndarray,
+    ) -> np.ndarray:
+        """Every robot's observation (B, I, D) rebuilt from the centralised observations
+        (B, D_global) of `mrcap/Transport-v0` (`ObservationLayout` of the same I and K).
+
+        This is what a robot of the multi-agent env sees, with the goal at the origin (local
+        observations hold only differences), exactly while every obstacle fits in the K slots
+        and no robot stays attached unpowered (the global observation zeroes its pose). It
+        lets a decentralised policy run on the centralised env and its batched world.
+        """
+        layout = ObservationLayout(self.n_robots, self.n_obstacles)
+        obs = np.asarray(obs, dtype=np.float64)
+        position = layout.payload_position(obs)
+        heading = layout.heading(obs)
+        c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
+        offsets = layout.get(obs, "robot_offset")
+        alive = layout.flag(obs, "robot_alive")
+        poses = np.empty((*alive.shape, 3))
+        poses[..., 0] = position[:, None, 0] + c * offsets[..., 0] - s * offsets[..., 1]
+        poses[..., 1] = position[:, None, 1] + s * offsets[..., 0] + c * offsets[..., 1]
+        poses[..., 2] = layout.angle(obs, "robot_heading")
+        poses[~alive] = np.nan  # detached: the global observation zeroes them
+        wheel_limit = per_team(max_wheel_speed)
+        state = SimpleNamespace(
+            robot_poses=poses,
+            payload_pose=np.concatenate([position, heading[:, None]], axis=1),
+            payload_twist=layout.get(obs, "payload_twist"),
+            robot_wheels=layout.get(obs, "robot_wheels") * wheel_limit[:, None, None],
+            robot_alive=alive,
+            time=layout.elapsed_time(obs, per_team(time_limit)),
+        )
+        block = layout.get(obs, "obstacles")
+        circles = np.concatenate(
+            [position[:, None] + block[..., OBSTACLE_XY], block[..., OBSTACLE_RADIUS, None]], -1
+        )
+        goal = np.zeros((len(obs), 3))
+        valid = layout.flag(obs, "obstacles")
+        return self.build_batch(state, goal, circles, max_wheel_speed, time_limit, valid)
 
     def get(self, obs: np.ndarray, name: str) -> np.ndarray:
         """The named slice, reshaped per neighbour or per obstacle where it has several rows."""

@@ -170,7 +170,7 @@ def gaussian_terms(
 _LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
 
 
-def _mlp(sizes: list[int], activation: type[nn.Module], head_gain: float) -> nn.Sequential:
+def mlp(sizes: list[int], activation: type[nn.Module], head_gain: float) -> nn.Sequential:
     """Orthogonally initialised MLP (gain sqrt(2) per hidden layer, `head_gain` on the last)."""
     layers: list[nn.Module] = []
     for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
@@ -197,8 +197,8 @@ class GaussianActorCritic(nn.Module):
         activation = ACTIVATIONS[config.activation]
         hidden = list(config.hidden)
         self.normalizer = RunningNormalizer(config.obs_size)
-        self.actor = _mlp([config.obs_size, *hidden, config.action_size], activation, 0.01)
-        self.critic = _mlp([config.obs_size, *hidden, 1], activation, 1.0)
+        self.actor = mlp([config.obs_size, *hidden, config.action_size], activation, 0.01)
+        self.critic = mlp([config.obs_size, *hidden, 1], activation, 1.0)
         self.log_std = nn.Parameter(torch.full((config.action_size,), config.log_std_init))
 
     def value_normalized(self, obs: torch.Tensor) -> torch.Tensor:

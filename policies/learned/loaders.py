@@ -1,5 +1,6 @@
 """Learned policies as `--policy` specs: `bc:RUN`, `dagger:RUN`, `ppo:RUN`, `sac:RUN`,
-`ppo-shared:RUN`, `ppo-vec:RUN`, where RUN is a run folder written by `mrcap train`.
+`ppo-shared:RUN`, `ppo-vec:RUN`, `mappo:RUN`, `ippo:RUN`, where RUN is a run folder written by
+`mrcap train`.
 
 A run folder holds `config.json` (algorithm, scenario, action mode, observation frame, ...) and
 checkpoint folders of safe files (`policies.learned.checkpoint`: safetensors weights, JSON network
@@ -11,17 +12,17 @@ read here. `ppo-vec` checkpoints hold `model.safetensors` and `network.json`
 (`policies.learned.gaussian`), read the same way. Importing this module is light: torch and SB3 load
 only when a policy is built.
 
-`ppo-shared` drives every robot with one network from its own local observation (the
-PettingZoo env's); on the centralised env those are rebuilt from the global observation by
-`local_observations` (exact while every obstacle fits in the observation's K slots and no
-robot is left attached unpowered, whose pose the global observation zeroes).
+`ppo-shared`, `mappo` and `ippo` drive every robot with one network from its own local
+observation (the PettingZoo env's); on the centralised env those are rebuilt from the global
+observation (`AgentObservationLayout.from_global`: exact while every obstacle fits in the
+observation's K slots and no robot is left attached unpowered, whose pose the global
+observation zeroes).
 """
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -39,8 +40,11 @@ from policies.policy import Factory, Policy
 
 IMITATION_ALGOS = ("bc", "dagger")
 SB3_ALGOS = {"ppo": "PPO", "sac": "SAC", "ppo-shared": "PPO"}
-TORCH_ALGOS = ("ppo-vec",)
-"""Learners in plain torch whose checkpoints are safetensors (`policies.learned.gaussian`)."""
+TEAM_ALGOS = ("mappo", "ippo")
+"""Decentralised teams: one actor per robot on its local observation (`policies.learned.team`)."""
+TORCH_ALGOS = ("ppo-vec", *TEAM_ALGOS)
+"""Learners in plain torch whose checkpoints are safetensors (`policies.learned.gaussian`,
+`policies.learned.team`)."""
 ALGOS = (*IMITATION_ALGOS, *SB3_ALGOS, *TORCH_ALGOS)
 CONFIG_FILE = "config.json"
 
@@ -197,37 +201,12 @@ class SharedActor(TorchActor):
 
 
 def local_observations(obs: np.ndarray, scenario: Scenario) -> np.ndarray:
-    """Every robot's PettingZoo observation (I, D_local) from the centralised one.
-
-    The goal is put at the origin (local observations hold only differences).
-    """
-    n, k = scenario.n_robots, scenario.n_obstacle_obs
-    layout, obs = ObservationLayout(n, k), np.asarray(obs, dtype=np.float64)
-    position = layout.payload_position(obs)
-    heading = float(layout.heading(obs))
-    c, s = np.cos(heading), np.sin(heading)
-    offsets = layout.get(obs, "robot_offset")
-    alive = layout.flag(obs, "robot_alive")
-    xy = position + np.column_stack(
-        [c * offsets[:, 0] - s * offsets[:, 1], s * offsets[:, 0] + c * offsets[:, 1]]
-    )
-    poses = np.column_stack([xy, layout.angle(obs, "robot_heading")])
-    poses[~alive] = np.nan  # detached: the global observation zeroes them
-    state = SimpleNamespace(
-        robot_poses=poses,
-        payload_pose=np.array([position[0], position[1], heading]),
-        payload_twist=layout.get(obs, "payload_twist"),
-        robot_wheels=layout.get(obs, "robot_wheels") * scenario.robot.max_wheel_speed,
-        robot_alive=alive,
-        time=float(layout.elapsed_time(obs, scenario.time_limit)),
-    )
-    return AgentObservationLayout(n, k).build(
-        state,
-        np.zeros(2),
-        layout.obstacle_circles(obs),
-        scenario.robot.max_wheel_speed,
-        scenario.time_limit,
-    )
+    """Every robot's PettingZoo observation (I, D_local) from the centralised one (D,)
+    (`AgentObservationLayout.from_global` of a batch of one)."""
+    layout = AgentObservationLayout(scenario.n_robots, scenario.n_obstacle_obs)
+    return layout.from_global(
+        np.asarray(obs)[None], scenario.robot.max_wheel_speed, scenario.time_limit
+    )[0]
 
 
 def learner_view(config: dict[str, Any], layout: ObservationLayout) -> LearnerView:
@@ -269,6 +248,10 @@ def load_policy(algo: str, run: str | Path, scenario: Scenario, action_mode: str
             f"{algo}:{run} was trained with action mode {trained!r}; pass --action-mode {trained}"
         )
     _check_tier(algo, run, scenario)
+    if algo in TEAM_ALGOS:
+        from policies.learned.team import load_team_policy
+
+        return load_team_policy(checkpoint, algo, run, scenario)
     if algo in TORCH_ALGOS:
         from policies.learned.gaussian import load_run_policy
 

@@ -1,14 +1,15 @@
 """`mrcap train`: train a learned agent into a run folder (layout: `training.learning.runs`).
 
 ```
-mrcap train --algo bc|dagger|ppo|sac|ppo-shared|ppo-vec --scenario NAME \\
+mrcap train --algo bc|dagger|ppo|sac|ppo-shared|ppo-vec|mappo|ippo --scenario NAME \\
             --action-mode wheels|twist --timesteps T --seed S --out runs/NAME [--resume] \\
             [--demos FOLDER] [--hp KEY=VALUE]
 ```
 
 `--timesteps` is the env-step budget: expert demonstration steps for `bc` (ignored with
 `--demos`), expert plus learner rollout steps for `dagger`, interaction steps for the RL
-agents (`ppo-vec`: PPO in plain torch on the batched world, `training.learning.vector_ppo`).
+agents (`ppo-vec`: PPO in plain torch on the batched world, `training.learning.vector_ppo`;
+`mappo`, `ippo`: decentralised teams, one actor per robot, `training.learning.team_ppo`).
 Hyperparameters come from `training.learning.hyperparams` (with `--hp` overrides) and are
 recorded in `config.json` with the seed, git commit and package versions. A run is
 deterministic given its seed (torch on one thread). Without `--resume` an existing run folder
@@ -34,7 +35,7 @@ from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.errors import UsageError, did_you_mean
 from mrcap_env.scenario.presets import PRESETS
 from mrcap_env.world.batch import MAX_TEAMS
-from policies.learned.loaders import ALGOS, TORCH_ALGOS
+from policies.learned.loaders import ALGOS, TEAM_ALGOS, TORCH_ALGOS
 from training.cli import options
 from training.common.folder_lock import folder_lock
 from training.common.provenance import provenance, scenario_config
@@ -63,6 +64,10 @@ def make_config(args: argparse.Namespace) -> dict[str, Any]:
     if getattr(args, "processes", None) is not None:
         hp_overrides["processes"] = args.processes
     hp = hyperparams(args.algo, args.scenario, hp_overrides)
+    if args.algo in TEAM_ALGOS and args.action_mode != "wheels":
+        raise UsageError(
+            f"--algo {args.algo}: each robot sends its own wheel speeds; use --action-mode wheels"
+        )
     _check_values(hp, hyperparams(args.algo, args.scenario), "")
     overrides = options.parse_set(args.set)
     scenario = options.scenario_with_overrides(args.scenario, overrides)
@@ -264,6 +269,10 @@ def _run(run: RunFolder, config: dict[str, Any], args: argparse.Namespace) -> di
         from training.learning.imitation_runs import run_dagger
 
         result = run_dagger(run, config, resume=args.resume, progress=progress)
+    elif args.algo in TEAM_ALGOS:
+        from training.learning.team_ppo import train_team_ppo
+
+        result = train_team_ppo(run, config, resume=args.resume, progress=progress)
     elif args.algo in TORCH_ALGOS:
         from training.learning.vector_ppo import train_vector_ppo
 

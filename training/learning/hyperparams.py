@@ -27,6 +27,11 @@ Keys (`ppo-vec`): the fields of `training.learning.vector_ppo_args.Args` (`n_env
 `frame`, `inputs`, `goal_scales`, `obstacle_features` as for imitation below (default: the raw
 observation; recorded in each checkpoint's `network.json`).
 
+Keys (`mappo`, `ippo`): those of `ppo-vec` but the input view, plus `goal_scales` (the actor also
+reads tanh(payload_to_goal / s) of each robot's local observation) and `critic_frame` (`world` or
+`path`: the axes of MAPPO's centralised critic) of `policies.learned.team.TeamConfig`;
+`minibatch_size` counts team-steps, each with all its robots.
+
 Keys (imitation: `bc`, `dagger`):
 
 | key | meaning |
@@ -55,7 +60,7 @@ import copy
 from typing import Any
 
 from mrcap_env.errors import UsageError, did_you_mean
-from mrcap_env.protocol import VALIDATION_SEED
+from mrcap_env.protocol import VALIDATION_SEED, tier_of
 from mrcap_env.scenario.documents import json_or_text
 from training.learning.vector_ppo_args import default_hyperparams
 
@@ -167,8 +172,27 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "eval": dict(_EVAL),
         "checkpoint_freq": 50_000,
     },
+    **{
+        algo: {
+            **default_hyperparams(),
+            "goal_scales": [],
+            "critic_frame": "world",
+            "env_kwargs": {},
+            "eval": dict(_EVAL),
+            "checkpoint_freq": 50_000,
+        }
+        for algo in ("mappo", "ippo")
+    },
 }
 """Defaults per algorithm (any scenario)."""
+
+_SHAPED = {
+    "reward": {"progress": 0.0, "geodesic": 10.0},
+    "goal_tolerance": 0.05,
+    "settle_speed": 0.1,
+}
+"""Training env of the RL presets on `random`: progress along the geodesic to the goal as a
+potential-based shaping term, a tighter goal tolerance and a settle speed to stop at it."""
 
 PRESETS: dict[tuple[str, str], dict[str, Any]] = {
     ("bc", "random"): {"gradient_steps": 60_000},
@@ -187,15 +211,21 @@ PRESETS: dict[tuple[str, str], dict[str, Any]] = {
     ("ppo-vec", "random"): {  # PPO from scratch on random (docs/learned.md)
         "frame": "path",
         "goal_scales": [0.05, 0.5],
-        "env_kwargs": {
-            "reward": {"progress": 0.0, "geodesic": 10.0},
-            "goal_tolerance": 0.05,
-            "settle_speed": 0.1,
-        },
+        "env_kwargs": _SHAPED,
         "eval": {"freq": 1_000_000, "episodes": 20},
     },
+    **{
+        (algo, "random"): {  # decentralised teams on random (docs/multi-agent.md)
+            "critic_frame": "path",
+            "goal_scales": [0.05, 0.5],
+            "env_kwargs": _SHAPED,
+            "eval": {"freq": 1_000_000, "episodes": 20},
+        }
+        for algo in ("mappo", "ippo")
+    },
 }
-"""Per (algorithm, scenario) changes to `DEFAULTS`."""
+"""Per (algorithm, scenario) changes to `DEFAULTS`; a tier's variants (`random-failure`) take
+their tier's unless they have their own."""
 
 
 def hyperparams(
@@ -205,7 +235,8 @@ def hyperparams(
     if algo not in DEFAULTS:
         raise UsageError(f"unknown algorithm {algo!r}{did_you_mean(algo, DEFAULTS)}")
     merged = copy.deepcopy(DEFAULTS[algo])
-    _merge(merged, copy.deepcopy(PRESETS.get((algo, scenario), {})), algo)
+    preset = PRESETS.get((algo, scenario), PRESETS.get((algo, tier_of(scenario) or ""), {}))
+    _merge(merged, copy.deepcopy(preset), algo)
     _merge(merged, copy.deepcopy(overrides or {}), algo)
     return merged
 

@@ -47,6 +47,7 @@ from policies.learned.gaussian import (
     env_action,
     gaussian_log_prob,
     gaussian_terms,
+    load_network,
 )
 from policies.learned.view import LearnerView
 from training.learning.evaluation import evaluate_on_seeds
@@ -151,6 +152,9 @@ class VectorPPO:
         seed: Seeds the network's initialisation, the generator and the first reset.
         view: What the network reads (`NetworkConfig.view`; None: the raw observation).
     """
+
+    load_network = staticmethod(load_network)
+    """What rebuilds the network of a checkpoint (`restore`)."""
 
     def __init__(
         self,
@@ -317,10 +321,20 @@ class VectorPPO:
     def counters(self) -> dict[str, int]:
         return {"global_step": self.global_step, "iteration": self.iteration}
 
+    def policy(self) -> GaussianActor:
+        """The current network as the deterministic policy that evaluation runs."""
+        return GaussianActor(self.network, self.view)
+
+    def save(self, run: RunFolder) -> Any:
+        """A checkpoint of the learner's state in `run`; its folder."""
+        return save_checkpoint(
+            run, self.network, self.optimizer, self.trainer_tensors(), self.counters()
+        )
+
     def restore(self, folder: Any, seed: int) -> None:
         """Continue from a checkpoint folder; fresh episodes from a seed derived from `seed`
         and the checkpoint's iteration."""
-        checkpoint = load_checkpoint(folder)
+        checkpoint = load_checkpoint(folder, self.load_network)
         self.network.load_state_dict(checkpoint.network.state_dict())
         self.optimizer.load_state_dict(checkpoint.optimizer_state)
         tensors = dict(checkpoint.tensors)
@@ -344,11 +358,26 @@ def train_vector_ppo(
     run: RunFolder, config: dict[str, Any], *, resume: bool, progress: bool = True
 ) -> dict[str, Any]:
     """Train (or resume) `ppo-vec` in a run folder; the result record (also `result.json`)."""
+    args = Args.from_hyperparams(config["hyperparams"])
+    learner = VectorPPO(
+        make_env(config, args), args, int(config["timesteps"]), int(config["seed"]),
+        view_record(config),
+    )  # fmt: skip
+    return run_learner(run, config, learner, resume=resume, progress=progress)
+
+
+def run_learner(
+    run: RunFolder, config: dict[str, Any], learner: Any, *, resume: bool, progress: bool
+) -> dict[str, Any]:
+    """The run of an on-policy torch learner (`VectorPPO`, `training.learning.team_ppo`):
+    iterations to the budget with a progress bar, periodic evaluation on the validation seeds,
+    checkpoints, `--resume`; the result record.
+
+    `learner` has `env`, `global_step`, `iteration`, `timing` (`Timing`), `iterate()`,
+    `policy()` (what evaluation runs), `save(run)` and `restore(folder, seed)`.
+    """
     hp = config["hyperparams"]
-    args = Args.from_hyperparams(hp)
     total, seed = int(config["timesteps"]), int(config["seed"])
-    env = make_env(config, args)
-    learner = VectorPPO(env, args, total, seed, view_record(config))
     latest = run.latest_checkpoint() if resume else None
     if latest is not None:
         learner.restore(latest[0], seed)
@@ -374,10 +403,7 @@ def train_vector_ppo(
 
     def evaluate() -> dict[str, Any]:
         return evaluate_on_seeds(
-            config,
-            GaussianActor(learner.network, learner.view),
-            hp["eval"]["seed"],
-            hp["eval"]["episodes"],
+            config, learner.policy(), hp["eval"]["seed"], hp["eval"]["episodes"]
         )
 
     bar = tqdm(
@@ -414,13 +440,13 @@ def train_vector_ppo(
                     sps=f"{record['train_steps_per_s']:.0f}",
                 )
             if learner.global_step >= next_checkpoint:
-                _save(run, learner)
+                learner.save(run)
                 next_checkpoint = _next_multiple(learner.global_step, checkpoint_every)
     finally:
         bar.close()
-        env.close()
+        learner.env.close()
     result_rates = rates()
-    final = _save(run, learner)
+    final = learner.save(run)
     summary = evaluate()
     return {
         "checkpoint": str(final.relative_to(run.path)),
@@ -429,9 +455,3 @@ def train_vector_ppo(
         **result_rates,
         "torch_threads": torch.get_num_threads(),
     }
-
-
-def _save(run: RunFolder, learner: VectorPPO) -> Any:
-    return save_checkpoint(
-        run, learner.network, learner.optimizer, learner.trainer_tensors(), learner.counters()
-    )

@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +27,7 @@ import torch
 from safetensors.torch import load, save_file
 
 from policies.learned.checkpoint import Checkpoint as SafeCheckpoint
-from policies.learned.gaussian import NETWORK_FILE, WEIGHTS_FILE, GaussianActorCritic, load_network
+from policies.learned.gaussian import NETWORK_FILE, WEIGHTS_FILE, load_network
 from policies.learned.loaders import OLD_FORMAT
 from training.common.atomic import atomic_path, atomic_write
 from training.learning.runs import RunFolder
@@ -41,7 +42,8 @@ GENERATOR_KEY = "generator_state"
 class Checkpoint:
     """What a `ppo-vec` checkpoint restores."""
 
-    network: GaussianActorCritic
+    network: Any
+    """The network (`GaussianActorCritic`, or `TeamActorCritic` of `mappo`/`ippo`)."""
     optimizer_state: dict[str, Any]
     tensors: dict[str, torch.Tensor]
     """The trainer's tensors: the reward scale (`reward_*`) and `generator_state`."""
@@ -55,7 +57,7 @@ def _contiguous(tensors: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
 
 def save_checkpoint(
     run: RunFolder,
-    network: GaussianActorCritic,
+    network: torch.nn.Module,
     optimizer: torch.optim.Optimizer,
     tensors: dict[str, torch.Tensor],
     counters: dict[str, int],
@@ -78,9 +80,12 @@ def save_checkpoint(
     return folder
 
 
-def load_checkpoint(folder: Path) -> Checkpoint:
+def load_checkpoint(
+    folder: Path, load_network: Callable[[Callable[[str], bytes], Path], Any] = load_network
+) -> Checkpoint:
     """The checkpoint in `folder` (as `save_checkpoint` wrote it), each file checked against
-    the folder's manifest before it is read."""
+    the folder's manifest before it is read; `load_network` rebuilds its network
+    (`policies.learned.gaussian`'s, or `policies.learned.team`'s)."""
     files = SafeCheckpoint(folder, OLD_FORMAT)
     return Checkpoint(
         network=load_network(files.read, folder),
