@@ -31,6 +31,7 @@ import torch
 from mrcap_env.envs.vector import TransportVectorEnv
 from mrcap_env.observation.layout import ObservationLayout
 from mrcap_env.protocol import RL_SEED, run_seeds
+from policies.learned.gaussian import gaussian_terms
 from policies.learned.team import (
     TeamActor,
     TeamActorCritic,
@@ -41,7 +42,6 @@ from policies.learned.team import (
 from training.learning.ppo_rollout import RewardScaler, gae
 from training.learning.runs import RunFolder
 from training.learning.vector_ppo import (
-    NonFiniteLoss,
     Timing,
     VectorPPO,
     make_env,
@@ -151,6 +151,7 @@ class TeamPPO(VectorPPO):
         self.env, self.args, self.total_timesteps = env, args, total_timesteps
         torch.manual_seed(seed)
         self.network = TeamActorCritic(config)
+        self.parameters = list(self.network.parameters())
         self.central = config.critic == "central"
         self.layout = ObservationLayout(config.n_robots, config.n_obstacles)
         self.global_view = config.global_view
@@ -255,7 +256,7 @@ class TeamPPO(VectorPPO):
         """GAE, then `n_epochs` of minibatch SGD over team-steps; mean diagnostics."""
         started = time.perf_counter()
         args, r, network = self.args, self.rollout, self.network
-        self._anneal_learning_rate()
+        self.anneal_learning_rate()
         with torch.no_grad():
             advantages, returns = r.advantages(last_value, args.gamma, args.gae_lambda)
         keep = r.valid.reshape(-1)
@@ -263,66 +264,32 @@ class TeamPPO(VectorPPO):
         def rows(x: torch.Tensor) -> torch.Tensor:
             return x.reshape(-1, *x.shape[2:])[keep]
 
-        actor_in, actions, logprobs, alive = map(
-            rows, (r.actor_inputs, r.actions, r.logprobs, r.alive)
-        )
-        values, advantages, returns = map(rows, (r.values, advantages, returns))
-        critic_in = rows(r.critic_inputs) if self.central else actor_in
+        batch = {
+            "actor": rows(r.actor_inputs), "actions": rows(r.actions),
+            "logprobs": rows(r.logprobs), "alive": rows(r.alive), "values": rows(r.values),
+            "advantages": rows(advantages), "returns": rows(returns),
+        }  # fmt: skip
         if self.central:  # every robot of a team takes the team's advantage
-            advantages = advantages[:, None].expand_as(logprobs)
+            batch["critic"] = rows(r.critic_inputs)
+            batch["advantages"] = batch["advantages"][:, None].expand_as(batch["logprobs"])
 
-        def minibatch_loss(idx: torch.Tensor) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-            acting = alive[idx]
-            distribution = network.distribution_normalized(actor_in[idx])
-            value_rows = acting if not self.central else slice(None)
-            return ppo_loss(
-                distribution.log_prob(actions[idx]).sum(-1)[acting],
-                logprobs[idx][acting],
-                distribution.entropy().sum(-1)[acting],
-                network.value_normalized(critic_in[idx])[value_rows],
-                values[idx][value_rows],
-                advantages[idx][acting],
-                returns[idx][value_rows],
-                args,
+        def minibatch_loss(mb: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict]:
+            acting = mb["alive"]
+            value_rows = slice(None) if self.central else acting
+            log_prob, entropy = gaussian_terms(
+                network.actor(mb["actor"]), network.log_std, mb["actions"]
             )
+            values = network.value_normalized(mb["critic"] if self.central else mb["actor"])
+            return ppo_loss(
+                log_prob[acting], mb["logprobs"][acting], entropy[acting], values[value_rows],
+                mb["values"][value_rows], mb["advantages"][acting], mb["returns"][value_rows],
+                args,
+            )  # fmt: skip
 
-        diagnostics = self._sgd(len(values), minibatch_loss)
+        diagnostics = self.sgd(batch, minibatch_loss)
         self.iteration += 1
         self.timing.update_s += time.perf_counter() - started
         return diagnostics
-
-    def _anneal_learning_rate(self) -> None:
-        args = self.args
-        if args.anneal_lr:
-            fraction = max(0.0, 1.0 - (self.global_step - args.rollout_size) / self.total_timesteps)
-            for group in self.optimizer.param_groups:
-                group["lr"] = fraction * args.learning_rate
-
-    def _sgd(self, n: int, minibatch_loss: Any) -> dict[str, float]:
-        """`n_epochs` passes over `n` samples in random minibatches; mean diagnostics."""
-        args = self.args
-        sums: dict[str, float] = collections.defaultdict(float)
-        minibatches = 0
-        for _ in range(args.n_epochs):
-            order = torch.randperm(n, generator=self.generator)
-            for start in range(0, n, args.minibatch_size):
-                loss, stats = minibatch_loss(order[start : start + args.minibatch_size])
-                if not torch.isfinite(loss):
-                    raise NonFiniteLoss(f"the loss became {loss.item()}")
-                self.optimizer.zero_grad(set_to_none=True)
-                loss.backward()
-                norm = torch.nn.utils.clip_grad_norm_(self.network.parameters(), args.max_grad_norm)
-                if not torch.isfinite(norm):
-                    raise NonFiniteLoss(f"the gradient norm became {norm.item()}")
-                self.optimizer.step()
-                minibatches += 1
-                for key, value in stats.items():
-                    sums[key] += float(value)
-            if args.target_kl is not None and float(stats["approx_kl"]) > args.target_kl:
-                break
-        if not all(torch.isfinite(p).all() for p in self.network.parameters()):
-            raise NonFiniteLoss("the weights became non-finite")
-        return {key: value / max(minibatches, 1) for key, value in sums.items()}
 
     def policy(self) -> TeamActor:
         return TeamActor(self.network, self.env.scenario)

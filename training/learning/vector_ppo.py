@@ -30,6 +30,7 @@ import collections
 import dataclasses
 import math
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -255,18 +256,50 @@ class VectorPPO:
     def update(self, last_value: torch.Tensor) -> dict[str, float]:
         """GAE, then `n_epochs` of minibatch SGD on the rollout; mean diagnostics."""
         started = time.perf_counter()
-        args, r = self.args, self.rollout
-        if args.anneal_lr:
-            fraction = max(0.0, 1.0 - (self.global_step - args.rollout_size) / self.total_timesteps)
-            for group in self.optimizer.param_groups:
-                group["lr"] = fraction * args.learning_rate
+        args, r, network = self.args, self.rollout, self.network
+        self.anneal_learning_rate()
         with torch.no_grad():
             advantages, returns = gae(
                 r.rewards, r.values, r.next_values(last_value), r.terminated, r.dones,
                 args.gamma, args.gae_lambda,
             )  # fmt: skip
-        batch = r.flat(advantages, returns)
-        n = batch["values"].shape[0]
+
+        def minibatch_loss(mb: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict]:
+            log_prob, entropy = gaussian_terms(
+                network.actor(mb["obs"]), network.log_std, mb["actions"]
+            )
+            return ppo_loss(
+                log_prob, mb["logprobs"], entropy, network.value_normalized(mb["obs"]),
+                mb["values"], mb["advantages"], mb["returns"], args,
+            )  # fmt: skip
+
+        diagnostics = self.sgd(r.flat(advantages, returns), minibatch_loss)
+        self.iteration += 1
+        self.timing.update_s += time.perf_counter() - started
+        return diagnostics
+
+    def anneal_learning_rate(self) -> None:
+        """Set the step size for this update: linear from `learning_rate` to 0 over the budget."""
+        args = self.args
+        if args.anneal_lr:
+            fraction = max(0.0, 1.0 - (self.global_step - args.rollout_size) / self.total_timesteps)
+            for group in self.optimizer.param_groups:
+                group["lr"] = fraction * args.learning_rate
+
+    def sgd(
+        self,
+        batch: dict[str, torch.Tensor],
+        minibatch_loss: Callable[[dict[str, torch.Tensor]], tuple[torch.Tensor, dict]],
+    ) -> dict[str, float]:
+        """`n_epochs` passes over the rows of `batch` (tensors of N rows each), shuffled once an
+        epoch (one gather) and cut into minibatches; mean diagnostics of `minibatch_loss`.
+
+        Raises:
+            NonFiniteLoss: A loss, gradient norm or weight that is NaN or infinite, before the
+                optimiser takes that step.
+        """
+        args = self.args
+        n = len(next(iter(batch.values())))
         sums: dict[str, float] = collections.defaultdict(float)
         minibatches = 0
         for _ in range(args.n_epochs):
@@ -277,19 +310,7 @@ class VectorPPO:
                     key: value[start : start + args.minibatch_size]
                     for key, value in shuffled.items()
                 }
-                log_prob, entropy = gaussian_terms(
-                    self.network.actor(mb["obs"]), self.network.log_std, mb["actions"]
-                )
-                loss, stats = ppo_loss(
-                    log_prob,
-                    mb["logprobs"],
-                    entropy,
-                    self.network.value_normalized(mb["obs"]),
-                    mb["values"],
-                    mb["advantages"],
-                    mb["returns"],
-                    args,
-                )
+                loss, stats = minibatch_loss(mb)
                 if not torch.isfinite(loss):
                     raise NonFiniteLoss(f"the loss became {loss.item()}")
                 self.optimizer.zero_grad(set_to_none=True)
@@ -305,8 +326,6 @@ class VectorPPO:
                 break
         if not all(torch.isfinite(p).all() for p in self.parameters):
             raise NonFiniteLoss("the weights became non-finite")
-        self.iteration += 1
-        self.timing.update_s += time.perf_counter() - started
         return {key: value / max(minibatches, 1) for key, value in sums.items()}
 
     def iterate(self) -> dict[str, float]:
