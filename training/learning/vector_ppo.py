@@ -30,6 +30,7 @@ import collections
 import dataclasses
 import math
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -47,6 +48,7 @@ from policies.learned.gaussian import (
     env_action,
     gaussian_log_prob,
     gaussian_terms,
+    load_network,
 )
 from policies.learned.view import LearnerView
 from training.learning.evaluation import evaluate_on_seeds
@@ -152,6 +154,9 @@ class VectorPPO:
         view: What the network reads (`NetworkConfig.view`; None: the raw observation).
     """
 
+    load_network = staticmethod(load_network)
+    """What rebuilds the network of a checkpoint (`restore`)."""
+
     def __init__(
         self,
         env: TransportVectorEnv,
@@ -251,18 +256,50 @@ class VectorPPO:
     def update(self, last_value: torch.Tensor) -> dict[str, float]:
         """GAE, then `n_epochs` of minibatch SGD on the rollout; mean diagnostics."""
         started = time.perf_counter()
-        args, r = self.args, self.rollout
-        if args.anneal_lr:
-            fraction = max(0.0, 1.0 - (self.global_step - args.rollout_size) / self.total_timesteps)
-            for group in self.optimizer.param_groups:
-                group["lr"] = fraction * args.learning_rate
+        args, r, network = self.args, self.rollout, self.network
+        self.anneal_learning_rate()
         with torch.no_grad():
             advantages, returns = gae(
                 r.rewards, r.values, r.next_values(last_value), r.terminated, r.dones,
                 args.gamma, args.gae_lambda,
             )  # fmt: skip
-        batch = r.flat(advantages, returns)
-        n = batch["values"].shape[0]
+
+        def minibatch_loss(mb: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict]:
+            log_prob, entropy = gaussian_terms(
+                network.actor(mb["obs"]), network.log_std, mb["actions"]
+            )
+            return ppo_loss(
+                log_prob, mb["logprobs"], entropy, network.value_normalized(mb["obs"]),
+                mb["values"], mb["advantages"], mb["returns"], args,
+            )  # fmt: skip
+
+        diagnostics = self.sgd(r.flat(advantages, returns), minibatch_loss)
+        self.iteration += 1
+        self.timing.update_s += time.perf_counter() - started
+        return diagnostics
+
+    def anneal_learning_rate(self) -> None:
+        """Set the step size for this update: linear from `learning_rate` to 0 over the budget."""
+        args = self.args
+        if args.anneal_lr:
+            fraction = max(0.0, 1.0 - (self.global_step - args.rollout_size) / self.total_timesteps)
+            for group in self.optimizer.param_groups:
+                group["lr"] = fraction * args.learning_rate
+
+    def sgd(
+        self,
+        batch: dict[str, torch.Tensor],
+        minibatch_loss: Callable[[dict[str, torch.Tensor]], tuple[torch.Tensor, dict]],
+    ) -> dict[str, float]:
+        """`n_epochs` passes over the rows of `batch` (tensors of N rows each), shuffled once an
+        epoch (one gather) and cut into minibatches; mean diagnostics of `minibatch_loss`.
+
+        Raises:
+            NonFiniteLoss: A loss, gradient norm or weight that is NaN or infinite, before the
+                optimiser takes that step.
+        """
+        args = self.args
+        n = len(next(iter(batch.values())))
         sums: dict[str, float] = collections.defaultdict(float)
         minibatches = 0
         for _ in range(args.n_epochs):
@@ -273,19 +310,7 @@ class VectorPPO:
                     key: value[start : start + args.minibatch_size]
                     for key, value in shuffled.items()
                 }
-                log_prob, entropy = gaussian_terms(
-                    self.network.actor(mb["obs"]), self.network.log_std, mb["actions"]
-                )
-                loss, stats = ppo_loss(
-                    log_prob,
-                    mb["logprobs"],
-                    entropy,
-                    self.network.value_normalized(mb["obs"]),
-                    mb["values"],
-                    mb["advantages"],
-                    mb["returns"],
-                    args,
-                )
+                loss, stats = minibatch_loss(mb)
                 if not torch.isfinite(loss):
                     raise NonFiniteLoss(f"the loss became {loss.item()}")
                 self.optimizer.zero_grad(set_to_none=True)
@@ -301,8 +326,6 @@ class VectorPPO:
                 break
         if not all(torch.isfinite(p).all() for p in self.parameters):
             raise NonFiniteLoss("the weights became non-finite")
-        self.iteration += 1
-        self.timing.update_s += time.perf_counter() - started
         return {key: value / max(minibatches, 1) for key, value in sums.items()}
 
     def iterate(self) -> dict[str, float]:
@@ -317,10 +340,20 @@ class VectorPPO:
     def counters(self) -> dict[str, int]:
         return {"global_step": self.global_step, "iteration": self.iteration}
 
+    def policy(self) -> GaussianActor:
+        """The current network as the deterministic policy that evaluation runs."""
+        return GaussianActor(self.network, self.view)
+
+    def save(self, run: RunFolder) -> Any:
+        """A checkpoint of the learner's state in `run`; its folder."""
+        return save_checkpoint(
+            run, self.network, self.optimizer, self.trainer_tensors(), self.counters()
+        )
+
     def restore(self, folder: Any, seed: int) -> None:
         """Continue from a checkpoint folder; fresh episodes from a seed derived from `seed`
         and the checkpoint's iteration."""
-        checkpoint = load_checkpoint(folder)
+        checkpoint = load_checkpoint(folder, self.load_network)
         self.network.load_state_dict(checkpoint.network.state_dict())
         self.optimizer.load_state_dict(checkpoint.optimizer_state)
         tensors = dict(checkpoint.tensors)
@@ -344,11 +377,26 @@ def train_vector_ppo(
     run: RunFolder, config: dict[str, Any], *, resume: bool, progress: bool = True
 ) -> dict[str, Any]:
     """Train (or resume) `ppo-vec` in a run folder; the result record (also `result.json`)."""
+    args = Args.from_hyperparams(config["hyperparams"])
+    learner = VectorPPO(
+        make_env(config, args), args, int(config["timesteps"]), int(config["seed"]),
+        view_record(config),
+    )  # fmt: skip
+    return run_learner(run, config, learner, resume=resume, progress=progress)
+
+
+def run_learner(
+    run: RunFolder, config: dict[str, Any], learner: Any, *, resume: bool, progress: bool
+) -> dict[str, Any]:
+    """The run of an on-policy torch learner (`VectorPPO`, `training.learning.team_ppo`):
+    iterations to the budget with a progress bar, periodic evaluation on the validation seeds,
+    checkpoints, `--resume`; the result record.
+
+    `learner` has `env`, `global_step`, `iteration`, `timing` (`Timing`), `iterate()`,
+    `policy()` (what evaluation runs), `save(run)` and `restore(folder, seed)`.
+    """
     hp = config["hyperparams"]
-    args = Args.from_hyperparams(hp)
     total, seed = int(config["timesteps"]), int(config["seed"])
-    env = make_env(config, args)
-    learner = VectorPPO(env, args, total, seed, view_record(config))
     latest = run.latest_checkpoint() if resume else None
     if latest is not None:
         learner.restore(latest[0], seed)
@@ -374,10 +422,7 @@ def train_vector_ppo(
 
     def evaluate() -> dict[str, Any]:
         return evaluate_on_seeds(
-            config,
-            GaussianActor(learner.network, learner.view),
-            hp["eval"]["seed"],
-            hp["eval"]["episodes"],
+            config, learner.policy(), hp["eval"]["seed"], hp["eval"]["episodes"]
         )
 
     bar = tqdm(
@@ -414,13 +459,13 @@ def train_vector_ppo(
                     sps=f"{record['train_steps_per_s']:.0f}",
                 )
             if learner.global_step >= next_checkpoint:
-                _save(run, learner)
+                learner.save(run)
                 next_checkpoint = _next_multiple(learner.global_step, checkpoint_every)
     finally:
         bar.close()
-        env.close()
+        learner.env.close()
     result_rates = rates()
-    final = _save(run, learner)
+    final = learner.save(run)
     summary = evaluate()
     return {
         "checkpoint": str(final.relative_to(run.path)),
@@ -429,9 +474,3 @@ def train_vector_ppo(
         **result_rates,
         "torch_threads": torch.get_num_threads(),
     }
-
-
-def _save(run: RunFolder, learner: VectorPPO) -> Any:
-    return save_checkpoint(
-        run, learner.network, learner.optimizer, learner.trainer_tensors(), learner.counters()
-    )
