@@ -302,8 +302,11 @@ SCOREBOARDS = (
     "scoreboard-random-slip",
     "scoreboard-random-slip-ppo",
     "scoreboard-random-ppo-vec",
+    "scoreboard-random-dagger-seeds",
+    "scoreboard-random-mappo",
 )
-"""The `random` scoreboards of docs/learned.md: each folder's table has the folder's name."""
+"""The `random` scoreboards of docs/learned.md and docs/multi-agent.md: each folder's table has
+the folder's name."""
 
 
 def scoreboard_contacts(results: Path) -> str:
@@ -566,7 +569,12 @@ def seed_aggregates(results: Path, folder: str) -> str:
     return markdown_table(_load(results, f"{folder}/scoreboard.json")["aggregates"]).rstrip("\n")
 
 
-AGGREGATED = ("scoreboard-random-bc-seeds", "scoreboard-random-ppo-vec")
+AGGREGATED = (
+    "scoreboard-random-bc-seeds",
+    "scoreboard-random-ppo-vec",
+    "scoreboard-random-dagger-seeds",
+    "scoreboard-random-mappo",
+)
 """Scoreboards of several training seeds per learner, rendered as `aggregates-FOLDER`."""
 
 
