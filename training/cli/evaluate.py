@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 from tqdm import tqdm
@@ -60,6 +61,10 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
         mode=args.mode,
         reference=args.reference,
     )
+    if "torch" in sys.modules:  # a learned policy: one forward pass per step, on one thread
+        import torch
+
+        torch.set_num_threads(1)
     episodes: list[Episode] = []
     for i in tqdm(
         range(args.episodes),

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 import re
+import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -417,6 +418,8 @@ def run_scoreboard(
         jobs = [(spec, scenario, action_mode, mode, fixed, s) for spec in specs for s in seeds]
     for spec in specs:  # fail fast on a bad spec, before any episode runs
         build(spec, scenario, action_mode, mode, overrides=fixed)
+    if backend == "local" and workers in (None, 1) and "torch" in sys.modules:
+        _init()  # a learned policy's episodes in this process, which is then the one worker
     started = time.perf_counter()
     results: list[Any] = [{}] * len(jobs)
     total = len(specs) * len(seeds)
