@@ -304,6 +304,7 @@ SCOREBOARDS = (
     "scoreboard-random-ppo-vec",
     "scoreboard-random-dagger-seeds",
     "scoreboard-random-mappo",
+    "scoreboard-random-failure-mappo",
 )
 """The `random` scoreboards of docs/learned.md and docs/multi-agent.md: each folder's table has
 the folder's name."""
@@ -574,6 +575,7 @@ AGGREGATED = (
     "scoreboard-random-ppo-vec",
     "scoreboard-random-dagger-seeds",
     "scoreboard-random-mappo",
+    "scoreboard-random-failure-mappo",
 )
 """Scoreboards of several training seeds per learner, rendered as `aggregates-FOLDER`."""
 
