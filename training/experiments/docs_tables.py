@@ -576,6 +576,7 @@ AGGREGATED = (
     "scoreboard-random-dagger-seeds",
     "scoreboard-random-mappo",
     "scoreboard-random-failure-mappo",
+    "scoreboard-random-failure-other-mappo",
 )
 """Scoreboards of several training seeds per learner, rendered as `aggregates-FOLDER`."""
 

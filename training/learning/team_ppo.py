@@ -20,7 +20,6 @@ clipped objective, reward scaling, the run folder, checkpoints and `--resume`. A
 
 from __future__ import annotations
 
-import collections
 import dataclasses
 import time
 from typing import Any
@@ -30,7 +29,6 @@ import torch
 
 from mrcap_env.envs.vector import TransportVectorEnv
 from mrcap_env.observation.layout import ObservationLayout
-from mrcap_env.protocol import RL_SEED, run_seeds
 from policies.learned.gaussian import gaussian_terms
 from policies.learned.team import (
     TeamActor,
@@ -39,10 +37,9 @@ from policies.learned.team import (
     actor_inputs,
     load_team_network,
 )
-from training.learning.ppo_rollout import RewardScaler, gae
+from training.learning.ppo_rollout import gae
 from training.learning.runs import RunFolder
 from training.learning.vector_ppo import (
-    Timing,
     VectorPPO,
     make_env,
     ppo_loss,
@@ -151,25 +148,13 @@ class TeamPPO(VectorPPO):
         self.env, self.args, self.total_timesteps = env, args, total_timesteps
         torch.manual_seed(seed)
         self.network = TeamActorCritic(config)
-        self.parameters = list(self.network.parameters())
         self.central = config.critic == "central"
         self.layout = ObservationLayout(config.n_robots, config.n_obstacles)
         self.global_view = config.global_view
         self.wheel_limit = np.array([s.robot.max_wheel_speed for s in env.scenarios])
         self.time_limit = np.array([s.time_limit for s in env.scenarios])
-        self.optimizer = torch.optim.Adam(
-            self.network.parameters(), lr=args.learning_rate, eps=args.adam_eps, fused=True
-        )
-        self.generator = torch.Generator().manual_seed(seed)
         self.rollout = TeamRollout.empty(args.n_steps, args.n_envs, config)
-        self.rewards = RewardScaler(args.n_envs, args.gamma, args.reward_clip)
-        self.next_step = args.autoreset == "next_step"
-        self.global_step = 0
-        self.iteration = 0
-        self.timing = Timing()
-        self.returns = np.zeros(args.n_envs)
-        self.successes: collections.deque[bool] = collections.deque(maxlen=100)
-        self.reset_env(run_seeds(RL_SEED, seed).start)
+        self.start(seed)
 
     def reset_env(self, seed: int) -> None:
         obs, _ = self.env.reset(seed=seed)

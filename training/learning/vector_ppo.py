@@ -168,14 +168,20 @@ class VectorPPO:
         self.env, self.args, self.total_timesteps = env, args, total_timesteps
         torch.manual_seed(seed)
         self.network = build_network(env, args, view)
-        self.parameters = list(self.network.parameters())
         self.view: LearnerView = self.network.config.learner_view(env.layout, env.action_mode)
-        self.optimizer = torch.optim.Adam(
-            self.network.parameters(), lr=args.learning_rate, eps=args.adam_eps, fused=True
-        )
-        self.generator = torch.Generator().manual_seed(seed)
         obs_size, action_size = self.network.config.obs_size, self.network.config.action_size
         self.rollout = Rollout.empty(args.n_steps, args.n_envs, obs_size, action_size)
+        self.start(seed)
+
+    def start(self, seed: int) -> None:
+        """What every learner of this family starts from once its network and rollout exist:
+        the optimiser, the generator, the reward scale, the counters and the first reset."""
+        args = self.args
+        self.parameters = list(self.network.parameters())
+        self.optimizer = torch.optim.Adam(
+            self.parameters, lr=args.learning_rate, eps=args.adam_eps, fused=True
+        )
+        self.generator = torch.Generator().manual_seed(seed)
         self.rewards = RewardScaler(args.n_envs, args.gamma, args.reward_clip)
         self.next_step = args.autoreset == "next_step"
         self.global_step = 0
