@@ -10,6 +10,7 @@ from mrcap_env.envs.transport import TransportEnv
 from mrcap_env.errors import UsageError
 from mrcap_env.scenario.presets import make_scenario
 from policies.catalog import make_policy
+from policies.learned.loaders import run_config
 from training.learning.export import export
 
 BASELINES = Path(__file__).parents[3] / "baselines"
@@ -35,9 +36,8 @@ def test_an_unfinished_run_is_not_exported(tmp_path) -> None:
 
 @pytest.mark.parametrize("folder", sorted(p.name for p in BASELINES.iterdir() if p.is_dir()))
 def test_every_shipped_baseline_loads_through_its_manifests(folder: str) -> None:
-    kind = folder.split("-random")[0]
-    policy = make_policy(f"{kind}:{BASELINES / folder}", make_scenario("random"),
-                         action_mode="twist")  # fmt: skip
-    obs, _ = TransportEnv("random", action_mode="twist").reset(seed=0)
+    kind, mode = folder.split("-random")[0], run_config(BASELINES / folder)["action_mode"]
+    policy = make_policy(f"{kind}:{BASELINES / folder}", make_scenario("random"), action_mode=mode)
+    obs, _ = TransportEnv("random", action_mode=mode).reset(seed=0)
     action = policy(obs)
-    assert action.shape == (3,) and abs(action).max() <= 1.0
+    assert action.shape == ((3,) if mode == "twist" else (8,)) and abs(action).max() <= 1.0
