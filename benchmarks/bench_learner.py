@@ -35,7 +35,7 @@ import torch
 from mrcap_env.envs.vector import TransportVectorEnv
 from training.common.jsonio import write_json
 from training.common.provenance import provenance
-from training.experiments.docs_tables import BENCH_LEARNER, bench_learner
+from training.experiments.docs_tables import BENCH_LEARNER, learner_table
 from training.learning.hyperparams import hyperparams, parse_overrides
 from training.learning.vector_ppo import VectorPPO, make_env
 from training.learning.vector_ppo_args import THROUGHPUT, Args
@@ -220,7 +220,7 @@ def main() -> None:
     results["machine"]["load_average_at_end"] = list(os.getloadavg())
     out = Path(args.out)
     write_json(out, results)
-    print(bench_learner(out.parent.parent))
+    print(learner_table(results))
     print(f"wrote {out}")
 
 

@@ -446,7 +446,11 @@ def speed_batch(results: Path) -> str:
 def bench_learner(results: Path) -> str:
     """Env-steps/s of `ppo-vec` and SB3 PPO against the env alone, from ``python
     benchmarks/bench_learner.py --out docs/results/speed/bench_learner.json``."""
-    data = _load(results, BENCH_LEARNER)
+    return learner_table(_load(results, BENCH_LEARNER))
+
+
+def learner_table(data: dict) -> str:
+    """The table of `bench_learner` from the benchmark's record."""
     rows = []
     learners = [("`ppo-vec`", r) for r in data["ppo_vec"]]
     learners += [("SB3 PPO", {**r, "threads": 1}) for r in data["sb3_ppo"]]
