@@ -581,6 +581,7 @@ AGGREGATED = (
     "scoreboard-random-mappo",
     "scoreboard-random-failure-mappo",
     "scoreboard-random-failure-other-mappo",
+    "scoreboard-random-ippo",
 )
 """Scoreboards of several training seeds per learner, rendered as `aggregates-FOLDER`."""
 
