@@ -218,19 +218,26 @@ class GaussianActorCritic(nn.Module):
 
 def load_network(read: Callable[[str], bytes], where: Path) -> GaussianActorCritic:
     """The network of a checkpoint (`network.json` + `model.safetensors`), its files' bytes
-    from `read` (a manifest's checked reader); `where` names the folder in errors.
+    from `read` (a manifest's checked reader); `where` names the folder in errors."""
+    return read_network(read, where, NetworkConfig, GaussianActorCritic)
+
+
+def read_network(
+    read: Callable[[str], bytes], where: Path, config_type: Any, network_type: Any
+) -> Any:
+    """`network_type(config_type.from_json(network.json))` with the weights of
+    `model.safetensors`, in eval mode: what every torch learner's checkpoint holds.
 
     Raises:
         UsageError: A file that is not valid JSON, a network config or a safetensors file.
     """
     try:
-        config = NetworkConfig.from_json(json.loads(read(NETWORK_FILE)))
+        config = config_type.from_json(json.loads(read(NETWORK_FILE)))
     except (UnicodeDecodeError, ValueError, TypeError, KeyError, RecursionError) as error:
         raise UsageError(f"{where / NETWORK_FILE}: not a network config: {error}") from None
-    network = GaussianActorCritic(config)
+    network = network_type(config)
     try:
-        tensors = load(read(WEIGHTS_FILE))
-        network.load_state_dict(tensors)
+        network.load_state_dict(load(read(WEIGHTS_FILE)))
     except (SafetensorError, RuntimeError) as error:
         text = " ".join(str(error).split())[:200]
         raise UsageError(f"{where / WEIGHTS_FILE}: not this network's weights: {text}") from None

@@ -12,7 +12,6 @@ and `network.json` (`TeamConfig`), as `policies.learned.gaussian` does for `ppo-
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -20,20 +19,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
-from safetensors import SafetensorError
-from safetensors.torch import load
 from torch import nn
 
-from mrcap_env.errors import UsageError
 from mrcap_env.observation.agent import AgentObservationLayout
 from mrcap_env.observation.layout import ObservationLayout
 from mrcap_env.scenario.config import Scenario
 from policies.learned.gaussian import (
     ACTIVATIONS,
-    NETWORK_FILE,
-    WEIGHTS_FILE,
     RunningNormalizer,
     mlp,
+    read_network,
 )
 from policies.learned.view import LearnerView
 
@@ -160,18 +155,7 @@ class TeamActorCritic(nn.Module):
 def load_team_network(read: Callable[[str], bytes], where: Path) -> TeamActorCritic:
     """The network of a checkpoint (`network.json` + `model.safetensors`), its files' bytes
     from `read` (a manifest's checked reader); `where` names the folder in errors."""
-    try:
-        config = TeamConfig.from_json(json.loads(read(NETWORK_FILE)))
-    except (UnicodeDecodeError, ValueError, TypeError, KeyError, RecursionError) as error:
-        raise UsageError(f"{where / NETWORK_FILE}: not a team network config: {error}") from None
-    network = TeamActorCritic(config)
-    try:
-        network.load_state_dict(load(read(WEIGHTS_FILE)))
-    except (SafetensorError, RuntimeError) as error:
-        text = " ".join(str(error).split())[:200]
-        raise UsageError(f"{where / WEIGHTS_FILE}: not this network's weights: {text}") from None
-    network.eval()
-    return network
+    return read_network(read, where, TeamConfig, TeamActorCritic)
 
 
 class TeamActor:
